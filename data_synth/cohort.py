@@ -86,14 +86,19 @@ NAME_ERROR_SHARE = 0.15  # thesis 3.3.1: about 15 % of the subjects
 POSITION_NOISE_CM = 0.08 * 2.54  # Appendix A2: 0.08 in RMS
 ORIENTATION_NOISE_DEG = 0.5  # Appendix A2
 MAS_GRADES = {"0": 0.0, "1": 1.0, "1+": 1.5, "2": 2.0, "3": 3.0, "4": 4.0}
-ELBOW_LOSS_PER_MAS_DEG = 2.0
+ELBOW_LOSS_PER_MAS_DEG = 4.0
 ELBOW_GAIN_PER_FMA_DEG = 0.3
 # Spastic catch of the elbow extension (reaching.elbow_extension_progress), per Biceps MAS grade (absolute grade, so
 # a subject with MAS 0 extends without a catch): its duration as a share of the extension, the delay of the extension
 # onset after the other joints' (share of the movement) and the trial-to-trial SD of that delay, (1 + grade) times.
 CATCH_HOLD_PER_MAS = 0.3
-CATCH_DELAY_PER_MAS = 0.15
+CATCH_DELAY_PER_MAS = 0.25
 CATCH_DELAY_SD = 0.03
+CATCH_DELAY_MAX = 0.45
+# A movement whose shoulder and trunk stop during a long catch ends there (10 % rule), before the elbow completes its
+# extension; the planned final elbow angle of a subject with stroke is raised by this much so that the angle at the
+# offset keeps Table 1's stroke means.
+CATCH_EXTENSION_ALLOWANCE_DEG = 14.0
 LATERAL_TARGET_CM = 25.0
 # Appendix A3.3: during SPe the forearm sensor moves only slightly; the calibration records a small effective range.
 SPE_RANGE_DEG = 12.0
@@ -349,7 +354,7 @@ def _style(subject: _Subject, z: pd.Series, mas_mean: float, fma_mean: float) ->
             girdle_elevation=float(5.0 + 2.0 * mas + 1.5 * z["girdle"]),
             rest_elbow=float(160.0 + 5.0 * z["rest_elbow"]),
             trial_sd={"time": 0.14, "elbow": 6.0, "trunk": 1.2, "swivel": 8.0},
-            n_corrections=1.2 + 0.8 * max(mas, 0.0) - 0.03 * fma,
+            n_corrections=1.2 + 1.2 * max(mas, 0.0),
             biceps_mas=grade,
         )
     trunk = CONTROL_TRUNK_CM + 0.6 * z["trunk"]
@@ -371,6 +376,8 @@ def _trial_plan(subject: _Subject, style: _SubjectStyle, target: str, short_hold
     group = subject.row["group"]
     sd = style.trial_sd
     elbow_f = TABLE1_ELBOW_FA_DEG[group][target] + style.elbow_offset + rng.normal(0.0, sd["elbow"])
+    if subject.stroke:
+        elbow_f += CATCH_EXTENSION_ALLOWANCE_DEG
     elbow_f = float(np.clip(elbow_f, 60.0, 172.0))
     trunk_cm = max(0.0, style.trunk_cm[target] + rng.normal(0.0, sd["trunk"]))
     lean = -1.0 if target == "FCL" else (1.0 if target == "FIL" else 0.0)
@@ -417,7 +424,7 @@ def _trial_plan(subject: _Subject, style: _SubjectStyle, target: str, short_hold
         grade = style.biceps_mas
         delay = CATCH_DELAY_PER_MAS * grade + rng.normal(0.0, CATCH_DELAY_SD * (1.0 + grade))
         hold = CATCH_HOLD_PER_MAS * grade * float(np.exp(rng.normal(0.0, 0.25)))
-        catch = (float(np.clip(delay, 0.0, 0.3)), float(rng.uniform(0.3, 0.6)), float(np.clip(hold, 0.0, 0.7)))
+        catch = (float(np.clip(delay, 0.0, CATCH_DELAY_MAX)), float(rng.uniform(0.3, 0.6)), float(np.clip(hold, 0.0, 0.7)))
     time_s = TABLE1_TIME_S[group][target] * style.time_factor * float(np.exp(rng.normal(0.0, sd["time"])))
     plan = ReachPlan(
         rest=rest, mid=mid, final=final, duration_s=time_s / 0.8,
@@ -448,22 +455,13 @@ def _true_angles(pose_right: ArmPose, q: dict[str, np.ndarray]) -> np.ndarray:
 def _simulate_trial(subject: _Subject, plan: ReachPlan, time_s: float):
     """Right-arm pose, joint coordinates, true (onset, split, offset) frames and the movement duration (s).
 
-    The duration is set so that the movement time measured by the 10 %-of-peak rule equals ``time_s``. If the
-    forearm speed dips to near that threshold inside the movement (where the rule would be ambiguous: a real
-    segmentation would be checked by hand there, thesis 3.3.3), the sub-movements are made to overlap more and the
-    corrective sub-movements smaller.
+    The duration is set so that the movement time measured by the 10 %-of-peak rule equals ``time_s``: the plan is
+    simulated once, and its duration scaled by the ratio of the requested to the measured movement time (the rule's
+    frames scale with the duration).
     """
-    for _ in range(8):
-        q = reach_trajectory(plan)
-        pose = forward_kinematics(subject.geometry, q)
-        m2 = speed(pose.positions[:, 1])
-        moving = np.flatnonzero(m2 > 0.03 * m2.max())
-        inner = m2[moving[0] : moving[-1] + 1]
-        dips = inner[1:-1][(inner[1:-1] < inner[:-2]) & (inner[1:-1] <= inner[2:])]
-        if not np.any(dips < 0.17 * m2.max()):
-            break
-        corrections = tuple((c, w, {k: 0.5 * a for k, a in amps.items()}) for c, w, amps in plan.corrections)
-        plan = replace(plan, reach_fraction=min(plan.reach_fraction + 0.04, 0.95), corrections=corrections)
+    q = reach_trajectory(plan)
+    pose = forward_kinematics(subject.geometry, q)
+    m2 = speed(pose.positions[:, 1])
     onset, _, offset = segment_true(m2, speed(pose.positions[:, 2]))
     fraction = (offset - onset) / FS_HZ / plan.duration_s
     duration = time_s / fraction

@@ -4,8 +4,8 @@ A trial is a rest period, the movement and a hold at the target. The movement ha
 sub-movements (thesis 3.3.3): the arm is raised (shoulder elevation with elbow flexion), then reaches forward (elbow
 extension, the rest of the shoulder motion and the trunk). Less smooth movements add corrective sub-movements that
 leave the start and end postures unchanged. A spastic elbow flexor (Biceps) resists its fast stretch: the elbow
-movements of a plan with an ``elbow_catch`` start late and the extension is interrupted by a "catch", a slowing of
-the elbow while the shoulder and trunk keep moving (see :func:`elbow_extension_progress`). The final shoulder posture
+movements of a plan with an ``elbow_catch`` lag the other joints' and the extension is interrupted by a "catch", a
+slowing of the elbow (see :func:`elbow_extension_progress`) that lengthens the extension. The final shoulder posture
 is found from the target's direction (see :func:`aim_shoulder`).
 """
 
@@ -62,9 +62,11 @@ class ReachPlan:
         and falling over ``width`` each (so it lasts from ``centre - width`` to ``centre + width``).
     elbow_catch : tuple of (delay, level, hold) or None
         Spastic catch of the elbow extension (see :func:`elbow_extension_progress`): the elbow's raising and reach
-        sub-movements start ``delay`` (fraction of ``duration_s``) after the other joints' (the raising one ends with
-        theirs), and the reach one slows down for ``hold`` (fraction of
-        its own duration) once it has covered ``level`` (0..1) of its range. None: the elbow moves with the others.
+        sub-movements lag the other joints' by ``delay`` (in units of the other joints' movement time), and the reach
+        one slows down for ``hold`` (fraction of its own duration) once it has covered ``level`` (0..1) of its range.
+        The catch lengthens the extension by ``1 / (1 - hold)`` rather than speeding up its moving parts, so the
+        elbow is never faster than in a plain extension and the elbow is the last joint to stop; ``duration_s`` spans
+        all joints. None: the elbow moves with the others.
     """
 
     rest: dict[str, float]
@@ -126,17 +128,22 @@ def reach_trajectory(plan: ReachPlan, *, duration_s: float | None = None) -> dic
         plan = replace(plan, duration_s=duration_s)
     t = np.arange(plan.n_frames) / FS_HZ
     tau = (t - plan.rest_s) / plan.duration_s
-    s1 = minimum_jerk(tau / plan.raise_fraction)
-    s2 = minimum_jerk((tau - (1.0 - plan.reach_fraction)) / plan.reach_fraction)
+    delay, level, hold = plan.elbow_catch if plan.elbow_catch is not None else (0.0, 0.5, 0.0)
+    # the movement spans the other joints' movement (length 1 in tau_others), the elbow's lag and the catch's extra
+    # extension time; a plan without a catch has span 1
+    span = 1.0 + delay + plan.reach_fraction * hold / (1.0 - hold)
+    tau_others = tau * span
+    s1 = minimum_jerk(tau_others / plan.raise_fraction)
+    s2 = minimum_jerk((tau_others - (1.0 - plan.reach_fraction)) / plan.reach_fraction)
     q = {}
     for k in JOINT_COORDINATES:
         q0, qm, qf = plan.rest.get(k, 0.0), plan.mid.get(k, 0.0), plan.final.get(k, 0.0)
         q[k] = q0 + (qm - q0) * s1 + (qf - qm) * s2
     if plan.elbow_catch is not None:
-        delay, level, hold = plan.elbow_catch
-        start = 1.0 - plan.reach_fraction + delay
-        s1_elbow = minimum_jerk((tau - delay) / (plan.raise_fraction - delay))
-        s2_elbow = elbow_extension_progress((tau - start) / (1.0 - start), level, hold)
+        tau_elbow = tau_others - delay
+        start = 1.0 - plan.reach_fraction
+        s1_elbow = minimum_jerk(tau_elbow / plan.raise_fraction)
+        s2_elbow = elbow_extension_progress((tau_elbow - start) / (span - delay - start), level, hold)
         q0, qm, qf = (plan.rest.get("elbow_extension", 0.0), plan.mid.get("elbow_extension", 0.0),
                       plan.final.get("elbow_extension", 0.0))
         q["elbow_extension"] = q0 + (qm - q0) * s1_elbow + (qf - qm) * s2_elbow

@@ -112,8 +112,9 @@ def test_dataset_table_errors_name_the_file(tmp_path):
 
 # ------------------------------------------------------------------------------------------- synthetic cohort
 # Subjects with every kind of name error of the cohort (S03 session, S12 case, C10 initials and two unrepairable
-# names) in both groups; calibration files are not needed here.
-COHORT_SUBJECTS = ["S03", "S12", "C10", "C13"]
+# names) in both groups, and S05 (Biceps MAS 2, the longest spastic catches, so the slowest movement ends);
+# calibration files are not needed here.
+COHORT_SUBJECTS = ["S03", "S05", "S12", "C10", "C13"]
 
 
 @pytest.fixture(scope="module")
