@@ -57,8 +57,10 @@ def cmd_reproduce(extra: list[str]) -> int:
 
 
 def cmd_test(extra: list[str]) -> int:
-    # conftest.py at the top level puts the notebook checks in quick mode and into a scratch folder
-    return run([str(PYTHON), "-m", "pytest", "tests", "notebooks", "--nbval-lax", "-p", "no:cacheprovider", *extra])
+    # conftest.py at the top level puts the notebook checks in quick mode and into a scratch folder;
+    # given test paths (tests/test_x.py, notebooks/NN_name.ipynb) run only those
+    paths = [] if any(Path(arg.split("::")[0]).exists() for arg in extra) else ["tests", "notebooks"]
+    return run([str(PYTHON), "-m", "pytest", *paths, "--nbval-lax", "-p", "no:cacheprovider", *extra])
 
 
 def cmd_lab(extra: list[str]) -> int:

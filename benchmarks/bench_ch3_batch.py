@@ -15,8 +15,15 @@ from pathlib import Path
 
 from data_synth.cohort import write_cohort
 from data_synth.ground_truth import read_trials
-from stgmm_lib import validation
-from stgmm_lib.pipeline import exclusion_summary, process_dataset, read_dataset_tables
+from stgmm_lib.stroke import (
+    exclusion_summary,
+    name_repair_check,
+    process_dataset,
+    read_dataset_tables,
+    read_name_truth,
+    segmentation_accuracy,
+    segmentation_errors,
+)
 
 
 def main() -> None:
@@ -51,10 +58,10 @@ def main() -> None:
         print("\nexclusions per group:")
         print(exclusion_summary(result, subjects).round(1).to_string())
         truth = read_trials(folder)
-        errors = validation.segmentation_errors(result.measures, truth)
+        errors = segmentation_errors(result.measures, truth)
         print("\nsegmentation against the ground truth (3-frame tolerance):")
-        print(validation.segmentation_accuracy(errors).round(2).to_string())
-        check = validation.name_repair_check(result.rename_plan, validation.read_name_truth(folder))
+        print(segmentation_accuracy(errors).round(2).to_string())
+        check = name_repair_check(result.rename_plan, read_name_truth(folder))
         erroneous = check[check["error"] != ""]
         print(
             "\nname errors:",

@@ -14,7 +14,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from stgmm_lib import ch3_analysis, ch3_kld
+from stgmm_lib.stroke import fit_ch3_models, floor_subjects, run_kld_analysis, subject_target_table, sweep_settings
+from stgmm_lib.workflow import load_ch3_tables
 
 
 def main() -> None:
@@ -24,22 +25,22 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true")
     args = parser.parse_args()
 
-    trajectories, measures, subjects = ch3_analysis.load_ch3_tables(None, args.out, quick=args.quick, progress=False)
-    settings = ch3_kld.sweep_settings(args.quick)
-    floor = ch3_kld.floor_subjects(trajectories, settings["floor_per_group"])
+    trajectories, measures, subjects = load_ch3_tables(None, args.out, quick=args.quick, progress=False)
+    settings = sweep_settings(args.quick)
+    floor = floor_subjects(trajectories, settings["floor_per_group"])
     rows = []
     for n_jobs in args.n_jobs:
         with tempfile.TemporaryDirectory() as cache:
             times = {}
             for label in ("cold", "warm"):
                 start = time.perf_counter()
-                run = ch3_kld.run_kld_analysis(trajectories, k_range=settings["k_range"],
+                run = run_kld_analysis(trajectories, k_range=settings["k_range"],
                                                mc_samples=settings["mc_samples"], floor_subjects=floor,
                                                n_jobs=n_jobs, cache_dir=cache, progress=False)
                 times[label] = (time.perf_counter() - start, run.n_fitted, run.n_cached)
         start = time.perf_counter()
-        table = ch3_analysis.subject_target_table(run.scores, measures, subjects)
-        ch3_analysis.fit_ch3_models(table)
+        table = subject_target_table(run.scores, measures, subjects)
+        fit_ch3_models(table)
         rows.append((n_jobs, times["cold"], times["warm"], time.perf_counter() - start))
 
     print(f"{'n_jobs':>6} | {'cold sweep (s)':>14} {'fitted':>7} | {'warm sweep (s)':>14} {'cached':>7} | "

@@ -24,10 +24,8 @@ import time
 import numpy as np
 from sklearn.mixture import GaussianMixture
 
-from stgmm_lib.divergence import kl
-from stgmm_lib.examples import reach_like_trials
-from stgmm_lib.gmr import regress
-from stgmm_lib.mixture import fit_gmm
+from data_synth.toy_trials import reach_like_trials
+from stgmm_lib import fit_gmm, kl, regress
 
 
 def timed(fn, repeats: int) -> tuple[float, object]:

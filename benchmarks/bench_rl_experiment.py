@@ -12,10 +12,9 @@ import argparse
 import tempfile
 import time
 
-from stgmm_lib.reference import load_thesis_rl_trials
-from stgmm_lib.rl import ExperimentSetup, run_experiment
-from stgmm_lib.rl.experiment import GOAL_ORDER
-from stgmm_lib.rl.skill import load_or_build_skill_model
+from stgmm_lib.rl import GOAL_ORDER, ExperimentSetup, run_experiment
+from stgmm_lib.thesis import load_thesis_rl_trials
+from stgmm_lib.workflow import load_or_build_skill_model
 
 QUICK = {"goals": ("B1", "A2"), "n_runs": 2}
 LIMITS_S = {"full": 600.0, "quick": 60.0}

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from data_synth.cohort import _ROW_FORMAT, RECORDING_COLUMNS, write_cohort
+from data_synth.cohort import RECORDING_COLUMNS, ROW_FORMAT, write_cohort
 
 
 def _time(fn, repeat: int = 20) -> float:
@@ -35,8 +35,8 @@ def main() -> None:
     data = np.random.default_rng(0).normal(size=(420, len(RECORDING_COLUMNS))) * 50
     header = ",".join(RECORDING_COLUMNS)
     writers = {
-        "numpy.savetxt (used)": lambda: np.savetxt(io.StringIO(), data, fmt=_ROW_FORMAT, header=header, comments=""),
-        "one format string": lambda: header + ((_ROW_FORMAT + "\n") * len(data)) % tuple(data.ravel()),
+        "numpy.savetxt (used)": lambda: np.savetxt(io.StringIO(), data, fmt=ROW_FORMAT, header=header, comments=""),
+        "one format string": lambda: header + ((ROW_FORMAT + "\n") * len(data)) % tuple(data.ravel()),
         "pandas.to_csv": lambda: pd.DataFrame(data, columns=list(RECORDING_COLUMNS)).to_csv(
             io.StringIO(), index=False, float_format="%.3f"),
     }

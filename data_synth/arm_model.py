@@ -21,7 +21,7 @@ Frames (right arm; a left arm is the mirror image in the subject's mid-sagittal 
 * hand = M1 axes: X along the hand pointing distally (wrist -> index MCP), Z dorsal, Y = Z x X (radial side).
 
 The sensor axes are aligned with the segment axes; this is the assumption under which the joint-angle definitions of
-Table A4.1 (``stgmm_lib.kinematics``) measure anatomical angles. The joint coordinates are defined so that these
+Table A4.1 (``stgmm_lib.stroke.kinematics``) measure anatomical angles. The joint coordinates are defined so that these
 definitions recover them exactly from noise-free sensor data (the ground truth of the synthetic cohort):
 
 * ``shoulder_flexion`` f and ``shoulder_abduction`` a (deg) set the distal humerus direction d in trunk axes through
@@ -50,6 +50,7 @@ __all__ = [
     "JOINT_COORDINATES",
     "SENSORS",
     "JOINT_CENTRES",
+    "REST_HUMERUS",
     "ArmGeometry",
     "ArmPose",
     "forward_kinematics",
@@ -86,7 +87,7 @@ JOINT_CENTRES: dict[str, tuple[str, str]] = {
 }
 """Joint centre -> (parent sensor, child sensor) between which it lies."""
 
-_REST_HUMERUS = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]])
+REST_HUMERUS = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]])
 """Humerus axes in trunk axes with the arm hanging: columns X (up), Y (back), Z (lateral)."""
 
 _MIRROR = np.diag([1.0, -1.0, 1.0])
@@ -263,7 +264,7 @@ def forward_kinematics(geometry: ArmGeometry, q: Mapping[str, np.ndarray | float
     shoulder = sc + _apply(R_girdle, np.asarray(g.shoulder_from_sc_cm))
 
     d = humerus_direction(c["shoulder_flexion"], c["shoulder_abduction"])
-    R_humerus = R_trunk @ swing_from_hanging(d) @ _REST_HUMERUS @ rot_x(c["shoulder_rotation"])
+    R_humerus = R_trunk @ swing_from_hanging(d) @ REST_HUMERUS @ rot_x(c["shoulder_rotation"])
     elbow = shoulder + _apply(R_humerus, np.array([-g.upper_arm_cm, 0.0, 0.0]))
     m3 = shoulder + _apply(R_humerus, np.array([-g.upper_arm_cm / 2.0, 0.0, g.m3_depth_cm]))
 

@@ -44,6 +44,7 @@ __all__ = [
     "CALIBRATION_MOVEMENTS",
     "N_STATIC_POSTURES",
     "RECORDING_COLUMNS",
+    "ROW_FORMAT",
     "TABLE1_TIME_S",
     "TABLE1_ELBOW_FA_DEG",
     "load_subject_table",
@@ -106,7 +107,7 @@ TABLE_GRASP_Z_CM = -2.0  # grasp height: 2 cm above the table top (z = 0, Z axis
 _TASK_FAILURES = ("hand collided with the table", "task not completed")
 _OTHER_EXCLUSIONS = ("did not wait after grasping the cone", "target misplaced")
 _SUBJECT_TABLE = Path(__file__).with_name("table_A1_1_subjects.csv")
-_ROW_FORMAT = "%.6f" + (",%.3f,%.3f,%.3f,%.2f,%.2f,%.2f" * len(SENSORS))
+ROW_FORMAT = "%.6f" + (",%.3f,%.3f,%.3f,%.2f,%.2f,%.2f" * len(SENSORS))
 
 
 # ------------------------------------------------------------------------------------------------------- subjects
@@ -235,7 +236,7 @@ def _write_table(path: Path, data: np.ndarray, file_format: str) -> None:
             sheet.append(row)
         book.save(path)
         return
-    np.savetxt(path, data, fmt=_ROW_FORMAT, header=",".join(RECORDING_COLUMNS), comments="")
+    np.savetxt(path, data, fmt=ROW_FORMAT, header=",".join(RECORDING_COLUMNS), comments="")
 
 
 def _drop_samples(rng: np.random.Generator, n: int, fraction: float) -> np.ndarray:
@@ -439,7 +440,7 @@ def _trial_plan(subject: _Subject, style: _SubjectStyle, target: str, short_hold
 
 
 def _true_angles(pose_right: ArmPose, q: dict[str, np.ndarray]) -> np.ndarray:
-    """Ground-truth angle table (N, 7) in ``stgmm_lib.kinematics.ANGLE_COLUMNS`` order, from the joint coordinates
+    """Ground-truth angle table (N, 7) in ``stgmm_lib.stroke.kinematics.ANGLE_COLUMNS`` order, from the joint coordinates
     and (plane angle, trunk displacement) the true right-arm segment frames."""
     R = pose_right.rotations
     normal = np.cross(R[:, 1, :, 0], R[:, 2, :, 0])

@@ -30,7 +30,6 @@ import numpy as np
 import pandas as pd
 from scipy.signal import butter, sosfiltfilt
 
-from stgmm_lib.examples import minimum_jerk
 from stgmm_lib.robot.demonstrations import (
     MOTOMAN_TO_RV2F_MM,
     Demonstration,
@@ -38,6 +37,7 @@ from stgmm_lib.robot.demonstrations import (
     prepare_demonstrations,
 )
 from stgmm_lib.robot.goals import LEARNING_GOALS
+from stgmm_lib.robot.trajectory import minimum_jerk
 
 __all__ = ["SAMPLE_RATE_HZ", "generate_phantom_demonstrations", "write_synthetic_demonstrations"]
 

@@ -7,7 +7,7 @@ Files (written by :func:`data_synth.cohort.write_cohort`)::
                                      noise-free 10 %-of-peak rule), movement_time_s, final angles at the offset,
                                      faulty_fraction, damaged, experimenter_excluded, n_corrections, endpoint_error_cm
     ground_truth/angles/<subject_id>.npz   per trial (key = canonical base name): (N, 8) float32 array
-                                     time_s + stgmm_lib.kinematics.ANGLE_COLUMNS, true values
+                                     time_s + stgmm_lib.stroke.kinematics.ANGLE_COLUMNS, true values
     ground_truth/file_names.csv      disk_file (on disk), file (correct base name), subject_id, error, repairable
                                      for every mis-named file
     ground_truth/joint_centres.csv   per subject and joint: parent, child, l_x.. (parent frame), c_x.. (child frame), cm
@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from stgmm_lib.kinematics import ANGLE_COLUMNS
+from stgmm_lib.stroke.kinematics import ANGLE_COLUMNS
 
 __all__ = ["ANGLE_TRUTH_COLUMNS", "truth_dir", "read_trials", "true_angles", "angle_errors"]
 
@@ -63,7 +63,7 @@ def true_angles(dataset_dir: str | os.PathLike, subject_id: str, file: str) -> p
 
 
 def angle_errors(dataset_dir: str | os.PathLike, *, trials_per_subject: int | None = None) -> pd.DataFrame:
-    """RMS difference between :func:`stgmm_lib.kinematics.joint_angles` of the recorded files and the true angles.
+    """RMS difference between :func:`stgmm_lib.stroke.kinematics.joint_angles` of the recorded files and the true angles.
 
     Damaged files are skipped; dropped samples and undefined plane angles are left out of the RMS.
 
@@ -79,8 +79,8 @@ def angle_errors(dataset_dir: str | os.PathLike, *, trials_per_subject: int | No
     pandas.DataFrame
         One row per trial: ``subject_id, group, file`` and the RMS error of each angle column (deg; cm for the trunk).
     """
-    from stgmm_lib.kinematics import ANGLE_COLUMNS, joint_angles
-    from stgmm_lib.recordings import load_recording
+    from stgmm_lib.stroke.kinematics import ANGLE_COLUMNS, joint_angles
+    from stgmm_lib.stroke.recordings import load_recording
 
     folder = Path(dataset_dir)
     trials = read_trials(folder)

@@ -16,16 +16,17 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.signal import find_peaks
 
+from stgmm_lib.robot.trajectory import minimum_jerk
+
 from .arm_model import (
     JOINT_COORDINATES,
+    REST_HUMERUS,
     ArmGeometry,
-    _REST_HUMERUS,
     forward_kinematics,
     swing_from_hanging,
 )
 
 __all__ = [
-    "minimum_jerk",
     "ReachPlan",
     "aim_shoulder",
     "elbow_extension_progress",
@@ -35,12 +36,6 @@ __all__ = [
 ]
 
 FS_HZ = 120.0
-
-
-def minimum_jerk(s: np.ndarray) -> np.ndarray:
-    """Minimum-jerk progress ``10 s^3 - 15 s^4 + 6 s^5`` with ``s`` clipped to [0, 1]."""
-    s = np.clip(s, 0.0, 1.0)
-    return s**3 * (10.0 - 15.0 * s + 6.0 * s**2)
 
 
 @dataclass(frozen=True)
@@ -196,9 +191,9 @@ def aim_shoulder(
     to_target = np.asarray(target_cm, dtype=float) - pose.centres["shoulder"]
     distance = np.linalg.norm(to_target, axis=1)
     u = np.einsum("nji,nj->ni", R_trunk, to_target) / distance[:, None]  # trunk axes
-    v_trunk = np.einsum("ij,nj->ni", _REST_HUMERUS, v) / reach[:, None]  # with the arm hanging
+    v_trunk = np.einsum("ij,nj->ni", REST_HUMERUS, v) / reach[:, None]  # with the arm hanging
     R0 = _align(v_trunk, u)
-    d0 = np.einsum("nij,j->ni", R0 @ _REST_HUMERUS, np.array([-1.0, 0.0, 0.0]))
+    d0 = np.einsum("nij,j->ni", R0 @ REST_HUMERUS, np.array([-1.0, 0.0, 0.0]))
     down = np.broadcast_to([0.0, 0.0, 1.0], (m, 3))
     w0 = _unit(down - np.sum(down * u, 1, keepdims=True) * u)
     lateral = np.broadcast_to([0.0, 1.0, 0.0], (m, 3))
@@ -208,13 +203,13 @@ def aim_shoulder(
     w = np.cos(psi)[:, None] * w0 + np.sin(psi)[:, None] * wl
     d0p = d0 - np.sum(d0 * u, 1, keepdims=True) * u
     delta = np.arctan2(np.sum(np.cross(d0p, w) * u, 1), np.sum(d0p * w, 1))
-    R_sh = _axis_angle(u, delta) @ R0 @ _REST_HUMERUS
+    R_sh = _axis_angle(u, delta) @ R0 @ REST_HUMERUS
     d = -R_sh[:, :, 0]
     if np.any(d[:, 2] <= 0.05):
         raise ValueError("target direction would lift the upper arm above the shoulder's horizontal plane")
     flexion = np.degrees(np.arctan2(d[:, 0], d[:, 2]))
     abduction = np.degrees(np.arctan2(d[:, 1], d[:, 2]))
-    twist = _REST_HUMERUS.T @ np.transpose(swing_from_hanging(d), (0, 2, 1)) @ R_sh  # = Rx(rotation)
+    twist = REST_HUMERUS.T @ np.transpose(swing_from_hanging(d), (0, 2, 1)) @ R_sh  # = Rx(rotation)
     rotation = np.degrees(np.arctan2(twist[:, 2, 1], twist[:, 1, 1]))
     return {
         "shoulder_flexion": flexion,

@@ -44,13 +44,10 @@ from scipy.stats import multivariate_normal
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.mixture import GaussianMixture
 
-from stgmm_lib.divergence import kl, kl_montecarlo, symmetric_kl
-from stgmm_lib.errata import gaussian_integral_on_grid, gmr_printed_forms
-from stgmm_lib.examples import reach_like_trials
-from stgmm_lib.gmr import regress
-from stgmm_lib.mixture import GMM, em_full, fit_gmm, kmeans_init
+from data_synth.toy_trials import reach_like_trials
+from stgmm_lib import GMM, draw_gmm_ellipses, em_full, fit_gmm, kl, kl_montecarlo, kmeans_init, regress, symmetric_kl
 from stgmm_lib.notebook import setup_notebook
-from stgmm_lib.plotting import draw_gmm_ellipses
+from stgmm_lib.thesis import gaussian_integral_on_grid, gmr_printed_forms
 
 ctx = setup_notebook("01_gmm_gmr_kld", out_dir=out_dir, quick=quick, seed=seed, data_dir=data_dir)
 mc_samples = 20_000 if ctx.quick else 200_000
@@ -74,7 +71,7 @@ print(f"{X.shape[0]} samples from {n_trials} trials; columns: normalised time [0
 # The thesis prints the component density as
 # $g(x) = \frac{1}{(2\pi)^{N+1/2}\sqrt{|\Sigma|}}\exp\{\dots\}$ for $N+1$ dimensions. The normaliser of a
 # $D$-dimensional Gaussian is $(2\pi)^{D/2}$, i.e. $(2\pi)^{(N+1)/2}$. With the printed exponent the density
-# does not integrate to one (grid quadrature, `stgmm_lib.errata.gaussian_integral_on_grid`):
+# does not integrate to one (grid quadrature, `stgmm_lib.thesis.errata.gaussian_integral_on_grid`):
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -249,7 +246,7 @@ ctx.save_figure(fig, "figure_gmr_bands", caption="GMR mean with ±2 SD bands fro
 plt.show()
 
 # %% [markdown]
-# The numbers behind the figure, one erratum at a time. `stgmm_lib.errata.gmr_printed_forms` is GMR for one
+# The numbers behind the figure, one erratum at a time. `stgmm_lib.thesis.errata.gmr_printed_forms` is GMR for one
 # input and one output written out with switches for the printed forms; with every switch on "correct" it
 # equals the library's `regress`. For each variant: how well the mean follows the samples, how far it is from the correct mean, the
 # average band width, and the share of samples inside the ±2 SD band (a calibrated Gaussian band holds about

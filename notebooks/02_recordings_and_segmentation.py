@@ -44,11 +44,26 @@ import numpy as np
 import pandas as pd
 from scipy import signal
 
-from stgmm_lib import pipeline, validation
 from stgmm_lib.notebook import setup_notebook
-from stgmm_lib.recordings import apply_rename_plan, load_recording
-from stgmm_lib.report import load_reference
-from stgmm_lib.signals import CUTOFF_HZ, design_cutoff_hz, fill_dropped, segment_reach, zero_phase_gain
+from stgmm_lib.stroke import (
+    CUTOFF_HZ,
+    QUICK_SUBJECTS,
+    apply_rename_plan,
+    design_cutoff_hz,
+    exclusion_summary,
+    fill_dropped,
+    load_recording,
+    name_repair_check,
+    reach_speeds,
+    read_dataset_tables,
+    read_name_truth,
+    segment_reach,
+    segmentation_accuracy,
+    segmentation_errors,
+    zero_phase_gain,
+)
+from stgmm_lib.thesis import load_reference
+from stgmm_lib.workflow import load_or_process, synthetic_dataset
 
 ctx = setup_notebook("02_recordings_and_segmentation", out_dir=out_dir, quick=quick, seed=seed, data_dir=data_dir)
 pd.set_option("display.width", 140)
@@ -56,31 +71,31 @@ pd.set_option("display.width", 140)
 # %% [markdown]
 # ## 1. The dataset
 #
-# In quick mode the synthetic cohort holds only `pipeline.QUICK_SUBJECTS` (4 subjects with stroke, 4 controls).
+# In quick mode the synthetic cohort holds only `QUICK_SUBJECTS` (4 subjects with stroke, 4 controls).
 # The batch result is cached in `out_dir/data/` and reused by the later notebooks.
 
 # %%
 if ctx.data_dir is None:
-    dataset = pipeline.synthetic_dataset(
+    dataset = synthetic_dataset(
         ctx.out_dir,
         seed=ctx.seed,
-        subjects=list(pipeline.QUICK_SUBJECTS) if ctx.quick else None,
+        subjects=list(QUICK_SUBJECTS) if ctx.quick else None,
         progress=not ctx.quick,
     )
     data_source = "synthetic"
 else:
     dataset = ctx.data_dir
     data_source = "user"
-result = pipeline.load_or_process(
+result = load_or_process(
     ctx.data_dir, ctx.out_dir, n_points=n_points, n_jobs=n_jobs, seed=ctx.seed, quick=ctx.quick, progress=not ctx.quick
 )
-subjects, trials = pipeline.read_dataset_tables(dataset)
+subjects, trials = read_dataset_tables(dataset)
 synthetic = (dataset / "ground_truth").is_dir()  # only synthetic datasets carry their ground truth
 if synthetic:
     from data_synth.ground_truth import read_trials
 
     truth = read_trials(dataset).assign(file=lambda t: t["file"].str.replace(r"\.(csv|xlsx)$", "", regex=True))
-    name_truth = validation.read_name_truth(dataset)
+    name_truth = read_name_truth(dataset)
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -129,7 +144,7 @@ bad.head(12)
 # %%
 # NBVAL_CHECK_OUTPUT
 if synthetic:
-    check = validation.name_repair_check(plan, name_truth)
+    check = name_repair_check(plan, name_truth)
     erroneous = check[check["error"] != ""]
     print(f"files with a name error: {len(erroneous)}")
     print(
@@ -154,7 +169,7 @@ if synthetic:
 
 # %%
 # NBVAL_CHECK_OUTPUT
-exclusions = pipeline.exclusion_summary(result, subjects)
+exclusions = exclusion_summary(result, subjects)
 reference = load_reference()
 reference = reference[reference["table_id"] == "table_exclusions"]
 for column in ("discarded_pct", "task_failure_pct"):
@@ -183,7 +198,7 @@ for stage, part in skipped.groupby("stage"):
 #
 # A 2nd-order Butterworth applied forward and backward (`scipy.signal.sosfiltfilt`) has the squared magnitude of the
 # single pass, so designed at 6 Hz it would be -3 dB at only 4.8 Hz. The kit designs it at a corrected cutoff so
-# that the zero-phase response is -3 dB at exactly 6 Hz (derivation in `stgmm_lib.signals`).
+# that the zero-phase response is -3 dB at exactly 6 Hz (derivation in `stgmm_lib.stroke.signals`).
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -209,8 +224,8 @@ def example_recording(file_stem):
 
 first = examples.iloc[-1]
 rec = example_recording(first["file"])
-raw_speed = pipeline.reach_speeds(rec, cutoff_hz=None)[:, 0]
-smooth_speed = pipeline.reach_speeds(rec)[:, 0]
+raw_speed = reach_speeds(rec, cutoff_hz=None)[:, 0]
+smooth_speed = reach_speeds(rec)[:, 0]
 
 fig, axes = plt.subplots(1, 2, figsize=(12, 4))
 ax = axes[0]
@@ -251,7 +266,7 @@ truth_by_file = truth.set_index("file") if synthetic else None
 fig, axes = plt.subplots(2, 2, figsize=(12, 7), sharey=False)
 for ax, (_, row) in zip(axes.ravel(), examples.iterrows()):
     rec = example_recording(row["file"])
-    speeds = pipeline.reach_speeds(rec)
+    speeds = reach_speeds(rec)
     seg = segment_reach(speeds[:, 0], speeds[:, 1])
     t = rec.time - rec.time[0]
     ax.plot(t, speeds[:, 0], color="C0", label="M2 (forearm)")
@@ -283,8 +298,8 @@ plt.show()
 # %%
 # NBVAL_CHECK_OUTPUT
 if synthetic:
-    errors = validation.segmentation_errors(result.measures, truth)
-    accuracy = validation.segmentation_accuracy(errors, tolerance_frames=3)
+    errors = segmentation_errors(result.measures, truth)
+    accuracy = segmentation_accuracy(errors, tolerance_frames=3)
     ctx.save_table(
         accuracy.round(2),
         "table_segmentation_accuracy",

@@ -14,10 +14,10 @@
 # # 03 - Joint angles and joint centres (thesis 3.4, Appendices A3-A4)
 #
 # Each G4 sensor gives a position (cm) and an orientation (azimuth, elevation, roll); eq. 3.2 turns the orientation
-# into a rotation matrix whose columns are the sensor axes. From the sensor axes, `stgmm_lib.kinematics.joint_angles`
+# into a rotation matrix whose columns are the sensor axes. From the sensor axes, `stgmm_lib.stroke.kinematics.joint_angles`
 # computes the angles of Table A4.1 (shoulder flexion = the chapter-3 SE, shoulder abduction = SA, elbow
 # extension = EE with 180 deg = straight arm, wrist flexion and abduction, the plane angle) and the forward trunk
-# displacement. `stgmm_lib.joint_centers` estimates the wrist, elbow and shoulder centres from the calibration
+# displacement. `stgmm_lib.stroke.joint_centers` estimates the wrist, elbow and shoulder centres from the calibration
 # movements by the least-squares method of O'Brien et al. (1999) and reproduces the layout of Table A3.1.
 #
 # With `data_dir = None` the notebook uses the synthetic cohort under `out_dir/data/synthetic_cohort/` (written by
@@ -39,20 +39,28 @@ import numpy as np
 import pandas as pd
 
 from data_synth.cohort import write_cohort
-from stgmm_lib import pipeline
-from stgmm_lib.joint_centers import (
-    JOINTS,
+from stgmm_lib.notebook import setup_notebook
+from stgmm_lib.stroke import (
+    ANGLE_COLUMNS,
+    CENTRE_SENSORS,
+    QUICK_SUBJECTS,
     calibrate_joint_centres,
     centre_positions,
+    fill_dropped,
+    grnn_resample,
+    joint_angles,
+    load_recording,
+    lowpass,
+    plot_sensor_frames,
+    reach_speeds,
+    read_dataset_tables,
+    scale_to_unit,
+    segment_reach,
     sensor_poses,
     static_posture_errors,
     table_a3_1,
 )
-from stgmm_lib.kinematics import ANGLE_COLUMNS, joint_angles
-from stgmm_lib.kinematics_plots import plot_sensor_frames
-from stgmm_lib.notebook import setup_notebook
-from stgmm_lib.recordings import load_recording
-from stgmm_lib.signals import fill_dropped, grnn_resample, lowpass, scale_to_unit, segment_reach
+from stgmm_lib.workflow import load_or_process, synthetic_dataset
 
 ctx = setup_notebook("03_joint_angles_and_centres", out_dir=out_dir, quick=quick, seed=seed, data_dir=data_dir)
 pd.set_option("display.width", 140)
@@ -60,15 +68,15 @@ if ctx.quick:
     angle_trials_per_subject = min(angle_trials_per_subject, 3)
 
 if ctx.data_dir is None:
-    dataset = pipeline.synthetic_dataset(
-        ctx.out_dir, seed=ctx.seed, subjects=list(pipeline.QUICK_SUBJECTS) if ctx.quick else None
+    dataset = synthetic_dataset(
+        ctx.out_dir, seed=ctx.seed, subjects=list(QUICK_SUBJECTS) if ctx.quick else None
     )
     data_source = "synthetic"
 else:
     dataset = ctx.data_dir
     data_source = "user"
 synthetic = (dataset / "ground_truth").is_dir()  # only synthetic datasets carry their ground truth
-subjects, trials = pipeline.read_dataset_tables(dataset)
+subjects, trials = read_dataset_tables(dataset)
 if synthetic:
     from data_synth.ground_truth import angle_errors, read_trials, true_angles
 
@@ -102,7 +110,7 @@ def example_file(group: str) -> tuple[pd.Series, object, object]:
     for row in trials[trials["subject_id"].isin(ids) & ~trials["experimenter_excluded"]].itertuples():
         try:
             rec = fill_dropped(load_recording(recording_path(row.file)))
-            seg = segment_reach(*pipeline.reach_speeds(rec).T)
+            seg = segment_reach(*reach_speeds(rec).T)
         except ValueError:
             continue
         if rec.dropped.mean() == 0:
@@ -213,11 +221,11 @@ if synthetic:
 
 # %%
 fig, ax = plt.subplots(figsize=(10, 3.5))
-for joint, marker in zip(JOINTS, "os^"):
+for joint, marker in zip(CENTRE_SENSORS, "os^"):
     ys = {"C": [], "L": []}
     for i in range(1, 37):
         rec = load_recording(cal_dir / f"static_{i:02d}.csv")
-        parent, child = JOINTS[joint]
+        parent, child = CENTRE_SENSORS[joint]
         from_c, from_l = centre_positions(results[joint], *sensor_poses(rec, parent), *sensor_poses(rec, child))
         ys["C"].append(np.nanmean(from_c[:, 1]))
         ys["L"].append(np.nanmean(from_l[:, 1]))
@@ -287,7 +295,7 @@ plt.show()
 # movement time per target (Figure 6):
 
 # %%
-batch = pipeline.load_or_process(ctx.data_dir, ctx.out_dir, n_points=n_points, seed=ctx.seed, quick=ctx.quick)
+batch = load_or_process(ctx.data_dir, ctx.out_dir, n_points=n_points, seed=ctx.seed, quick=ctx.quick)
 traj = batch.trajectories
 ee = traj[traj["joint"] == "EE"]
 examples = [control_row["subject_id"], stroke_row["subject_id"]]

@@ -25,7 +25,7 @@
 #
 # The fits run in parallel with joblib (`n_jobs`, all cores by default) and are cached in `out_dir/cache/`, keyed by
 # the data and the settings: a re-run refits nothing. On a Dask cluster the same code runs under
-# `joblib.parallel_config(backend="dask")` (see `stgmm_lib.subject_models`).
+# `joblib.parallel_config(backend="dask")` (see `stgmm_lib.stroke.subject_models`).
 #
 # Inputs: the trajectories of notebook 02 (`out_dir/data/ch3_trajectories.csv.gz`), computed here when missing.
 # Output for notebook 05: `out_dir/data/ch3_kld_scores.csv`.
@@ -43,13 +43,23 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from stgmm_lib import ch3_figures, ch3_kld
-from stgmm_lib.ch3_analysis import load_ch3_tables
 from stgmm_lib.notebook import setup_notebook
+from stgmm_lib.stroke import (
+    floor_subjects,
+    plot_approximation,
+    plot_bic_curves,
+    plot_gmm_example,
+    plot_kl_matrix,
+    plot_kld_by_target,
+    plot_trajectories,
+    run_kld_analysis,
+    sweep_settings,
+)
+from stgmm_lib.workflow import load_ch3_tables
 
 ctx = setup_notebook("04_stgmm_and_kld", out_dir=out_dir, quick=quick, seed=seed, data_dir=data_dir)
 data_source = "synthetic" if ctx.data_dir is None else "user"
-settings = ch3_kld.sweep_settings(ctx.quick)
+settings = sweep_settings(ctx.quick)
 
 # %% [markdown]
 # ## 1. The trajectories
@@ -74,13 +84,13 @@ print("joints:", sorted(trajectories["joint"].unique()), "| targets:", sorted(tr
 # stroke need more components (thesis 3.7), because their trials are more variable and less smooth.
 
 # %%
-run = ch3_kld.run_kld_analysis(
+run = run_kld_analysis(
     trajectories,
     k_range=settings["k_range"],
     method=kl_method,
     random_state=ctx.seed,
     mc_samples=settings["mc_samples"],
-    floor_subjects=ch3_kld.floor_subjects(trajectories, settings["floor_per_group"]),
+    floor_subjects=floor_subjects(trajectories, settings["floor_per_group"]),
     n_jobs=n_jobs,
     cache_dir=ctx.out_dir / "cache" / "subject_models",
 )
@@ -94,7 +104,7 @@ print("mean selected K per group and joint:")
 print(summary.pivot_table(index="group", columns="joint", values="k", aggfunc="mean").round(1))
 
 # %%
-fig = ch3_figures.plot_bic_curves(run.models, joint="EE")
+fig = plot_bic_curves(run.models, joint="EE")
 ctx.save_figure(fig, "figure_bic_curves", caption="BIC against K of every EE model, and the selected K of all models")
 plt.show()
 
@@ -111,16 +121,16 @@ control_id = sorted(groups[groups == "control"].index)[0]
 stroke_ids = sorted(groups[groups == "stroke"].index)
 mas = subjects.set_index("subject_id")["mas_biceps"].reindex(stroke_ids).astype(str)
 stroke_id = max(stroke_ids, key=lambda s: ({"0": 0, "1": 1, "1+": 1.5, "2": 2}.get(mas[s], 0), s))
-fig = ch3_figures.plot_trajectories(trajectories, {"control": control_id, "stroke": stroke_id}, joint="EE")
+fig = plot_trajectories(trajectories, {"control": control_id, "stroke": stroke_id}, joint="EE")
 ctx.save_figure(fig, "figure_6", caption="Elbow extension by time per target, a control subject (top) and a subject with stroke (bottom)")
 plt.show()
 
 # %%
 example_target = "FC" if "FC" in set(trajectories["target"]) else sorted(trajectories["target"].unique())[0]
-fig = ch3_figures.plot_gmm_example(run.models.get(stroke_id, "EE", example_target), trajectories)
+fig = plot_gmm_example(run.models.get(stroke_id, "EE", example_target), trajectories)
 ctx.save_figure(fig, "figure_7", caption="Elbow extension GMM example for a subject with stroke (scaled angle, adapted duration)")
 plt.show()
-fig = ch3_figures.plot_gmm_example(run.models.get(control_id, "EE", example_target), trajectories)
+fig = plot_gmm_example(run.models.get(control_id, "EE", example_target), trajectories)
 ctx.save_figure(fig, "figure_8", caption="Elbow extension GMM example for a control subject (scaled angle, adapted duration)")
 plt.show()
 
@@ -131,7 +141,7 @@ plt.show()
 # subject's its minimum over all controls (circles).
 
 # %%
-fig = ch3_figures.plot_kl_matrix(run.matrices[("EE", example_target)], groups.to_dict(),
+fig = plot_kl_matrix(run.matrices[("EE", example_target)], groups.to_dict(),
                                  title=f"EE, target {example_target}: symmetric KLD")
 ctx.save_figure(fig, "figure_kl_matrix_ee", caption=f"Symmetric KLD between subjects' EE models, target {example_target}")
 plt.show()
@@ -144,7 +154,7 @@ print(scores.pivot_table(index=["joint", "group"], columns="target", values="kld
       [[t for t in ("NC", "FC", "FCL", "FIL") if t in set(scores["target"])]].round(1))
 
 # %%
-fig = ch3_figures.plot_kld_by_target(scores)
+fig = plot_kld_by_target(scores)
 ctx.save_figure(fig, "figure_5", caption="KLD for EE, SA, SE per target for control subjects and subjects with stroke")
 plt.show()
 
@@ -172,7 +182,7 @@ ctx.save_table(error_table, "table_kld_error_sources", data_source=data_source,
 print(error_table.round(2))
 
 # %%
-fig = ch3_figures.plot_approximation(scores, run.floor)
+fig = plot_approximation(scores, run.floor)
 ctx.save_figure(fig, "figure_kld_error_sources", caption="Variational vs Monte Carlo score values; scores beside the split-half noise floor")
 plt.show()
 

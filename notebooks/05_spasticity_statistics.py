@@ -36,9 +36,25 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from stgmm_lib import ch3_analysis as ch3
-from stgmm_lib import ch3_figures, ch3_kld
 from stgmm_lib.notebook import setup_notebook
+from stgmm_lib.stroke import (
+    TARGET_NAMES,
+    TARGETS,
+    anova_table,
+    findings,
+    fit_ch3_models,
+    plot_mas_fma,
+    plot_measures,
+    run_kld_analysis,
+    subject_target_table,
+    sweep_settings,
+    table_1,
+    table_a5_1,
+    table_a5_2,
+    table_a6_1,
+    table_a6_2,
+)
+from stgmm_lib.workflow import load_ch3_tables
 
 ctx = setup_notebook("05_spasticity_statistics", out_dir=out_dir, quick=quick, seed=seed, data_dir=data_dir)
 data_source = "synthetic" if ctx.data_dir is None else "user"
@@ -52,17 +68,17 @@ pd.set_option("display.max_columns", 20)
 # computed here with the same settings (and the same model cache).
 
 # %%
-trajectories, measures, subjects = ch3.load_ch3_tables(ctx.data_dir, ctx.out_dir, seed=ctx.seed, quick=ctx.quick)
+trajectories, measures, subjects = load_ch3_tables(ctx.data_dir, ctx.out_dir, seed=ctx.seed, quick=ctx.quick)
 scores_file = ctx.data_out / "ch3_kld_scores.csv"
 scores = pd.read_csv(scores_file) if scores_file.is_file() else None
 if scores is None or set(scores["subject"].astype(str)) != set(trajectories["subject"]):
-    settings = ch3_kld.sweep_settings(ctx.quick)
-    run = ch3_kld.run_kld_analysis(trajectories, k_range=settings["k_range"], random_state=ctx.seed,
+    settings = sweep_settings(ctx.quick)
+    run = run_kld_analysis(trajectories, k_range=settings["k_range"], random_state=ctx.seed,
                                    mc_samples=settings["mc_samples"], n_jobs=n_jobs,
                                    cache_dir=ctx.out_dir / "cache" / "subject_models")
     scores = run.scores
     scores.to_csv(scores_file, index=False)
-table = ch3.subject_target_table(scores, measures, subjects)
+table = subject_target_table(scores, measures, subjects)
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -74,9 +90,9 @@ print("KLD scores per joint:", scores["joint"].value_counts().sort_index().to_di
 
 # %%
 # NBVAL_CHECK_OUTPUT
-models = ch3.fit_ch3_models(table)
+models = fit_ch3_models(table)
 print("models that could not be fitted:", models.failed or "none")
-anova = ch3.anova_table(models)
+anova = anova_table(models)
 ctx.save_table(anova, "table_ch3_anova", data_source=data_source,
                caption="Type III F tests (Satterthwaite df) of every chapter-3 mixed model")
 print(anova[["num_df", "den_df", "F", "p", "sig"]].round({"den_df": 1, "F": 2, "p": 4}).to_string())
@@ -91,10 +107,10 @@ print(anova[["num_df", "den_df", "F", "p", "sig"]].round({"den_df": 1, "F": 2, "
 
 # %%
 # NBVAL_CHECK_OUTPUT
-t1 = ch3.table_1(table, models)
+t1 = table_1(table, models)
 ctx.save_table(t1, "table_1", data_source=data_source, caption="Mean estimates per target and group: mean (SD) over subjects")
-shown = pd.DataFrame({ch3.TARGET_NAMES[t]: t1[f"{ch3.TARGET_NAMES[t]} mean"].map("{:.2f}".format) + " ("
-                      + t1[f"{ch3.TARGET_NAMES[t]} SD"].map("{:.2f}".format) + ")" for t in ch3.TARGETS})
+shown = pd.DataFrame({TARGET_NAMES[t]: t1[f"{TARGET_NAMES[t]} mean"].map("{:.2f}".format) + " ("
+                      + t1[f"{TARGET_NAMES[t]} SD"].map("{:.2f}".format) + ")" for t in TARGETS})
 shown["group effect"] = t1["group sig"]
 print(shown.to_string())
 
@@ -102,7 +118,7 @@ print(shown.to_string())
 # ## 4. KLD and the clinical scores (Figure 9, section 3.7.1)
 
 # %%
-fig = ch3_figures.plot_mas_fma(table)
+fig = plot_mas_fma(table)
 ctx.save_figure(fig, "figure_9", caption="Biceps MAS (A) and FMA score (B) versus elbow extension KLD")
 plt.show()
 
@@ -136,13 +152,13 @@ else:
 # ## 5. Movement per target (Figure 10, section 3.7.2) and the appendix tables
 
 # %%
-fig = ch3_figures.plot_measures(models)
+fig = plot_measures(models)
 ctx.save_figure(fig, "figure_10", caption="Mean estimates (95 % CI) for the final angle and time per target for each group")
 plt.show()
 
 # %%
 # NBVAL_CHECK_OUTPUT
-a51, a52 = ch3.table_a5_1(models), ch3.table_a5_2(models)
+a51, a52 = table_a5_1(models), table_a5_2(models)
 ctx.save_table(a51, "table_a5_1", data_source=data_source,
                caption="KLD and final angle estimates of the stroke group at the centre targets, NC vs FC (Holm)")
 ctx.save_table(a52, "table_a5_2", data_source=data_source,
@@ -152,7 +168,7 @@ print(a52.round(2).to_string())
 
 # %%
 # NBVAL_CHECK_OUTPUT
-a61, a62 = ch3.table_a6_1(models), ch3.table_a6_2(models)
+a61, a62 = table_a6_1(models), table_a6_2(models)
 ctx.save_table(a61, "table_a6_1", data_source=data_source,
                caption="Stroke-group KLD estimates at the far targets: FCL and FIL vs FC, FCL - FIL (Holm)")
 ctx.save_table(a62, "table_a6_2", data_source=data_source,
@@ -168,7 +184,7 @@ print(a62.round(2).to_string())
 
 # %%
 # NBVAL_CHECK_OUTPUT
-found = ch3.findings(table, models)
+found = findings(table, models)
 ctx.save_table(found, "table_ch3_findings", data_source=data_source,
                caption="Findings of thesis 3.7 and whether the regenerated data show them")
 ctx.note("## Findings of thesis 3.7 on these data\n" + found.to_markdown())

@@ -39,19 +39,39 @@ import numpy as np
 import pandas as pd
 
 from data_synth.demonstrations import write_synthetic_demonstrations
-from stgmm_lib import latent, latent_plots
 from stgmm_lib.notebook import setup_notebook
-from stgmm_lib.reference import load_thesis_b9
-from stgmm_lib.report import load_reference
-from stgmm_lib.robot import LEARNING_GOALS, RV2F
-from stgmm_lib.robot.demonstrations import load_demonstrations, load_learning_set, prepare_demonstrations
-from stgmm_lib.robot.goals import goals_table
-from stgmm_lib.robot.kinematics import JOINT_OFFSETS_DEG, JOINT_SIGNS
-from stgmm_lib.robot.simulate import execute_trajectory, render_image
+from stgmm_lib.robot import (
+    JOINT_OFFSETS_DEG,
+    JOINT_SIGNS,
+    LEARNING_GOALS,
+    RV2F,
+    execute_trajectory,
+    goals_table,
+    load_demonstrations,
+    load_learning_set,
+    prepare_demonstrations,
+    render_image,
+)
+from stgmm_lib.skill import (
+    SKILL_MODEL_FILE,
+    build_skill_model,
+    figure_gmr,
+    figure_joint_gmm,
+    figure_latent_data,
+    figure_latent_gmm,
+    figure_variance_extracted,
+    magnitude_of_contribution,
+    non_principal_joints,
+    skill_model_settings,
+    table_2,
+    table_b9_1,
+    table_b9_2,
+)
+from stgmm_lib.thesis import load_reference, load_thesis_b9
 
 ctx = setup_notebook("06_robot_skill_model", out_dir=out_dir, quick=quick, seed=seed, data_dir=data_dir)
-n_points = 100 if ctx.quick else 200  # samples per demonstration after time alignment
-k_range = range(2, 16) if ctx.quick else range(2, 31)  # thesis: K between 2 and 30
+settings = skill_model_settings(ctx.quick)  # the recipe notebook 07 rebuilds when this notebook has not run
+n_points, k_range = settings.n_points, settings.k_range  # samples per demonstration; K (thesis: 2 to 30)
 robot = RV2F()
 
 # %% [markdown]
@@ -139,38 +159,38 @@ plt.show()
 # ## PCA, Varimax and the Magnitude of Contribution
 
 # %%
-model = latent.build_skill_model([(d.time_s, d.q_deg) for d in demos], n_points=n_points, k_range=k_range,
+model = build_skill_model([(d.time_s, d.q_deg) for d in demos], n_points=n_points, k_range=k_range,
                                  random_state=ctx.seed)
-model.save(ctx.data_out / "skill_model.npz")
-b9_1 = latent.table_b9_1(model.pca, model.rotated_loadings)
-b9_2 = latent.table_b9_2(model.pca, model.joint_names)
+model.save(ctx.data_out / SKILL_MODEL_FILE)
+b9_1 = table_b9_1(model.pca, model.rotated_loadings)
+b9_2 = table_b9_2(model.pca, model.joint_names)
 ctx.save_table(b9_1, "table_b9_1", caption="PCA extraction results (Total Variance Explained)", data_source=data_source)
 ctx.save_table(b9_2, "table_b9_2", caption="PCA component matrix (unrotated), raw and rescaled", data_source=data_source)
-moc_regenerated = latent.table_2(model.moc_percent, model.joint_names)
+moc_regenerated = table_2(model.moc_percent, model.joint_names)
 ctx.save_table(moc_regenerated, "table_2_regenerated", caption="Joints magnitude of contribution (%), regenerated demonstrations", data_source=data_source)
 
 thesis_b9 = load_thesis_b9()
-moc_thesis = latent.magnitude_of_contribution(thesis_b9["raw_loadings"], thesis_b9["initial_eigenvalues"])
-ctx.save_table(latent.table_2(moc_thesis), "table_2", caption="Joints magnitude of contribution (%) from the thesis's Tables B9.1-B9.2", data_source="thesis")
+moc_thesis = magnitude_of_contribution(thesis_b9["raw_loadings"], thesis_b9["initial_eigenvalues"])
+ctx.save_table(table_2(moc_thesis), "table_2", caption="Joints magnitude of contribution (%) from the thesis's Tables B9.1-B9.2", data_source="thesis")
 
 # %%
 # NBVAL_CHECK_OUTPUT
 print(b9_1.T.round(3).to_string())
 print(b9_2.round(3).to_string())
-print("Table 2 from the thesis's B9 values:", latent.table_2(moc_thesis).round(2).to_string(), sep="\n")
+print("Table 2 from the thesis's B9 values:", table_2(moc_thesis).round(2).to_string(), sep="\n")
 print("Table 2, regenerated:", moc_regenerated.round(2).to_string(), sep="\n")
 names = lambda idx: ", ".join(model.joint_names[i] for i in idx)
-npc_thesis = latent.non_principal_joints(moc_thesis)
+npc_thesis = non_principal_joints(moc_thesis)
 print(f"non-principal joints (thesis B9): {names(npc_thesis)}, total MoC {moc_thesis[list(npc_thesis)].sum():.1f} %")
 print(f"non-principal joints (regenerated): {names(model.non_principal)}, total MoC {model.moc_percent[list(model.non_principal)].sum():.1f} %")
 
 # %%
-fig = latent_plots.figure_variance_extracted(model)
+fig = figure_variance_extracted(model)
 ctx.save_figure(fig, "figure_13", caption="Variance extracted by PCA")
 plt.show()
 
 # %%
-fig = latent_plots.figure_latent_data(model)
+fig = figure_latent_data(model)
 ctx.save_figure(fig, "figure_14", caption="Data distribution in normalized latent space")
 plt.show()
 
@@ -182,17 +202,17 @@ plt.show()
 print(f"K = {model.latent_gmm.n_components} Gaussians by BIC (thesis: 6), latent dimension 1 + {model.n_components}")
 
 # %%
-fig = latent_plots.figure_latent_gmm(model)
+fig = figure_latent_gmm(model)
 ctx.save_figure(fig, "figure_15", caption="GMM model on the centered latent space per feature")
 plt.show()
 
 # %%
-fig = latent_plots.figure_joint_gmm(model)
+fig = figure_joint_gmm(model)
 ctx.save_figure(fig, "figure_16", caption="GMM re-projected to the original space per joint")
 plt.show()
 
 # %%
-fig = latent_plots.figure_gmr(model)
+fig = figure_gmr(model)
 ctx.save_figure(fig, "figure_17", caption="GMR generalized trajectory per joint")
 plt.show()
 

@@ -33,17 +33,30 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from stgmm_lib.notebook import setup_notebook
-from stgmm_lib.latent import magnitude_of_contribution
-from stgmm_lib.reference import load_thesis_b9, load_thesis_rl_trials
-from stgmm_lib.rl import ExperimentSetup, adapted_trajectory, mountain_car_sweep, table_b4_1, trials_long_format
-from stgmm_lib.rl.action_space import expansion_order
-from stgmm_lib.rl.adaptation import THESIS_PARAMETERS, joint_label
-from stgmm_lib.rl.comparison import THESIS_NON_PRINCIPAL_GOALS, hypotheses_table, hypothesis_verdicts, means_beside_thesis
-from stgmm_lib.rl.experiment import GOAL_ORDER, flange_position, outcomes_table, run_procedures
-from stgmm_lib.rl.reachability import reachability_table, single_joint_reach
-from stgmm_lib.rl.skill import load_or_build_skill_model
-from stgmm_lib.robot import LEARNING_GOALS, RV2F
-from stgmm_lib.robot.simulate import execute_trajectory, render_image
+from stgmm_lib.rl import (
+    GOAL_ORDER,
+    THESIS_NON_PRINCIPAL_GOALS,
+    THESIS_PARAMETERS,
+    ExperimentSetup,
+    adapted_trajectory,
+    expansion_order,
+    flange_position,
+    hypotheses_table,
+    hypothesis_verdicts,
+    joint_label,
+    means_beside_thesis,
+    mountain_car_sweep,
+    outcomes_table,
+    reachability_table,
+    run_procedures,
+    single_joint_reach,
+    table_b4_1,
+    trials_long_format,
+)
+from stgmm_lib.robot import LEARNING_GOALS, RV2F, execute_trajectory, render_image
+from stgmm_lib.skill import magnitude_of_contribution
+from stgmm_lib.thesis import load_thesis_b9, load_thesis_rl_trials
+from stgmm_lib.workflow import load_or_build_skill_model
 
 ctx = setup_notebook("07_rl_adaptation", out_dir=out_dir, quick=quick, seed=seed, data_dir=data_dir)
 goals = ("B1", "A2") if ctx.quick else GOAL_ORDER

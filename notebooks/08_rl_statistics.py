@@ -43,10 +43,9 @@ import matplotlib.pyplot as plt
 import pandas as pd
 
 from stgmm_lib.notebook import setup_notebook
-from stgmm_lib.stats.profile_plot import profile_plot
-from stgmm_lib.stats.rl_procedure import LEARNING_GOAL, analyse_rl_trials, load_trials_source
-from stgmm_lib.stats.rl_tables import thesis_tables
-from stgmm_lib.stats.rl_thesis_checks import (
+from stgmm_lib.rl import LEARNING_GOAL, analyse_rl_trials, thesis_tables
+from stgmm_lib.stats import profile_plot
+from stgmm_lib.thesis import (
     check_text_claims,
     compare_with_printed,
     findings_markdown,
@@ -54,6 +53,7 @@ from stgmm_lib.stats.rl_thesis_checks import (
     printed_table_values,
     table_layout_observations,
 )
+from stgmm_lib.workflow import load_trials_source
 
 ctx = setup_notebook("08_rl_statistics", out_dir=out_dir, quick=quick, seed=seed, data_dir=data_dir)
 pd.set_option("display.max_columns", 12)

@@ -1,17 +1,59 @@
 """stgmm-kit: spatio-temporal Gaussian mixture models for movement analysis and robot skill learning.
 
-Modules
--------
-mixture, gmr, divergence
-    The ST-GMM core: mixtures and their fitting, Gaussian mixture regression, KL divergences.
-recordings, signals, kinematics, joint_centers, pipeline
-    G4 recordings to segmented, scaled joint trajectories (thesis chapter 3).
-stats
-    Mixed models with Satterthwaite tests, ordinal regression, SPSS-style ANOVA.
-robot, latent, rl
-    The RV-2F-1D, the latent skill model and SARSA(lambda) adaptation (thesis chapter 4).
-notebook, report, cli
-    Notebook run context, reproduction report and the ``stgmm`` command.
+The package's face is the ST-GMM core of thesis chapter 2 (mixtures and their fitting, Gaussian mixture regression,
+KL divergences between mixtures, ellipse plots). The parts of the thesis live in subpackages, each with its own
+face:
+
+==================  ===========================================================================================
+``stgmm_lib.stats``   general statistics: mixed models, ordinal regression, SPSS-style ANOVA and comparisons
+``stgmm_lib.stroke``  chapter 3: G4 recordings to joint trajectories, per-subject ST-GMMs, KLD, spasticity statistics
+``stgmm_lib.skill``   chapter 4's skill model: PCA, Varimax, Magnitude of Contribution, latent GMM and GMR
+``stgmm_lib.robot``   the RV-2F-1D: kinematics, inverse kinematics, URDF, PyBullet execution, demonstrations
+``stgmm_lib.rl``      SARSA(lambda), the adaptation task, the experiment of 4.3 and its statistics
+``stgmm_lib.thesis``  the thesis's published values, its errata and the reproduction report
+==================  ===========================================================================================
+
+Running: :mod:`stgmm_lib.cache` (content-keyed cache), :mod:`stgmm_lib.workflow` (load-or-build steps of the
+notebooks; the only module that uses the synthetic data generators), :mod:`stgmm_lib.notebook` (run context) and
+:mod:`stgmm_lib.cli` (the ``stgmm`` command).
 """
 
+from __future__ import annotations
+
+from .divergence import METHODS, gaussian_kl, gaussian_kl_matrix, kl, kl_montecarlo, symmetric_kl
+from .gmr import conditional_components, regress
+from .mixture import (
+    GMM,
+    EMResult,
+    GMMFitResult,
+    em_full,
+    find_degenerate,
+    fit_gmm,
+    information_criterion,
+    kmeans_init,
+    n_parameters,
+)
+from .plotting import draw_gmm_ellipses
+
 __version__ = "0.1.0"
+
+__all__ = [
+    "GMM",
+    "GMMFitResult",
+    "EMResult",
+    "fit_gmm",
+    "em_full",
+    "kmeans_init",
+    "n_parameters",
+    "information_criterion",
+    "find_degenerate",
+    "regress",
+    "conditional_components",
+    "gaussian_kl",
+    "gaussian_kl_matrix",
+    "kl",
+    "kl_montecarlo",
+    "symmetric_kl",
+    "METHODS",
+    "draw_gmm_ellipses",
+]

@@ -132,7 +132,7 @@ def reproduce(args: argparse.Namespace) -> int:
     """Run the notebooks in order and write the report; returns the exit code."""
     from tqdm.auto import tqdm
 
-    from .report import write_report
+    from .thesis import write_report
 
     out = Path(args.out).expanduser().resolve()
     books = find_notebooks(Path(args.notebooks), args.only)
@@ -183,16 +183,16 @@ def reproduce(args: argparse.Namespace) -> int:
 
 def synth(args: argparse.Namespace) -> int:
     """Write a synthetic chapter-3 dataset; returns the exit code."""
-    from data_synth.cohort import write_cohort
+    from .workflow import write_synthetic_dataset
 
-    path = write_cohort(Path(args.out), seed=args.seed, subjects=args.subjects)
+    path = write_synthetic_dataset(Path(args.out), seed=args.seed, subjects=args.subjects)
     print(f"dataset written to {path}")
     return 0
 
 
 def report(args: argparse.Namespace) -> int:
     """Rebuild ``report.md`` of an existing output folder; returns the exit code."""
-    from .report import write_report
+    from .thesis import write_report
 
     out = Path(args.out).expanduser().resolve()
     if not (out / "tables").is_dir():

@@ -29,7 +29,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .mixture import GMM, _check_dims
+from .mixture import GMM, check_dims
 
 __all__ = ["regress", "conditional_components"]
 
@@ -56,8 +56,8 @@ def conditional_components(
     """
     if not isinstance(gmm, GMM):
         raise ValueError(f"gmm must be a stgmm_lib.mixture.GMM, got {type(gmm).__name__}")
-    i_in = _check_dims(in_dims, gmm.dim, "in_dims")
-    i_out = _check_dims(out_dims, gmm.dim, "out_dims")
+    i_in = check_dims(in_dims, gmm.dim, "in_dims")
+    i_out = check_dims(out_dims, gmm.dim, "out_dims")
     if np.intersect1d(i_in, i_out).size:
         raise ValueError(f"in_dims {list(i_in)} and out_dims {list(i_out)} overlap")
     cov = gmm.covariances

@@ -218,7 +218,7 @@ class GMM:
 
     def marginal(self, dims: int | Sequence[int]) -> "GMM":
         """Marginal mixture over the dimensions ``dims`` (same weights)."""
-        idx = _check_dims(dims, self.dim, "dims")
+        idx = check_dims(dims, self.dim, "dims")
         return GMM(self.weights, self.means[:, idx], self.covariances[np.ix_(range(self.n_components), idx, idx)])
 
     def bic(self, X: Any) -> float:
@@ -254,7 +254,7 @@ class GMM:
         return cls(w, mu, cov)
 
 
-def _check_dims(dims: int | Sequence[int], dim: int, name: str) -> np.ndarray:
+def check_dims(dims: int | Sequence[int], dim: int, name: str) -> np.ndarray:
     idx = np.atleast_1d(np.asarray(dims))
     if idx.ndim != 1 or idx.size == 0 or not np.issubdtype(idx.dtype, np.integer):
         raise ValueError(f"{name} must be a non-empty sequence of integer dimension indices, got {dims!r}")

@@ -8,7 +8,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.patches import Ellipse
 
-from stgmm_lib.mixture import GMM, _check_dims
+from stgmm_lib.mixture import GMM, check_dims
 
 __all__ = ["draw_gmm_ellipses"]
 
@@ -52,7 +52,7 @@ def draw_gmm_ellipses(
     ValueError
         If ``dims`` are not two distinct dimensions of the mixture or ``n_std`` is not positive.
     """
-    idx = _check_dims(dims, gmm.dim, "dims")
+    idx = check_dims(dims, gmm.dim, "dims")
     if idx.size != 2:
         raise ValueError(f"dims must name exactly two dimensions, got {list(idx)}")
     if not n_std > 0:

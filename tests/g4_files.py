@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from stgmm_lib.recordings import RECORDING_COLUMNS
+from stgmm_lib.stroke.recordings import RECORDING_COLUMNS
 
 FS = 120.0
 

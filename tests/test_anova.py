@@ -9,10 +9,10 @@ import pandas as pd
 import pytest
 from scipy import stats
 
-from stgmm_lib.reference import load_thesis_rl_trials
+from stgmm_lib.thesis.reference import load_thesis_rl_trials
 from stgmm_lib.stats.anova import one_way_anova, two_way_anova
-from stgmm_lib.stats.rl_procedure import analyse_rl_trials
-from stgmm_lib.stats.rl_tables import thesis_tables
+from stgmm_lib.rl.procedure import analyse_rl_trials
+from stgmm_lib.rl.tables import thesis_tables
 
 LABELS = {"algorithm": "Algorithm", "learning_goal": "Learning_Goal"}
 COLUMNS = ["Type III Sum of Squares", "df", "Mean Square", "F", "Sig.", "Partial Eta Squared"]

@@ -4,8 +4,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from stgmm_lib import ch3_analysis as ch3
-from stgmm_lib.report import load_reference
+from stgmm_lib.stroke import analysis as ch3
+from stgmm_lib.thesis.report import load_reference
 
 GRADES = ["0", "1", "1+", "2"]
 
@@ -92,10 +92,10 @@ def test_gmm_example_figure_draws_one_ellipse_per_component():
     import matplotlib.pyplot as plt
     from matplotlib.patches import Ellipse
 
-    from stgmm_lib.ch3_figures import plot_gmm_example
-    from stgmm_lib.examples import reach_like_trials
+    from stgmm_lib.stroke.figures import plot_gmm_example
+    from data_synth.toy_trials import reach_like_trials
     from stgmm_lib.mixture import fit_gmm
-    from stgmm_lib.subject_models import SubjectModel
+    from stgmm_lib.stroke.subject_models import SubjectModel
 
     points, trials = reach_like_trials(4, 30, random_state=0, return_trials=True)
     tidy = pd.DataFrame({"subject": "S01", "group": "stroke", "joint": "EE", "target": "NC", "trial": trials,

@@ -11,7 +11,7 @@ import pytest
 import statsmodels.formula.api as smf
 from scipy import stats
 
-from stgmm_lib.reference import load_thesis_rl_trials
+from stgmm_lib.thesis.reference import load_thesis_rl_trials
 from stgmm_lib.stats.anova import two_way_anova
 from stgmm_lib.stats.comparisons import bonferroni_posthoc, emm_pairwise_comparisons, estimated_marginal_means
 

@@ -5,7 +5,7 @@ import pandas as pd
 import pytest
 
 from data_synth.demonstrations import SAMPLE_RATE_HZ, generate_phantom_demonstrations, write_synthetic_demonstrations
-from stgmm_lib.latent import build_skill_model
+from stgmm_lib.skill.latent import build_skill_model
 from stgmm_lib.robot import LEARNING_GOALS, RV2F
 from stgmm_lib.robot.demonstrations import (
     Demonstration,

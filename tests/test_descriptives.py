@@ -4,7 +4,7 @@ from decimal import ROUND_HALF_UP, Decimal
 
 import pytest
 
-from stgmm_lib.reference import load_thesis_rl_trials
+from stgmm_lib.thesis.reference import load_thesis_rl_trials
 from stgmm_lib.stats.descriptives import cell_descriptives, group_descriptives
 
 # Table B5.1 as printed: mean, SD, N (the Total rows of each algorithm and the grand Total print no N).

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from stgmm_lib.errata import gaussian_integral_on_grid, gmr_printed_forms
-from stgmm_lib.examples import reach_like_trials
+from stgmm_lib.thesis.errata import gaussian_integral_on_grid, gmr_printed_forms
+from data_synth.toy_trials import reach_like_trials
 from stgmm_lib.gmr import regress
 from stgmm_lib.mixture import GMM, fit_gmm
 

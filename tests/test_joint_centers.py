@@ -1,4 +1,4 @@
-"""Tests of stgmm_lib.joint_centers (O'Brien et al. least squares) on exact motions and on synthetic calibration."""
+"""Tests of stgmm_lib.stroke.joint_centers (O'Brien et al. least squares) on exact motions and on synthetic calibration."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from data_synth.cohort import write_cohort
-from stgmm_lib.joint_centers import (
+from stgmm_lib.stroke.joint_centers import (
     calibrate_joint_centres,
     centre_positions,
     solve_joint_center,

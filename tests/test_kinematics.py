@@ -1,4 +1,4 @@
-"""Tests of stgmm_lib.kinematics: eq. 3.2 and the Table A4.1 joint angles on the synthetic cohort."""
+"""Tests of stgmm_lib.stroke.kinematics: eq. 3.2 and the Table A4.1 joint angles on the synthetic cohort."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ from scipy.spatial.transform import Rotation
 from data_synth.arm_model import ArmGeometry, forward_kinematics
 from data_synth.cohort import write_cohort
 from data_synth.ground_truth import read_trials, true_angles
-from stgmm_lib.kinematics import ANGLE_COLUMNS, arm_side, joint_angles, rotation_zyx
-from stgmm_lib.recordings import load_recording
+from stgmm_lib.stroke.kinematics import ANGLE_COLUMNS, arm_side, joint_angles, rotation_zyx
+from stgmm_lib.stroke.recordings import load_recording
 
 ANGLES = [c for c in ANGLE_COLUMNS if c != "trunk_displacement_cm"]
 

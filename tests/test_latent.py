@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from factor_analyzer.rotator import Rotator
 
-from stgmm_lib.latent import (
+from stgmm_lib.skill.latent import (
     SkillModel,
     align_demonstrations,
     build_skill_model,
@@ -16,7 +16,7 @@ from stgmm_lib.latent import (
     table_b9_2,
     varimax,
 )
-from stgmm_lib.reference import load_thesis_b9
+from stgmm_lib.thesis.reference import load_thesis_b9
 from stgmm_lib.rl.action_space import expansion_order
 
 TABLE_2_PRINTED = [5.16, 19.80, 44.81, 0.09, 30.09, 0.04]

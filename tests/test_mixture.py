@@ -7,7 +7,7 @@ import pytest
 from sklearn.mixture import GaussianMixture
 from scipy.stats import multivariate_normal
 
-from stgmm_lib.examples import reach_like_trials
+from data_synth.toy_trials import reach_like_trials
 from stgmm_lib.mixture import GMM, em_full, fit_gmm, find_degenerate, information_criterion, kmeans_init, n_parameters
 
 

@@ -5,8 +5,8 @@ import pandas as pd
 import pytest
 
 from stgmm_lib.mixture import GMM
-from stgmm_lib.nn_kld import kl_matrix, kld_scores, nearest_neighbour_scores, noise_floor
-from stgmm_lib.subject_models import SubjectModel, SubjectModelSet
+from stgmm_lib.stroke.nn_kld import kl_matrix, kld_scores, nearest_neighbour_scores, noise_floor
+from stgmm_lib.stroke.subject_models import SubjectModel, SubjectModelSet
 
 
 def _unit_gaussian(x):

@@ -7,8 +7,9 @@ import pandas as pd
 import pytest
 
 from g4_files import small_dataset
-from stgmm_lib import validation
-from stgmm_lib.pipeline import JOINTS, exclusion_summary, load_or_process, process_dataset, read_dataset_tables
+from stgmm_lib.stroke import validation
+from stgmm_lib.stroke.pipeline import JOINT_ANGLE_COLUMNS, exclusion_summary, process_dataset, read_dataset_tables
+from stgmm_lib.workflow import load_or_process
 
 
 @pytest.fixture(scope="module")
@@ -51,7 +52,7 @@ def test_batch_outputs_are_complete_and_consistent(small):
         f"g4_CARSbS1T{k}PRE" for k in range(2, 8)
     }
     assert list(traj.columns) == ["subject", "group", "target", "trial", "set", "session", "joint", "t", "t_s", "value"]
-    assert len(traj) == len(measures) * len(JOINTS) * 50
+    assert len(traj) == len(measures) * len(JOINT_ANGLE_COLUMNS) * 50
     assert set(traj["joint"]) == {"EE", "SA", "SE"}
     assert traj["t"].between(0, 1).all() and traj["value"].between(-1.0001, 1.0001).all()
     assert traj.groupby(["subject", "trial", "joint"]).size().eq(50).all()

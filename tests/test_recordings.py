@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from g4_files import reach_frame, write
-from stgmm_lib.recordings import (
+from stgmm_lib.stroke.recordings import (
     G4Name,
     InvalidG4Name,
     RecordingError,

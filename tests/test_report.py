@@ -3,7 +3,7 @@
 import pandas as pd
 
 from stgmm_lib.notebook import setup_notebook
-from stgmm_lib.report import compare_table, load_reference, write_report
+from stgmm_lib.thesis.report import compare_table, load_reference, write_report
 
 
 def _reference(rows):

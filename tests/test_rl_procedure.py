@@ -4,10 +4,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from stgmm_lib.reference import load_thesis_rl_trials
-from stgmm_lib.stats.rl_procedure import analyse_rl_trials, find_interaction_goals, load_trials_source
-from stgmm_lib.stats.rl_tables import thesis_tables
-from stgmm_lib.stats.trials_table import read_trials_table
+from stgmm_lib.thesis.reference import load_thesis_rl_trials
+from stgmm_lib.rl.procedure import analyse_rl_trials, find_interaction_goals
+from stgmm_lib.workflow import load_trials_source
+from stgmm_lib.rl.tables import thesis_tables
+from stgmm_lib.rl.trials_table import read_trials_table
 
 
 @pytest.fixture(scope="module")

@@ -2,10 +2,10 @@
 
 import pytest
 
-from stgmm_lib.reference import load_thesis_rl_trials
-from stgmm_lib.stats.rl_procedure import analyse_rl_trials
-from stgmm_lib.stats.rl_tables import thesis_tables
-from stgmm_lib.stats.rl_thesis_checks import (
+from stgmm_lib.thesis.reference import load_thesis_rl_trials
+from stgmm_lib.rl.procedure import analyse_rl_trials
+from stgmm_lib.rl.tables import thesis_tables
+from stgmm_lib.thesis.rl_checks import (
     check_text_claims,
     compare_with_printed,
     findings_markdown,

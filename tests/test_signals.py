@@ -8,8 +8,8 @@ from scipy import signal
 from scipy.optimize import brentq
 
 from g4_files import FS, minimum_jerk, reach_frame, write
-from stgmm_lib.recordings import load_recording
-from stgmm_lib.signals import (
+from stgmm_lib.stroke.recordings import load_recording
+from stgmm_lib.stroke.signals import (
     SegmentationError,
     butterworth_sos,
     design_cutoff_hz,

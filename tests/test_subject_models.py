@@ -4,8 +4,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-import stgmm_lib.subject_models as sm
-from stgmm_lib.subject_models import fit_subject_models, model_points
+import stgmm_lib.stroke.subject_models as sm
+from stgmm_lib.stroke.subject_models import fit_subject_models, model_points
 
 
 def _trajectories(n_subjects=3, n_trials=6, n_t=40, seed=0):

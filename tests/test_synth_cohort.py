@@ -17,9 +17,9 @@ from data_synth.cohort import (
 )
 from data_synth.ground_truth import read_trials
 from data_synth.reaching import CATCH_RESIDUAL_SPEED, elbow_extension_progress, minimum_jerk
-from stgmm_lib.kinematics import joint_angles
-from stgmm_lib.recordings import RECORDING_COLUMNS as LOADER_COLUMNS
-from stgmm_lib.recordings import faulty_fraction, load_recording, parse_g4_name, plan_renames
+from stgmm_lib.stroke.kinematics import joint_angles
+from stgmm_lib.stroke.recordings import RECORDING_COLUMNS as LOADER_COLUMNS
+from stgmm_lib.stroke.recordings import faulty_fraction, load_recording, parse_g4_name, plan_renames
 
 
 @pytest.fixture(scope="module")

@@ -1,35 +1,119 @@
-"""Reinforcement learning for robot skill adaptation (thesis 2.4.2-2.4.3, chapter 4).
+"""Reinforcement learning for robot skill adaptation (thesis 2.4.2-2.4.3, chapter 4) and its statistics (4.3.5).
 
-* :class:`SarsaLambda` — gradient-descent SARSA(λ) with linear function approximation over binary features
-  (eqs. 2.11-2.14), accumulating or replacing traces, ε-greedy over an allowed subset of a discrete action set;
-* :class:`TileCoder` — Sutton's tile coding (asymmetric offsets), dense grids or hashing;
-* :func:`mountain_car_curve` — the learner on Mountain Car (Sutton and Barto's Figure 12.10 setup);
-* :func:`run_static_as`, :func:`run_dynamic_as` — the two action-space strategies of the adaptation task;
-* :func:`run_experiment` — the experiment of thesis 4.3 (goals x algorithms x runs, validated in PyBullet);
-* :mod:`~stgmm_lib.rl.comparison` — trials beside the thesis's Table B4.1 and hypotheses H1, H2.
+* :class:`SarsaLambda` - gradient-descent SARSA(lambda) with linear function approximation over binary features
+  (eqs. 2.11-2.14), accumulating or replacing traces, epsilon-greedy over an allowed subset of the actions;
+* :class:`TileCoder` - tile coding (asymmetric offsets), dense grids or hashing;
+* :func:`mountain_car_curve` - the learner on Mountain Car (Sutton and Barto's Figure 12.10 setup);
+* :func:`run_static_as`, :func:`run_dynamic_as` - the two action-space strategies of the adaptation task;
+* :func:`run_experiment` - the experiment of thesis 4.3 (goals x algorithms x runs, validated in PyBullet);
+* :func:`means_beside_thesis`, :func:`hypotheses_table` - trials beside Table B4.1 and hypotheses H1, H2;
+* :func:`analyse_rl_trials`, :func:`thesis_tables` - the ANOVA procedure of 4.3.5 and Tables B5.1-B8.2.
 """
 
-from .adaptation import ALGORITHMS, AdaptationResult, AdaptationTask, adapted_trajectory, run_dynamic_as, run_static_as
-from .experiment import ExperimentSetup, run_experiment, run_procedure, table_b4_1, trials_long_format
-from .mountain_car import MountainCar, mountain_car_curve, mountain_car_sweep
-from .sarsa import SarsaLambda
+from __future__ import annotations
+
+from .action_space import EPSILON_FLOOR, N_JOINTS, AdaptiveEpsilon, JointActions, PlateauDetector, expansion_order
+from .adaptation import (
+    ALGORITHMS,
+    THESIS_PARAMETERS,
+    AdaptationResult,
+    AdaptationTask,
+    adapted_trajectory,
+    joint_label,
+    run_dynamic_as,
+    run_static_as,
+)
+from .comparison import (
+    THESIS_NON_PRINCIPAL_GOALS,
+    hypotheses_table,
+    hypothesis_verdicts,
+    mean_trials,
+    means_beside_thesis,
+)
+from .experiment import (
+    GOAL_ORDER,
+    TRAJECTORY_DT_S,
+    ExperimentSetup,
+    ProcedureOutcome,
+    flange_position,
+    outcomes_table,
+    run_experiment,
+    run_procedure,
+    run_procedures,
+    table_b4_1,
+    trials_long_format,
+)
+from .mountain_car import POSITION_RANGE, VELOCITY_RANGE, MountainCar, mountain_car_curve, mountain_car_sweep
+from .procedure import (
+    ALGORITHM,
+    FACTOR_LABELS,
+    LEARNING_GOAL,
+    REGENERATED_TRIALS_FILE,
+    RLStatistics,
+    analyse_rl_trials,
+    find_interaction_goals,
+    fit_trials_anova,
+)
+from .reachability import closest_approach, reachability_table, single_joint_reach
+from .sarsa import TRACE_KINDS, SarsaLambda
+from .tables import ThesisTable, between_subjects_table, thesis_tables
 from .tile_coding import TileCoder
+from .trials_table import TRIALS_COLUMNS, read_trials_table, validate_trials_table
 
 __all__ = [
     "SarsaLambda",
+    "TRACE_KINDS",
     "TileCoder",
+    "JointActions",
+    "expansion_order",
+    "PlateauDetector",
+    "AdaptiveEpsilon",
+    "N_JOINTS",
+    "EPSILON_FLOOR",
     "MountainCar",
     "mountain_car_curve",
     "mountain_car_sweep",
-    "ALGORITHMS",
+    "POSITION_RANGE",
+    "VELOCITY_RANGE",
     "AdaptationTask",
     "AdaptationResult",
+    "ALGORITHMS",
+    "THESIS_PARAMETERS",
     "adapted_trajectory",
     "run_static_as",
     "run_dynamic_as",
+    "joint_label",
+    "TRAJECTORY_DT_S",
+    "GOAL_ORDER",
     "ExperimentSetup",
-    "run_experiment",
+    "ProcedureOutcome",
     "run_procedure",
+    "run_procedures",
+    "outcomes_table",
+    "run_experiment",
     "table_b4_1",
     "trials_long_format",
+    "flange_position",
+    "closest_approach",
+    "reachability_table",
+    "single_joint_reach",
+    "THESIS_NON_PRINCIPAL_GOALS",
+    "mean_trials",
+    "means_beside_thesis",
+    "hypotheses_table",
+    "hypothesis_verdicts",
+    "TRIALS_COLUMNS",
+    "validate_trials_table",
+    "read_trials_table",
+    "ALGORITHM",
+    "LEARNING_GOAL",
+    "REGENERATED_TRIALS_FILE",
+    "FACTOR_LABELS",
+    "RLStatistics",
+    "fit_trials_anova",
+    "find_interaction_goals",
+    "analyse_rl_trials",
+    "ThesisTable",
+    "between_subjects_table",
+    "thesis_tables",
 ]

@@ -48,7 +48,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..examples import minimum_jerk
+from stgmm_lib.robot.trajectory import minimum_jerk
+
 from .action_space import N_JOINTS, AdaptiveEpsilon, JointActions, PlateauDetector, expansion_order
 from .sarsa import SarsaLambda
 from .tile_coding import TileCoder

@@ -63,7 +63,7 @@ def means_beside_thesis(results: pd.DataFrame, thesis: pd.DataFrame, needs_princ
     results : pandas.DataFrame
         Output of :func:`~stgmm_lib.rl.run_experiment` (columns ``goal, algorithm, trials``).
     thesis : pandas.DataFrame
-        Table B4.1 in long format (:func:`stgmm_lib.reference.load_thesis_rl_trials`).
+        Table B4.1 in long format (:func:`stgmm_lib.thesis.reference.load_thesis_rl_trials`).
     needs_principal : iterable of str
         Goals that need principal joints in the simulation.
 

@@ -30,12 +30,12 @@ from .adaptation import (
     run_dynamic_as,
     run_static_as,
 )
-from .skill import TRAJECTORY_DT_S
 
 if TYPE_CHECKING:
-    from stgmm_lib.latent import SkillModel
+    from stgmm_lib.skill.latent import SkillModel
 
 __all__ = [
+    "TRAJECTORY_DT_S",
     "GOAL_ORDER",
     "ExperimentSetup",
     "ProcedureOutcome",
@@ -47,6 +47,9 @@ __all__ = [
     "trials_long_format",
     "flange_position",
 ]
+
+TRAJECTORY_DT_S = 1.0 / 60.0
+"""Sampling interval of the generalized trajectory handed to the learner and to PyBullet, s."""
 
 GOAL_ORDER = ("B1", "C1", "A2", "B2", "C2")
 """The adaptation goals in the order of Table B4.1 (A1 is the demonstrated anchor)."""
@@ -83,7 +86,7 @@ class ExperimentSetup:
 
     @classmethod
     def from_skill_model(cls, model: SkillModel, *, dt: float = TRAJECTORY_DT_S) -> ExperimentSetup:
-        """Setup from a :class:`stgmm_lib.latent.SkillModel`, its trajectory sampled every ``dt`` seconds."""
+        """Setup from a :class:`stgmm_lib.skill.latent.SkillModel`, its trajectory sampled every ``dt`` seconds."""
         return cls(model.generalized_q_rad(dt), dt, np.asarray(model.moc_percent, dtype=float),
                    tuple(int(j) for j in model.non_principal))
 
@@ -187,7 +190,7 @@ def run_procedures(
     seed: int = 0,
     n_jobs: int = -1,
     *,
-    setup: ExperimentSetup | None = None,
+    setup: ExperimentSetup,
     validate: bool = True,
     progress: bool = True,
 ) -> list[ProcedureOutcome]:
@@ -202,13 +205,6 @@ def run_procedures(
                          f"got goals={goals}, algorithms={algorithms}")
     if int(n_runs) < 1:
         raise ValueError(f"n_runs must be >= 1, got {n_runs}")
-    if setup is None:
-        import tempfile
-
-        from .skill import load_or_build_skill_model
-
-        with tempfile.TemporaryDirectory() as folder:
-            setup = ExperimentSetup.from_skill_model(load_or_build_skill_model(folder, seed=seed))
     jobs = [(g, a, r) for g in goals for a in algorithms for r in range(1, int(n_runs) + 1)]
     # longest procedures first so the workers stay busy
     jobs.sort(key=lambda job: job[1] != "Static_AS")
@@ -232,7 +228,7 @@ def run_experiment(
     seed: int = 0,
     n_jobs: int = -1,
     *,
-    setup: ExperimentSetup | None = None,
+    setup: ExperimentSetup,
     validate: bool = True,
     progress: bool = True,
 ) -> pd.DataFrame:
@@ -250,9 +246,9 @@ def run_experiment(
         Experiment seed (see the module docstring).
     n_jobs : int
         joblib workers (-1: all cores); the results do not depend on it.
-    setup : ExperimentSetup, optional
-        Initial policy and joint statistics; default: the skill model rebuilt with ``seed``
-        (:func:`stgmm_lib.rl.skill.load_or_build_skill_model` in a temporary folder).
+    setup : ExperimentSetup
+        Initial policy and joint statistics, e.g. ``ExperimentSetup.from_skill_model(model)`` with the skill model
+        of notebook 06 (:func:`stgmm_lib.workflow.load_or_build_skill_model`).
     validate : bool
         Execute every learned trajectory in PyBullet.
     progress : bool

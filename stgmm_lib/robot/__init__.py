@@ -1,21 +1,117 @@
-"""The Mitsubishi Melfa RV-2F-1D: DH kinematics (Table B2.1), inverse kinematics, URDF and PyBullet execution.
-
-Public objects
---------------
-RV2F
-    Robot model: ``fk``, ``jacobian``, ``ik``, ``ik_path``, ``urdf_path``.
-IKError
-    Raised by ``RV2F.ik`` when a goal is out of reach or outside the joint limits.
-LEARNING_GOALS
-    Table B3.1 goals, name -> position (mm) in the RV-2F base frame.
-simulate
-    PyBullet execution (``execute_trajectory``) and rendering (``render_image``).
-demonstrations
-    Demonstration file format, loader, eq. B2.1 and conversion to joint space.
+"""The Mitsubishi Melfa RV-2F-1D: DH kinematics (Table B2.1), inverse kinematics, URDF and PyBullet execution,
+the learning goals (Table B3.1) and the demonstration file format (Appendix B2).
 """
 
-from stgmm_lib.robot.goals import LEARNING_GOALS
-from stgmm_lib.robot.inverse import IKError
-from stgmm_lib.robot.rv2f import RV2F
+from __future__ import annotations
 
-__all__ = ["RV2F", "IKError", "LEARNING_GOALS"]
+from .demonstrations import (
+    JOINT_COLUMNS,
+    MOTOMAN_COLUMNS,
+    MOTOMAN_TO_RV2F_MM,
+    ORIENTATION_COLUMNS,
+    RV2F_COLUMNS,
+    SELECTION_FILE,
+    Demonstration,
+    DemonstrationSet,
+    load_demonstrations,
+    load_learning_set,
+    motoman_to_rv2f,
+    prepare_demonstrations,
+    read_demonstration,
+    to_joint_space,
+    write_demonstration,
+)
+from .goals import ANCHOR_GOAL, GOAL_CONDITIONS, LEARNING_GOALS, goals_table
+from .inverse import (
+    IKError,
+    PathIK,
+    analytic_branches,
+    refine,
+    solve_path,
+    solve_pose,
+    tool_down_rotation,
+    wrist_centre,
+)
+from .kinematics import (
+    DH_TABLE_B2_1,
+    HOME_POSTURE_DEG,
+    JOINT_LIMITS_DEG,
+    JOINT_NAMES,
+    JOINT_OFFSETS_DEG,
+    JOINT_SIGNS,
+    JOINT_SPEED_LIMITS_DEG_S,
+    DHRow,
+    dh_theta,
+    dh_transforms,
+    forward_frames,
+    geometric_jacobian,
+    joint_angles_from_dh,
+    limit_violation,
+    limit_violations,
+    speed_violation,
+    within_limits,
+)
+from .rv2f import RV2F
+from .simulate import ExecutionResult, execute_trajectory, link_frame_positions, pybullet_robot, render_image
+from .trajectory import minimum_jerk
+from .urdf import JOINT_EFFORT_NM, LINK_MASSES_KG, URDF_FILE_NAME, default_cache_dir, generate_urdf, write_urdf
+
+__all__ = [
+    "DH_TABLE_B2_1",
+    "JOINT_NAMES",
+    "JOINT_SIGNS",
+    "JOINT_OFFSETS_DEG",
+    "JOINT_LIMITS_DEG",
+    "HOME_POSTURE_DEG",
+    "JOINT_SPEED_LIMITS_DEG_S",
+    "speed_violation",
+    "limit_violation",
+    "DHRow",
+    "dh_theta",
+    "joint_angles_from_dh",
+    "dh_transforms",
+    "forward_frames",
+    "geometric_jacobian",
+    "within_limits",
+    "limit_violations",
+    "IKError",
+    "PathIK",
+    "tool_down_rotation",
+    "wrist_centre",
+    "analytic_branches",
+    "refine",
+    "solve_pose",
+    "solve_path",
+    "RV2F",
+    "LEARNING_GOALS",
+    "GOAL_CONDITIONS",
+    "ANCHOR_GOAL",
+    "goals_table",
+    "URDF_FILE_NAME",
+    "LINK_MASSES_KG",
+    "JOINT_EFFORT_NM",
+    "generate_urdf",
+    "write_urdf",
+    "default_cache_dir",
+    "minimum_jerk",
+    "MOTOMAN_TO_RV2F_MM",
+    "JOINT_COLUMNS",
+    "RV2F_COLUMNS",
+    "MOTOMAN_COLUMNS",
+    "ORIENTATION_COLUMNS",
+    "SELECTION_FILE",
+    "Demonstration",
+    "DemonstrationSet",
+    "motoman_to_rv2f",
+    "read_demonstration",
+    "write_demonstration",
+    "load_demonstrations",
+    "load_learning_set",
+    "to_joint_space",
+    "prepare_demonstrations",
+    "ExecutionResult",
+    "execute_trajectory",
+    "render_image",
+    "link_frame_positions",
+    "pybullet_robot",
+]

@@ -1,0 +1,48 @@
+"""General statistics used by both chapters.
+
+* linear mixed models by REML with type III F tests and Satterthwaite denominator df (:mod:`.mixed`);
+* ordinal (proportional-odds) logistic regression (:mod:`.ordinal`);
+* SPSS-style two-way and one-way ANOVA with type III sums of squares (:mod:`.anova`), estimated marginal means,
+  Bonferroni comparisons and post hoc tests (:mod:`.comparisons`), descriptives (:mod:`.descriptives`), profile
+  plots (:mod:`.profile_plot`) and SPSS's number formatting (:mod:`.spss_format`).
+"""
+
+from __future__ import annotations
+
+from .anova import ONE_WAY_COLUMNS, SOURCE_COLUMNS, TwoWayAnova, one_way_anova, two_way_anova
+from .comparisons import COMPARISON_COLUMNS, bonferroni_posthoc, emm_pairwise_comparisons, estimated_marginal_means
+from .descriptives import LABEL_SEPARATOR, TOTAL_LABEL, cell_descriptives, group_descriptives
+from .mixed import LmmFit, fit_lmm, holm_adjust, lmm_anova
+from .ordinal import MAS_GRADES, OrdinalFit, mas_to_numeric, ordinal_logit
+from .profile_plot import profile_plot
+from .spss_format import SPSS_MAX_DIGITS, format_number, format_table, round_half_up, spss_decimals
+
+__all__ = [
+    "LmmFit",
+    "fit_lmm",
+    "lmm_anova",
+    "holm_adjust",
+    "OrdinalFit",
+    "ordinal_logit",
+    "MAS_GRADES",
+    "mas_to_numeric",
+    "SOURCE_COLUMNS",
+    "ONE_WAY_COLUMNS",
+    "TwoWayAnova",
+    "two_way_anova",
+    "one_way_anova",
+    "COMPARISON_COLUMNS",
+    "estimated_marginal_means",
+    "emm_pairwise_comparisons",
+    "bonferroni_posthoc",
+    "LABEL_SEPARATOR",
+    "TOTAL_LABEL",
+    "cell_descriptives",
+    "group_descriptives",
+    "profile_plot",
+    "SPSS_MAX_DIGITS",
+    "spss_decimals",
+    "round_half_up",
+    "format_number",
+    "format_table",
+]

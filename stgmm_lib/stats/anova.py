@@ -18,6 +18,8 @@ from scipy import stats
 from statsmodels.regression.linear_model import RegressionResultsWrapper
 from statsmodels.stats.anova import anova_lm
 
+__all__ = ["SOURCE_COLUMNS", "ONE_WAY_COLUMNS", "TwoWayAnova", "two_way_anova", "one_way_anova"]
+
 SOURCE_COLUMNS = ("Type III Sum of Squares", "df", "Mean Square", "F", "Sig.", "Partial Eta Squared")
 ONE_WAY_COLUMNS = ("Sum of Squares", "df", "Mean Square", "F", "Sig.")
 

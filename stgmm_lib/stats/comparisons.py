@@ -28,6 +28,8 @@ from scipy import stats
 from stgmm_lib.stats.anova import TwoWayAnova
 from stgmm_lib.stats.descriptives import LABEL_SEPARATOR
 
+__all__ = ["COMPARISON_COLUMNS", "estimated_marginal_means", "emm_pairwise_comparisons", "bonferroni_posthoc"]
+
 COMPARISON_COLUMNS = ("Mean Difference (I-J)", "Std. Error", "Sig.", "Lower Bound", "Upper Bound")
 
 

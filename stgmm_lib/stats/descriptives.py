@@ -6,6 +6,8 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+__all__ = ["LABEL_SEPARATOR", "TOTAL_LABEL", "cell_descriptives", "group_descriptives"]
+
 LABEL_SEPARATOR = " | "
 TOTAL_LABEL = "Total"
 

@@ -7,6 +7,8 @@ from matplotlib.figure import Figure
 
 from stgmm_lib.stats.anova import TwoWayAnova
 
+__all__ = ["profile_plot"]
+
 
 def profile_plot(
     anova: TwoWayAnova,

@@ -14,6 +14,8 @@ from decimal import ROUND_HALF_UP, Decimal
 
 import pandas as pd
 
+__all__ = ["SPSS_MAX_DIGITS", "spss_decimals", "round_half_up", "format_number", "format_table"]
+
 SPSS_MAX_DIGITS = 10
 
 

@@ -28,7 +28,7 @@ import pandas as pd
 from .kinematics import rotation_zyx
 
 __all__ = [
-    "JOINTS",
+    "CENTRE_SENSORS",
     "CALIBRATION_FOR_JOINT",
     "JointCentreResult",
     "solve_joint_center",
@@ -39,7 +39,7 @@ __all__ = [
     "table_a3_1",
 ]
 
-JOINTS: dict[str, tuple[int, int]] = {"wrist": (1, 0), "elbow": (2, 1), "shoulder": (3, 2)}
+CENTRE_SENSORS: dict[str, tuple[int, int]] = {"wrist": (1, 0), "elbow": (2, 1), "shoulder": (3, 2)}
 """Joint -> (parent, child) sensor index (0 = M1 ... 4 = M5)."""
 
 CALIBRATION_FOR_JOINT: dict[str, tuple[str, ...]] = {
@@ -116,7 +116,7 @@ def solve_joint_center(
     Parameters
     ----------
     R_parent, R_child : array_like, shape (N, 3, 3)
-        Sensor axes (columns) in the global frame per frame, e.g. from :func:`stgmm_lib.kinematics.rotation_zyx`.
+        Sensor axes (columns) in the global frame per frame, e.g. from :func:`stgmm_lib.stroke.kinematics.rotation_zyx`.
     p_parent, p_child : array_like, shape (N, 3)
         Sensor positions, cm. Frames with non-finite values are ignored.
     hinge_ratio : float
@@ -208,7 +208,7 @@ def calibrate_joint_centres(
     folder = Path(calibration_dir)
     results = {}
     for joint, movements in CALIBRATION_FOR_JOINT.items():
-        parent, child = JOINTS[joint]
+        parent, child = CENTRE_SENSORS[joint]
         poses = []
         for movement in movements:
             files = [folder / f"{movement}{ext}" for ext in (".csv", ".xlsx") if (folder / f"{movement}{ext}").is_file()]
@@ -254,7 +254,7 @@ def static_posture_errors(
     for path in files:
         rec = _load(path)
         for joint, result in results.items():
-            parent, child = JOINTS[joint]
+            parent, child = CENTRE_SENSORS[joint]
             from_c, from_l = centre_positions(result, *sensor_poses(rec, parent), *sensor_poses(rec, child))
             from_c, from_l = np.nanmean(from_c, axis=0), np.nanmean(from_l, axis=0)
             diff = from_c - from_l

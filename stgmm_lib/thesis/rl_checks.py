@@ -1,6 +1,6 @@
 """Checks of the thesis's printed chapter 4 statistics against values computed from Table B4.1.
 
-Two sources of printed values are used, both shipped in ``stgmm_lib/reference``:
+Two sources of printed values are used, both shipped in ``stgmm_lib/thesis/data``:
 ``thesis_values.csv`` (the appendix tables, keyed by output id, row and column) and
 ``thesis_text_values_ch4.csv`` (numbers quoted in the text of section 4.4).
 """
@@ -14,20 +14,27 @@ from importlib import resources
 import numpy as np
 import pandas as pd
 
-from stgmm_lib.report import load_reference
-from stgmm_lib.stats.rl_procedure import ALGORITHM, LEARNING_GOAL, RLStatistics
+from stgmm_lib.rl.procedure import ALGORITHM, LEARNING_GOAL, RLStatistics
 from stgmm_lib.stats.spss_format import round_half_up
+from stgmm_lib.thesis.reference import load_reference
 
-_REFERENCE_PACKAGE = "stgmm_lib.reference"
+__all__ = [
+    "printed_table_values",
+    "compare_with_printed",
+    "check_text_claims",
+    "table_layout_observations",
+    "match_summary",
+    "findings_markdown",
+]
 
 
 def _read_reference_csv(name: str) -> pd.DataFrame:
-    with resources.as_file(resources.files(_REFERENCE_PACKAGE) / name) as path:
+    with resources.as_file(resources.files("stgmm_lib.thesis") / "data" / name) as path:
         return pd.read_csv(path, dtype={"value": str})
 
 
 def printed_table_values(table_ids: list[str] | None = None) -> pd.DataFrame:
-    """Printed thesis values (``thesis_values.csv``, read by :func:`stgmm_lib.report.load_reference`),
+    """Printed thesis values (``thesis_values.csv``, read by :func:`stgmm_lib.thesis.load_reference`),
     optionally restricted to ``table_ids``."""
     values = load_reference()
     return values if table_ids is None else values[values["table_id"].isin(table_ids)].reset_index(drop=True)

@@ -13,6 +13,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+__all__ = ["TRIALS_COLUMNS", "validate_trials_table", "read_trials_table"]
+
 TRIALS_COLUMNS = ("learning_goal", "run", "algorithm", "trials")
 
 

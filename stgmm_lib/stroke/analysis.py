@@ -27,7 +27,6 @@ Multiple comparisons use estimated marginal means with Holm-adjusted p-values.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -36,8 +35,7 @@ from stgmm_lib.stats.mixed import LmmFit, fit_lmm
 from stgmm_lib.stats.ordinal import OrdinalFit, mas_to_numeric, ordinal_logit
 
 __all__ = [
-    "TARGETS", "TARGET_NAMES", "MEASURES", "KLD_JOINTS", "sig_code",
-    "load_ch3_tables", "subject_target_table", "Ch3Models", "fit_ch3_models",
+    "TARGETS", "TARGET_NAMES", "MEASURES", "KLD_JOINTS", "sig_code", "subject_target_table", "Ch3Models", "fit_ch3_models",
     "table_1", "table_a5_1", "table_a5_2", "table_a6_1", "table_a6_2", "anova_table", "findings",
 ]
 
@@ -65,41 +63,6 @@ def sig_code(p: float, *, empty: str = "") -> str:
 
 
 # --------------------------------------------------------------------------- inputs
-
-
-def load_ch3_tables(data_dir, out_dir, *, seed: int = 0, quick: bool = False, n_jobs: int = 1,
-                    progress: bool = True):
-    """Trajectories, per-trial measures and subjects of chapter 3.
-
-    Delegates to :func:`stgmm_lib.pipeline.load_or_process` with the request notebook 02 makes, so the
-    tables notebook 02 wrote to ``out_dir/data/`` are reused, and are computed (generating the synthetic
-    cohort into ``out_dir`` when ``data_dir`` is None) when missing.
-
-    Parameters
-    ----------
-    data_dir : path-like or None
-        Dataset folder in the documented format, or None for the synthetic cohort.
-    out_dir : path-like
-        Output root of the run.
-    seed, quick : int, bool
-        Synthetic cohort seed and quick mode (fewer subjects), as in notebook 02.
-    n_jobs, progress
-        Passed to the pipeline.
-
-    Returns
-    -------
-    trajectories, measures, subjects : pandas.DataFrame
-        ``subjects`` is the dataset's ``subjects.csv`` (strings).
-    """
-    from stgmm_lib import pipeline
-
-    result = pipeline.load_or_process(data_dir, out_dir, n_jobs=n_jobs, seed=seed, quick=quick, progress=progress)
-    dataset = Path(data_dir) if data_dir is not None else Path(out_dir) / "data" / "synthetic_cohort"
-    subjects, _ = pipeline.read_dataset_tables(dataset)
-    trajectories, measures = result.trajectories.copy(), result.measures.copy()
-    for table in (trajectories, measures):
-        table["subject"] = table["subject"].astype(str)
-    return trajectories, measures, subjects
 
 
 def subject_target_table(kld_scores: pd.DataFrame, measures: pd.DataFrame, subjects: pd.DataFrame) -> pd.DataFrame:

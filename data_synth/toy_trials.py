@@ -14,24 +14,9 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["minimum_jerk", "reach_like_trials"]
+from stgmm_lib.robot.trajectory import minimum_jerk
 
-
-def minimum_jerk(tau: np.ndarray) -> np.ndarray:
-    """Minimum-jerk position profile ``10 tau^3 - 15 tau^4 + 6 tau^5``.
-
-    Parameters
-    ----------
-    tau : ndarray
-        Movement phase, clipped to [0, 1] (dimensionless).
-
-    Returns
-    -------
-    ndarray
-        Normalised position in [0, 1], same shape as ``tau``.
-    """
-    tau = np.clip(np.asarray(tau, dtype=float), 0.0, 1.0)
-    return tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
+__all__ = ["reach_like_trials"]
 
 
 def reach_like_trials(

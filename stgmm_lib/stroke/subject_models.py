@@ -24,8 +24,6 @@ Because joblib is the parallel layer, the same code runs on a Dask cluster::
 
 from __future__ import annotations
 
-import hashlib
-import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,6 +34,7 @@ import pandas as pd
 from joblib import Parallel, delayed
 from tqdm.auto import tqdm
 
+from stgmm_lib.cache import content_key, read_entry, write_entry
 from stgmm_lib.mixture import GMM, fit_gmm
 
 __all__ = ["JOINTS", "TRAJECTORY_COLUMNS", "SubjectModel", "SubjectModelSet", "model_points", "fit_subject_models"]
@@ -47,7 +46,7 @@ TRAJECTORY_COLUMNS = ("subject", "group", "target", "trial", "joint", "value")
 """Columns the tidy trajectories table must have besides the time column (``set`` and ``session`` are used
 when present)."""
 
-_CACHE_VERSION = 1
+_CACHE_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -174,30 +173,13 @@ def model_points(cell: pd.DataFrame, half: int | None = None, time_column: str =
 
 
 def _cache_key(points: np.ndarray, settings: dict) -> str:
-    digest = hashlib.sha256()
-    digest.update(np.ascontiguousarray(points, dtype=np.float64).tobytes())
-    digest.update(json.dumps({"version": _CACHE_VERSION, **settings}, sort_keys=True, default=str).encode())
-    return digest.hexdigest()[:32]
+    return content_key(np.asarray(points, dtype=np.float64), {"version": _CACHE_VERSION, **settings})
 
 
 def _fit_one(points: np.ndarray, k_range: list[int], criterion: str, random_state: int, options: dict):
     res = fit_gmm(points, k_range=k_range, criterion=criterion, random_state=random_state, **options)
     return {"weights": res.gmm.weights, "means": res.gmm.means, "covariances": res.gmm.covariances,
             "k": res.k, "score_k": res.scores.index.to_numpy(int), "score": res.scores.to_numpy(float)}
-
-
-def _save(path: Path, fit: dict) -> None:
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
-    np.savez(tmp, **{k: np.asarray(v) for k, v in fit.items()})
-    os.replace(tmp, path)
-
-
-def _load(path: Path) -> dict | None:
-    try:
-        with np.load(path) as z:
-            return {k: z[k] for k in z.files}
-    except (OSError, ValueError, EOFError):
-        return None  # unreadable cache entry: refit
 
 
 def fit_subject_models(
@@ -281,7 +263,7 @@ def fit_subject_models(
         key = _cache_key(points, settings)
         meta = (str(subject), group, str(joint), str(target), n_trials, len(points), key)
         cells.append(meta)
-        fit = _load(cache / f"{key}.npz") if cache is not None and (cache / f"{key}.npz").exists() else None
+        fit = read_entry(cache / f"{key}.npz") if cache is not None else None
         if fit is not None:
             loaded[key] = fit
         else:
@@ -295,7 +277,7 @@ def fit_subject_models(
                                    desc="ST-GMM fits", unit="model"):
             fitted[meta[-1]] = fit
             if cache is not None:
-                _save(cache / f"{meta[-1]}.npz", fit)
+                write_entry(cache / f"{meta[-1]}.npz", fit)
 
     out = SubjectModelSet(n_fitted=len(fitted), n_cached=len(loaded), settings=settings,
                           skipped=pd.DataFrame(skipped, columns=["subject", "joint", "target", "reason"]))

@@ -1,24 +1,22 @@
 """The chapter-3 model sweep and KLD scoring in one call (thesis 3.5), as notebooks 04 and 05 run it.
 
-:func:`run_kld_analysis` fits the per-subject ST-GMMs (cached, parallel: :mod:`stgmm_lib.subject_models`),
-computes the nearest-neighbour KLD scores (:mod:`stgmm_lib.nn_kld`), the Monte Carlo value of every score
+:func:`run_kld_analysis` fits the per-subject ST-GMMs (cached, parallel: :mod:`stgmm_lib.stroke.subject_models`),
+computes the nearest-neighbour KLD scores (:mod:`stgmm_lib.stroke.nn_kld`), the Monte Carlo value of every score
 pair, and the split-half noise floor.
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
 import os
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
-import joblib
 import pandas as pd
 
-from stgmm_lib.nn_kld import kld_scores, montecarlo_scores, noise_floor
-from stgmm_lib.subject_models import JOINTS, SubjectModelSet, fit_subject_models
+from stgmm_lib.cache import cached, content_key
+from stgmm_lib.stroke.nn_kld import kld_scores, montecarlo_scores, noise_floor
+from stgmm_lib.stroke.subject_models import JOINTS, SubjectModelSet, fit_subject_models
 
 __all__ = ["KldRun", "run_kld_analysis", "SCORE_COLUMNS", "sweep_settings", "floor_subjects"]
 
@@ -120,42 +118,48 @@ def run_kld_analysis(
     return KldRun(models, scores[SCORE_COLUMNS], matrices, floor, n_fitted, n_cached)
 
 
+def _encode_scores(result: tuple[pd.DataFrame, dict]) -> dict:
+    scores, matrices = result
+    return {"scores": scores.to_dict(orient="split"),
+            "matrices": [{"cell": list(cell), **m.to_dict(orient="split")} for cell, m in matrices.items()]}
+
+
+def _decode_scores(stored: dict) -> tuple[pd.DataFrame, dict]:
+    split = stored["scores"]
+    scores = pd.DataFrame(split["data"], columns=split["columns"])
+    matrices = {tuple(m["cell"]): pd.DataFrame(m["data"], index=m["index"], columns=m["columns"])
+                for m in stored["matrices"]}
+    return scores, matrices
+
+
 def _cached_kld_scores(models: SubjectModelSet, method: str, cache_dir: Path | None, progress: bool):
     """Nearest-neighbour scores and KL matrices, cached keyed by the models' cache keys and the method."""
-    if cache_dir is None:
-        return kld_scores(models, method=method, progress=progress)
     items = sorted((list(k), v, models.models[k].group) for k, v in models.keys.items())
-    digest = hashlib.sha256(json.dumps({"models": items, "method": method}).encode())
-    path = Path(cache_dir) / f"kldscores_{digest.hexdigest()[:32]}.joblib"
-    if path.is_file():
-        try:
-            return joblib.load(path)
-        except (OSError, ValueError, EOFError):
-            pass  # unreadable cache entry: recompute
-    result = kld_scores(models, method=method, progress=progress)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    joblib.dump(result, tmp)
-    os.replace(tmp, path)
-    return result
+    path = None if cache_dir is None else Path(cache_dir) / f"kldscores_{content_key(items, method)}.json"
+    return cached(path, lambda: kld_scores(models, method=method, progress=progress),
+                  encode=_encode_scores, decode=_decode_scores)
 
 
 def _cached_montecarlo(models: SubjectModelSet, scores: pd.DataFrame, n_samples: int, random_state: int,
                        cache_dir: Path | None, progress: bool) -> pd.DataFrame:
     """Monte Carlo values of the score pairs, cached in ``cache_dir`` keyed by the two models and the settings."""
-    if cache_dir is None:
-        return montecarlo_scores(models, scores, n_samples=n_samples, random_state=random_state, progress=progress)
     pairs = [(models.keys[(r.subject, r.joint, r.target)],
               models.keys.get((r.neighbour, r.joint, r.target), "") if isinstance(r.neighbour, str) else "")
              for r in scores.itertuples()]
-    digest = hashlib.sha256(json.dumps({"pairs": pairs, "n": int(n_samples), "seed": int(random_state)}).encode())
-    path = Path(cache_dir) / f"montecarlo_{digest.hexdigest()[:32]}.csv"
-    if path.is_file():
-        cached = pd.read_csv(path)
-        if len(cached) == len(scores):
-            return scores.assign(kld_mc=cached["kld_mc"].to_numpy())
-    out = montecarlo_scores(models, scores, n_samples=n_samples, random_state=random_state, progress=progress)
-    out[["kld_mc"]].to_csv(path, index=False)
-    return out
+    key = content_key({"pairs": pairs, "n": int(n_samples), "seed": int(random_state)})
+    path = None if cache_dir is None else Path(cache_dir) / f"montecarlo_{key}.csv"
+
+    def compute() -> pd.DataFrame:
+        out = montecarlo_scores(models, scores, n_samples=n_samples, random_state=random_state, progress=progress)
+        return out[["kld_mc"]]
+
+    def decode(stored: pd.DataFrame) -> pd.DataFrame:
+        if len(stored) != len(scores) or "kld_mc" not in stored:
+            raise ValueError("Monte Carlo entry does not fit the scores")
+        return stored
+
+    values = cached(path, compute, decode=decode)
+    return scores.assign(kld_mc=values["kld_mc"].to_numpy())
 
 
 def sweep_settings(quick: bool) -> dict:

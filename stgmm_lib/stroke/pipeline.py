@@ -2,13 +2,13 @@
 
 For every recording of a dataset folder (layout in ``environment_docs/data_format.md``) :func:`process_dataset`
 
-1. checks the file name and repairs it in memory (:func:`stgmm_lib.recordings.plan_renames`; files are never
+1. checks the file name and repairs it in memory (:func:`stgmm_lib.stroke.recordings.plan_renames`; files are never
    renamed) and joins it to its ``trials.csv`` row;
 2. skips trials the experimenter excluded (``trials.csv``) and files that cannot be loaded;
 3. skips damaged files, with more than 10 % dropped samples (thesis 3.3.2);
 4. interpolates the remaining dropped samples, low-passes the sensor positions at 6 Hz (zero phase), and finds
    movement onset and offset from the M2 speed and the sub-movement split from the M3 speed (thesis 3.3.3);
-5. computes the joint angles (:func:`stgmm_lib.kinematics.joint_angles`), low-passes them the same way and keeps
+5. computes the joint angles (:func:`stgmm_lib.stroke.kinematics.joint_angles`), low-passes them the same way and keeps
    elbow extension (EE), shoulder abduction (SA) and shoulder extension (SE, the shoulder flexion-extension angle of
    Table A4.1), the degrees of freedom of the chapter-3 analysis (thesis 3.4.3);
 6. cuts each angle between onset and offset, scales it to [-1, 1] (eq. 3.3) and resamples it with a GRNN onto
@@ -20,7 +20,6 @@ the batch. The ``ground_truth/`` folder of a synthetic dataset is never read her
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -32,11 +31,19 @@ from tqdm.auto import tqdm
 
 from . import kinematics
 from .recordings import RECORDING_EXTENSIONS, Recording, faulty_fraction, load_recording, plan_renames, read_text_table
-from .signals import CUTOFF_HZ, ONSET_FRACTION, fill_dropped, grnn_resample, lowpass, scale_to_unit, segment_reach
-from .signals import tangential_velocity
+from .signals import (
+    CUTOFF_HZ,
+    ONSET_FRACTION,
+    fill_dropped,
+    grnn_resample,
+    lowpass,
+    scale_to_unit,
+    segment_reach,
+    tangential_velocity,
+)
 
 __all__ = [
-    "JOINTS",
+    "JOINT_ANGLE_COLUMNS",
     "MAX_FAULTY_FRACTION",
     "TASK_FAILURE_PATTERN",
     "SUBJECT_COLUMNS",
@@ -47,11 +54,9 @@ __all__ = [
     "reach_speeds",
     "process_dataset",
     "exclusion_summary",
-    "synthetic_dataset",
-    "load_or_process",
 ]
 
-JOINTS = {"EE": "elbow_extension", "SA": "shoulder_abduction", "SE": "shoulder_flexion"}
+JOINT_ANGLE_COLUMNS = {"EE": "elbow_extension", "SA": "shoulder_abduction", "SE": "shoulder_flexion"}
 """Joint codes of the chapter-3 analysis and the :func:`kinematics.joint_angles` column each one is taken from."""
 
 MAX_FAULTY_FRACTION = 0.10
@@ -98,7 +103,7 @@ class BatchResult:
         ``excluded`` (experimenter exclusion), ``load`` (unreadable file), ``damaged`` (faulty fraction > 10 %),
         ``segmentation`` and ``kinematics``.
     rename_plan : DataFrame
-        The name check of every recording (:func:`stgmm_lib.recordings.plan_renames`).
+        The name check of every recording (:func:`stgmm_lib.stroke.recordings.plan_renames`).
     trials : DataFrame
         ``trials.csv`` with a ``status`` column: ``analysed`` or the ``stage`` that skipped it.
     """
@@ -147,7 +152,7 @@ def reach_speeds(recording: Recording, *, cutoff_hz: float | None = CUTOFF_HZ) -
     Parameters
     ----------
     recording : Recording
-        A recording without dropped samples (see :func:`stgmm_lib.signals.fill_dropped`).
+        A recording without dropped samples (see :func:`stgmm_lib.stroke.signals.fill_dropped`).
     cutoff_hz : float or None
         Positions are low-passed at this −3 dB frequency (zero phase) before differentiation; None: unfiltered.
 
@@ -186,14 +191,14 @@ def _process_file(
     try:
         # dropped samples are interpolated by now: hand them to the angle computation as valid samples
         angles = kinematics.joint_angles(replace(filled, dropped=np.zeros_like(filled.dropped)))
-        columns = list(JOINTS.values()) + ["trunk_displacement_cm"]
+        columns = list(JOINT_ANGLE_COLUMNS.values()) + ["trunk_displacement_cm"]
         smooth = lowpass(angles[columns].to_numpy(dtype=float), fs, cutoff_hz=cutoff_hz)
         window = slice(seg.onset, seg.offset + 1)
         t = recording.time[window] - recording.time[seg.onset]
         duration = float(t[-1])
         t_norm = t / duration
         grid = np.linspace(0.0, 1.0, n_points)
-        scaled = np.stack([scale_to_unit(smooth[window, j]) for j in range(len(JOINTS))], axis=1)
+        scaled = np.stack([scale_to_unit(smooth[window, j]) for j in range(len(JOINT_ANGLE_COLUMNS))], axis=1)
         resampled = grnn_resample(t_norm, scaled, grid)
     except Exception as err:
         return {"stage": "kinematics", "reason": f"{path}: {type(err).__name__}: {err}"}
@@ -203,7 +208,7 @@ def _process_file(
         "offset_frame": seg.offset,
         "movement_time_s": duration,
         "trunk_displacement_cm": float(smooth[seg.offset, -1] - smooth[seg.onset, -1]),
-        **{f"final_{code}_deg": float(smooth[seg.offset, j]) for j, code in enumerate(JOINTS)},
+        **{f"final_{code}_deg": float(smooth[seg.offset, j]) for j, code in enumerate(JOINT_ANGLE_COLUMNS)},
         "faulty_fraction": fraction,
     }
     return {"ok": True, "measures": measures, "resampled": resampled}
@@ -330,14 +335,14 @@ def _tidy_trajectories(
 ) -> pd.DataFrame:
     if not curves:
         return pd.DataFrame(columns=_TRAJECTORY_COLUMNS)
-    n_trials, n_joints = len(curves), len(JOINTS)
+    n_trials, n_joints = len(curves), len(JOINT_ANGLE_COLUMNS)
     values = np.stack(curves)  # (trials, points, joints)
     keys = pd.DataFrame(meta)
     mean_time = measures.groupby(["subject", "target"])["movement_time_s"].transform("mean").to_numpy()
     grid = np.linspace(0.0, 1.0, n_points)
     repeat = n_points * n_joints
     table = keys.loc[keys.index.repeat(repeat)].reset_index(drop=True)
-    table["joint"] = np.tile(np.repeat(list(JOINTS), n_points), n_trials)
+    table["joint"] = np.tile(np.repeat(list(JOINT_ANGLE_COLUMNS), n_points), n_trials)
     table["t"] = np.tile(grid, n_trials * n_joints)
     table["t_s"] = table["t"].to_numpy() * np.repeat(mean_time, repeat)
     table["value"] = values.transpose(0, 2, 1).reshape(-1)
@@ -379,94 +384,3 @@ def exclusion_summary(result: BatchResult, subjects: pd.DataFrame) -> pd.DataFra
     table.columns.name = None
     return table
 
-
-def synthetic_dataset(
-    out_dir: str | os.PathLike, *, seed: int = 0, subjects: list[str] | None = None, progress: bool = True
-) -> Path:
-    """The synthetic chapter-3 cohort under ``out_dir/data/synthetic_cohort``, generated if absent.
-
-    An existing folder is reused when its ``trials.csv`` exists and it holds the requested subjects (all 29 when
-    ``subjects`` is None); otherwise the cohort is (re)generated with :func:`data_synth.cohort.write_cohort`.
-    """
-    from data_synth.cohort import write_cohort
-
-    folder = Path(out_dir) / "data" / "synthetic_cohort"
-    meta_file = folder / "cohort_request.json"
-    request = {"seed": seed, "subjects": sorted(subjects) if subjects is not None else None}
-    if (folder / "trials.csv").is_file() and meta_file.is_file() and json.loads(meta_file.read_text()) == request:
-        return folder
-    write_cohort(folder, seed=seed, subjects=subjects, progress=progress)
-    meta_file.write_text(json.dumps(request))
-    return folder
-
-
-_OUTPUT_FILES = {
-    "trajectories": "ch3_trajectories.csv.gz",
-    "measures": "ch3_trial_measures.csv",
-    "skipped": "ch3_skipped.csv",
-    "rename_plan": "ch3_rename_plan.csv",
-    "trials": "ch3_trial_status.csv",
-}
-
-
-def load_or_process(
-    data_dir: str | os.PathLike | None,
-    out_dir: str | os.PathLike,
-    *,
-    n_points: int = 100,
-    n_jobs: int = 1,
-    seed: int = 0,
-    subjects: list[str] | None = None,
-    quick: bool = False,
-    force: bool = False,
-    progress: bool = True,
-) -> BatchResult:
-    """The chapter-3 batch outputs, read from ``out_dir/data/`` if written before, else computed and written.
-
-    Parameters
-    ----------
-    data_dir : path-like or None
-        A dataset folder; None uses the synthetic cohort under ``out_dir/data/synthetic_cohort`` (generated if absent,
-        see :func:`synthetic_dataset`, with ``seed`` and ``subjects``).
-    out_dir : path-like
-        Output root; files go to ``out_dir/data/``: ``ch3_trajectories.csv.gz``, ``ch3_trial_measures.csv``,
-        ``ch3_skipped.csv``, ``ch3_rename_plan.csv``, ``ch3_trial_status.csv`` and ``ch3_batch.json`` (the request the
-        files answer; they are reused only for the same request).
-    n_points, n_jobs, progress
-        As for :func:`process_dataset`.
-    quick : bool
-        With the synthetic cohort and ``subjects`` None: use only :data:`QUICK_SUBJECTS`.
-    force : bool
-        Recompute even if the files exist.
-
-    Returns
-    -------
-    BatchResult
-    """
-    data_out = Path(out_dir) / "data"
-    data_out.mkdir(parents=True, exist_ok=True)
-    if data_dir is None:
-        if quick and subjects is None:
-            subjects = list(QUICK_SUBJECTS)
-        dataset = synthetic_dataset(out_dir, seed=seed, subjects=subjects, progress=progress)
-        request = {"data_dir": "synthetic", "seed": seed, "subjects": sorted(subjects) if subjects else None}
-    else:
-        dataset = Path(data_dir)
-        request = {"data_dir": str(dataset.resolve())}
-    request["n_points"] = n_points
-    meta_file = data_out / "ch3_batch.json"
-    paths = {key: data_out / name for key, name in _OUTPUT_FILES.items()}
-    if force or not (meta_file.is_file() and all(p.is_file() for p in paths.values())
-                     and json.loads(meta_file.read_text()) == request):
-        result = process_dataset(dataset, n_points=n_points, n_jobs=n_jobs, progress=progress)
-        for key, path in paths.items():
-            getattr(result, key).to_csv(path, index=False, float_format="%.6g" if key == "trajectories" else None)
-        meta_file.write_text(json.dumps(request))
-    # read back what was written, so a fresh run and a re-run return the same (stored-precision) tables
-    tables = {key: pd.read_csv(path, keep_default_na=False, na_values=[""]) for key, path in paths.items()}
-    for key in ("skipped", "rename_plan", "trials"):
-        text = tables[key].select_dtypes(exclude="number").columns
-        tables[key][text] = tables[key][text].fillna("")
-    if len(tables["measures"]):
-        tables["measures"]["split_frame"] = tables["measures"]["split_frame"].astype("Int64")
-    return BatchResult(**tables)

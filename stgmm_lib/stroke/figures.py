@@ -1,4 +1,4 @@
-"""Figures of chapter 3 (thesis Figures 5-10) and the diagnostic plots of notebooks 04-05.
+"""Figures of chapter 3: sensor frames (notebook 03), thesis Figures 5-10 and the diagnostic plots of notebooks 04-05.
 
 Every function returns a :class:`matplotlib.figure.Figure`; the notebooks save them with ``ctx.save_figure``.
 """
@@ -9,16 +9,71 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from stgmm_lib.ch3_analysis import KLD_JOINTS, TARGETS, Ch3Models
 from stgmm_lib.gmr import regress
 from stgmm_lib.plotting import draw_gmm_ellipses
-from stgmm_lib.subject_models import SubjectModel, SubjectModelSet, model_points
+from stgmm_lib.stroke.analysis import KLD_JOINTS, TARGETS, Ch3Models
+from stgmm_lib.stroke.kinematics import rotation_zyx
+from stgmm_lib.stroke.subject_models import SubjectModel, SubjectModelSet, model_points
 
-__all__ = ["plot_kld_by_target", "plot_trajectories", "plot_gmm_example", "plot_mas_fma", "plot_measures",
-           "plot_bic_curves", "plot_kl_matrix", "plot_approximation"]
+__all__ = ["SENSOR_LABELS", "plot_sensor_frames", "plot_kld_by_target", "plot_trajectories", "plot_gmm_example",
+           "plot_mas_fma", "plot_measures", "plot_bic_curves", "plot_kl_matrix", "plot_approximation"]
 
 GROUP_COLOURS = {"control": "tab:blue", "stroke": "tab:red"}
 JOINT_NAMES = {"EE": "elbow extension", "SA": "shoulder abduction", "SE": "shoulder extension"}
+SENSOR_LABELS = ("M1 index MCP", "M2 forearm", "M3 upper arm", "M4 acromion", "M5 sternum")
+_AXIS_COLOURS = ("tab:red", "tab:green", "tab:blue")
+
+
+def plot_sensor_frames(
+    ax: plt.Axes,
+    positions: np.ndarray,
+    orientations: np.ndarray,
+    *,
+    centres: dict[str, np.ndarray] | None = None,
+    axis_length_cm: float = 7.0,
+    label: bool = True,
+) -> plt.Axes:
+    """Draw the five sensors of one sample with their X (red), Y (green), Z (blue) axes on a 3-D axes.
+
+    The G4 frame has Z pointing down; the plot shows height = -Z so that up is up.
+
+    Parameters
+    ----------
+    ax : matplotlib 3-D Axes
+    positions : ndarray, shape (5, 3)
+        Sensor positions M1 ... M5, cm.
+    orientations : ndarray, shape (5, 3)
+        Azimuth, elevation, roll, deg.
+    centres : dict of str -> ndarray (3,), optional
+        Joint centres to mark (cm).
+    axis_length_cm : float
+        Length of the drawn axes.
+    label : bool
+        Annotate the sensors.
+    """
+    p = np.asarray(positions, dtype=float)
+    R = rotation_zyx(*np.asarray(orientations, dtype=float).T)
+
+    def show(v: np.ndarray) -> np.ndarray:
+        return np.array([v[..., 0], v[..., 1], -v[..., 2]])
+
+    chain = show(p[[4, 3, 2, 1, 0]])
+    ax.plot(*chain, color="0.5", lw=1.5, ls="--")
+    for k in range(5):
+        for axis in range(3):
+            tip = p[k] + axis_length_cm * R[k, :, axis]
+            ax.plot(*show(np.stack([p[k], tip])), color=_AXIS_COLOURS[axis], lw=2)
+        if label:
+            ax.text(*show(p[k]), f"  {SENSOR_LABELS[k]}", fontsize=7)
+    if centres:
+        for name, c in centres.items():
+            ax.scatter(*show(np.asarray(c)), color="k", s=25)
+            if label:
+                ax.text(*show(np.asarray(c)), f"  {name}", fontsize=7, color="k")
+    ax.set_xlabel("X forward [cm]")
+    ax.set_ylabel("Y right [cm]")
+    ax.set_zlabel("height (-Z) [cm]")
+    return ax
 
 
 def _present_targets(values) -> list[str]:

@@ -41,8 +41,14 @@ __all__ = [
     "table_b9_2",
     "align_demonstrations",
     "build_skill_model",
+    "SkillModelSettings",
+    "skill_model_settings",
+    "SKILL_MODEL_FILE",
     "JOINT_LABELS",
 ]
+
+SKILL_MODEL_FILE = "skill_model.npz"
+"""File name of the skill model in a run's data folder (written by notebook 06, read by notebook 07)."""
 
 JOINT_LABELS: tuple[str, ...] = JOINT_NAMES
 """Row labels of the joints in Tables 2, B9.2 (the RV-2F joints J1-J6)."""
@@ -528,3 +534,32 @@ def build_skill_model(
     joint = _affine_gmm(latent, np.concatenate([[0.0], result.mean]), A, extra)
     return SkillModel(result, rotated, moc, non_principal_joints(moc, threshold_percent=moc_threshold_percent),
                       latent, joint, residual, fit.scores.rename("bic"), time_s, aligned)
+
+
+@dataclass(frozen=True)
+class SkillModelSettings:
+    """The sizes of notebook 06's skill-model recipe (thesis 4.3.3, Appendix B2).
+
+    Attributes
+    ----------
+    n_demonstrations : int
+        Phantom demonstrations recorded and screened on the RV-2F (thesis: 50).
+    n_learning : int
+        Accepted demonstrations drawn for the learning set (thesis: 6).
+    n_points : int
+        Samples per demonstration after time alignment.
+    k_range : range
+        Candidate numbers of Gaussians of the latent GMM (thesis: 2-30).
+    """
+
+    n_demonstrations: int
+    n_learning: int
+    n_points: int
+    k_range: range
+
+
+def skill_model_settings(quick: bool) -> SkillModelSettings:
+    """Settings of the skill model in full mode (the thesis's) and in quick mode (100 samples, K = 2..15)."""
+    if quick:
+        return SkillModelSettings(n_demonstrations=50, n_learning=6, n_points=100, k_range=range(2, 16))
+    return SkillModelSettings(n_demonstrations=50, n_learning=6, n_points=200, k_range=range(2, 31))

@@ -16,7 +16,7 @@ import pandas as pd
 from tqdm.auto import tqdm
 
 from stgmm_lib.divergence import symmetric_kl
-from stgmm_lib.subject_models import SubjectModelSet
+from stgmm_lib.stroke.subject_models import SubjectModelSet
 
 __all__ = ["kl_matrix", "nearest_neighbour_scores", "kld_scores", "montecarlo_scores", "noise_floor"]
 

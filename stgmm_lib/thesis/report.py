@@ -1,6 +1,6 @@
 """Reproduction report: every regenerated table beside the thesis's published values.
 
-The published values live in one machine-readable file, ``stgmm_lib/reference/thesis_values.csv``, with the columns
+The published values live in one machine-readable file, ``stgmm_lib/thesis/data/thesis_values.csv``, with the columns
 ``table_id, row, column, value, decimals``: one row per printed cell, ``value`` as printed and ``decimals`` the number
 of decimals the thesis prints. A regenerated table (``out_dir/tables/<id>.csv``, first column = row label) is
 matched to it cell by cell on ``(row, column)``.
@@ -20,12 +20,13 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import pandas as pd
 
-__all__ = ["load_reference", "compare_table", "TableComparison", "write_report", "DEFAULT_TOLERANCE"]
+from stgmm_lib.thesis.reference import load_reference
+
+__all__ = ["compare_table", "TableComparison", "write_report", "DEFAULT_TOLERANCE"]
 
 DEFAULT_TOLERANCE = 0.15
 """Relative tolerance for "within tolerance" when a table's metadata sets none."""
@@ -37,35 +38,6 @@ _REASONS = {
     "synthetic": "regenerated from synthetic data: the thesis's values come from its real recordings, so only the directions of its findings can be compared (see the notes)",
     "user": "computed from the user's own data",
 }
-
-
-def load_reference(path: str | Path | None = None) -> pd.DataFrame:
-    """Read the published thesis values.
-
-    Parameters
-    ----------
-    path : path-like, optional
-        A reference file; by default the kit's ``reference/thesis_values.csv``.
-
-    Returns
-    -------
-    pandas.DataFrame
-        Columns ``table_id, row, column, value, decimals`` with ``row``, ``column`` and ``value`` as strings.
-    """
-    if path is None:
-        path = resources.files("stgmm_lib") / "reference" / "thesis_values.csv"
-    table = pd.read_csv(path, dtype={"table_id": str, "row": str, "column": str, "value": str}, keep_default_na=False)
-    missing = {"table_id", "row", "column", "value", "decimals"} - set(table.columns)
-    if missing:
-        raise ValueError(f"reference file {path}: missing columns {sorted(missing)}")
-    duplicated = table.duplicated(["table_id", "row", "column"], keep=False)
-    if duplicated.any():
-        first = table[duplicated].iloc[0]
-        raise ValueError(
-            f"reference file {path}: cell ({first.table_id}, {first.row}, {first.column}) is given more than once"
-        )
-    table["decimals"] = pd.to_numeric(table["decimals"], errors="coerce")
-    return table
 
 
 def _number(text: object) -> float | None:

@@ -160,7 +160,7 @@ def joint_angles(
     recording : Recording
         Any object with ``time`` (N,) s, ``positions`` (N, 5, 3) cm, ``orientations`` (N, 5, 3) deg (azimuth,
         elevation, roll of M1 ... M5), ``dropped`` (N,) bool and ``path`` (for messages), e.g. the result of
-        :func:`stgmm_lib.recordings.load_recording`. Positions and orientations are used as given (filter them
+        :func:`stgmm_lib.stroke.recordings.load_recording`. Positions and orientations are used as given (filter them
         beforehand if wanted).
     side : {"R", "L"}, optional
         The recorded arm; default: detected with :func:`arm_side`.

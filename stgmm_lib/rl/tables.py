@@ -1,4 +1,4 @@
-"""Thesis Tables B5.1-B8.2 built from an :class:`~stgmm_lib.stats.rl_procedure.RLStatistics`
+"""Thesis Tables B5.1-B8.2 built from an :class:`~stgmm_lib.rl.procedure.RLStatistics`
 result and formatted at the precision SPSS prints them."""
 
 from __future__ import annotations
@@ -7,9 +7,11 @@ from dataclasses import dataclass
 
 import pandas as pd
 
+from stgmm_lib.rl.procedure import RLStatistics
 from stgmm_lib.stats.anova import TwoWayAnova
-from stgmm_lib.stats.rl_procedure import RLStatistics
 from stgmm_lib.stats.spss_format import SPSS_MAX_DIGITS, format_table
+
+__all__ = ["ThesisTable", "between_subjects_table", "thesis_tables"]
 
 DESCRIPTIVE_DECIMALS = {"Mean": 3, "Std. Deviation": 4, "N": 0}
 BETWEEN_SUBJECTS_DECIMALS = {
@@ -60,7 +62,7 @@ def thesis_tables(result: RLStatistics) -> dict[str, ThesisTable]:
     Parameters
     ----------
     result : RLStatistics
-        Output of :func:`~stgmm_lib.stats.rl_procedure.analyse_rl_trials`.
+        Output of :func:`~stgmm_lib.rl.procedure.analyse_rl_trials`.
 
     Returns
     -------

@@ -5,8 +5,8 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 import numpy as np
 
-from stgmm_lib.latent import SkillModel
 from stgmm_lib.plotting import draw_gmm_ellipses
+from stgmm_lib.skill.latent import SkillModel
 
 __all__ = ["figure_variance_extracted", "figure_latent_data", "figure_latent_gmm", "figure_joint_gmm", "figure_gmr"]
 

@@ -1,7 +1,7 @@
 """Accuracy of the chapter-3 batch step against the ground truth of a synthetic dataset.
 
 Only synthetic datasets have a ``ground_truth/`` folder (read with :mod:`data_synth.ground_truth`). These functions
-serve the tests and notebooks that measure the pipeline; :mod:`stgmm_lib.pipeline` itself never reads ground truth.
+serve the tests and notebooks that measure the pipeline; :mod:`stgmm_lib.stroke.pipeline` itself never reads ground truth.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ def segmentation_errors(measures: pd.DataFrame, truth: pd.DataFrame) -> pd.DataF
     Parameters
     ----------
     measures : DataFrame
-        :attr:`stgmm_lib.pipeline.BatchResult.measures` (``file`` = base name).
+        :attr:`stgmm_lib.stroke.pipeline.BatchResult.measures` (``file`` = base name).
     truth : DataFrame
         Ground-truth trials (``data_synth.ground_truth.read_trials``): ``file``, ``onset_frame``, ``split_frame``
         (−1 where the true M3 speed has no interior minimum), ``offset_frame``.
@@ -91,7 +91,7 @@ def name_repair_check(plan: pd.DataFrame, name_truth: pd.DataFrame) -> pd.DataFr
     Parameters
     ----------
     plan : DataFrame
-        :func:`stgmm_lib.recordings.plan_renames` of the dataset's recordings (``old, new, status, reason``).
+        :func:`stgmm_lib.stroke.recordings.plan_renames` of the dataset's recordings (``old, new, status, reason``).
     name_truth : DataFrame
         :func:`read_name_truth`: the mis-named files; every other file has a valid name.
 

@@ -1,0 +1,35 @@
+"""The thesis itself: its published values and raw tables, its errata, the checks of its printed chapter-4
+statistics, and the reproduction report that sets the kit's results beside the published ones.
+"""
+
+from __future__ import annotations
+
+from .errata import gaussian_integral_on_grid, gmr_printed_forms
+from .reference import load_reference, load_thesis_b9, load_thesis_rl_trials
+from .report import DEFAULT_TOLERANCE, TableComparison, compare_table, write_report
+from .rl_checks import (
+    check_text_claims,
+    compare_with_printed,
+    findings_markdown,
+    match_summary,
+    printed_table_values,
+    table_layout_observations,
+)
+
+__all__ = [
+    "load_reference",
+    "load_thesis_rl_trials",
+    "load_thesis_b9",
+    "gaussian_integral_on_grid",
+    "gmr_printed_forms",
+    "printed_table_values",
+    "compare_with_printed",
+    "check_text_claims",
+    "table_layout_observations",
+    "match_summary",
+    "findings_markdown",
+    "compare_table",
+    "TableComparison",
+    "write_report",
+    "DEFAULT_TOLERANCE",
+]
