@@ -7,6 +7,10 @@
     python3 dev.py bench                                            run the benchmarks in benchmarks/
     python3 dev.py notebook notebooks/NN_name.py ...                build NN_name.ipynb from its script, with
                                                                     quick-mode outputs stored for nbval
+    python3 dev.py student --out DIR [--only NN ...]                write the student notebooks (no solutions)
+    python3 dev.py book [--out DIR] [--only NN ...] [--stored]      build the HTML book in results/book/ from the
+                                                                    executed notebooks of results/ (quick runs
+                                                                    where there are none)
 
 Each command first creates ``.venv/`` beside this file and installs the kit into it (``pip install -e .[test]``);
 the installation is redone only when ``pyproject.toml`` changes.
@@ -104,12 +108,26 @@ def cmd_notebook(paths: list[str]) -> int:
     return code
 
 
+def cmd_student(extra: list[str]) -> int:
+    return run([str(BIN / "stgmm"), "student", *extra])
+
+
+def cmd_book(extra: list[str]) -> int:
+    defaults = {"--results": ROOT / "results", "--out": ROOT / "results" / "book"}
+    for flag, value in defaults.items():
+        if flag not in extra:
+            extra = [*extra, flag, str(value)]
+    return run([str(BIN / "stgmm"), "book", *extra])
+
+
 COMMANDS = {
     "reproduce": cmd_reproduce,
     "test": cmd_test,
     "lab": cmd_lab,
     "bench": cmd_bench,
     "notebook": cmd_notebook,
+    "student": cmd_student,
+    "book": cmd_book,
 }
 
 

@@ -45,13 +45,24 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.mixture import GaussianMixture
 
 from data_synth.toy_trials import reach_like_trials
-from stgmm_lib import GMM, draw_gmm_ellipses, em_full, fit_gmm, kl, kl_montecarlo, kmeans_init, regress, symmetric_kl
+from stgmm_lib import (
+    GMM,
+    conditional_components,
+    draw_gmm_ellipses,
+    em_full,
+    fit_gmm,
+    kl,
+    kl_montecarlo,
+    kmeans_init,
+    regress,
+    symmetric_kl,
+)
 from stgmm_lib.notebook import setup_notebook
 from stgmm_lib.thesis import gaussian_integral_on_grid, gmr_printed_forms
 
 ctx = setup_notebook("01_gmm_gmr_kld", out_dir=out_dir, quick=quick, seed=seed, data_dir=data_dir)
 mc_samples = 20_000 if ctx.quick else 200_000
-print(f"quick mode: {ctx.quick}, Monte Carlo samples: {mc_samples}")
+print(f"Monte Carlo samples: {mc_samples}")
 
 # %% [markdown]
 # ## Thesis-like data
@@ -306,6 +317,41 @@ print(f"per-component variance, printed (+) / correct (-): median {np.median(rat
 #   components share a time ($\sum_i r_i^2 < 1$), so its band holds far fewer than 95 % of the samples. The
 #   total-variance band is the covariance of the conditional distribution that the mixture itself defines.
 
+# %% [markdown] nbgrader={"grade": false, "grade_id": "ex01_gmr_component_prompt", "locked": true, "schema_version": 3, "solution": false, "task": false}
+# ### Exercise 1 (2 points): GMR for one component
+#
+# Write `component_conditional(mean, cov, t)`. For one bivariate component with mean $\mu = (\mu_t, \mu_s)$ and
+# covariance
+# $\Sigma = \begin{pmatrix}\Sigma_t & \Sigma_{ts}\\ \Sigma_{st} & \Sigma_s\end{pmatrix}$
+# (time first, angle second) it returns the conditional mean $\hat\xi_s(t)$ at the times `t` (an array, same
+# shape as `t`) and the conditional variance $\hat\Sigma_s$ (a number), both from eq. 2.5 as corrected above.
+# Use plain numpy. The cell after yours checks your function against the library's `conditional_components` and
+# `regress` on every component of the model fitted above, and checks that conditioning never increases the
+# variance (the printed plus sign would).
+
+# %% nbgrader={"grade": false, "grade_id": "ex01_gmr_component", "locked": false, "schema_version": 3, "solution": true, "task": false}
+def component_conditional(mean, cov, t):
+    """Conditional mean (shape of t) and variance (float) of the angle given time for one component."""
+    ### BEGIN SOLUTION
+    gain = cov[1, 0] / cov[0, 0]
+    cond_mean = mean[1] + gain * (np.asarray(t, dtype=float) - mean[0])
+    cond_var = float(cov[1, 1] - gain * cov[0, 1])
+    ### END SOLUTION
+    return cond_mean, cond_var
+
+
+# %% nbgrader={"grade": true, "grade_id": "ex01_gmr_component_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false}
+_, lib_cond_cov, _ = conditional_components(fit.gmm)
+for i in range(fit.gmm.n_components):
+    mean_i, cov_i = fit.gmm.means[i], fit.gmm.covariances[i]
+    my_mean, my_var = component_conditional(mean_i, cov_i, t_grid)
+    lib_mean, _ = regress(GMM([1.0], [mean_i], [cov_i]), t_grid)
+    assert np.shape(my_mean) == t_grid.shape, f"component {i}: the mean must have the shape of t"
+    assert np.allclose(my_mean, lib_mean[:, 0]), f"component {i}: conditional mean differs from the library"
+    assert np.isclose(my_var, lib_cond_cov[i, 0, 0]), f"component {i}: conditional variance differs from the library"
+    assert 0 < my_var <= cov_i[1, 1], f"component {i}: conditioning must not increase the variance"
+print(f"component_conditional matches the library on all {fit.gmm.n_components} components")
+
 # %%
 ctx.note(
     "**Errata of section 2.2**\n\n"
@@ -401,3 +447,45 @@ for a, b in [("control 1", "control 2"), ("control 1", "stroke-like")]:
     sym = symmetric_kl(p, q, method="variational")
     both = (kl(p, q), kl(q, p))
     print(f"{a} vs {b}: D(P||Q) = {both[0]:.3f}, D(Q||P) = {both[1]:.3f}, symmetric (eq. 2.10, average) = {sym:.3f}")
+
+# %% [markdown] nbgrader={"grade": false, "grade_id": "ex01_symmetric_kl_prompt", "locked": true, "schema_version": 3, "solution": false, "task": false}
+# ### Exercise 2 (2 points): the symmetric KL divergence of two Gaussians
+#
+# Between two single Gaussians $f = \mathcal N(\mu_f, \Sigma_f)$ and $g = \mathcal N(\mu_g, \Sigma_g)$ in $D$
+# dimensions the KL divergence has a closed form, the building block of every approximation above:
+#
+# $$D_{KL}(f\,\|\,g) = \frac12\left[\operatorname{tr}\left(\Sigma_g^{-1}\Sigma_f\right)
+#   + (\mu_g-\mu_f)^\top\Sigma_g^{-1}(\mu_g-\mu_f) - D + \ln\frac{|\Sigma_g|}{|\Sigma_f|}\right].$$
+#
+# Write `symmetric_gaussian_kl(mean_f, cov_f, mean_g, cov_g)`, the symmetric divergence of eq. 2.10 (the average of
+# the two directions), in nats. For single Gaussians the variational approximation is exact, so the cell after
+# yours compares your function with the library's `symmetric_kl` of two one-component mixtures (pairs of
+# components of the control 1 model), and with a one-dimensional case you can work out by hand.
+
+# %% nbgrader={"grade": false, "grade_id": "ex01_symmetric_kl", "locked": false, "schema_version": 3, "solution": true, "task": false}
+def symmetric_gaussian_kl(mean_f, cov_f, mean_g, cov_g):
+    """Symmetric KL divergence (eq. 2.10) of two Gaussians, in nats."""
+    ### BEGIN SOLUTION
+    def one_way(m0, s0, m1, s1):
+        s1_inv = np.linalg.inv(s1)
+        diff = np.asarray(m1) - np.asarray(m0)
+        log_det_ratio = np.linalg.slogdet(s1)[1] - np.linalg.slogdet(s0)[1]
+        return 0.5 * (np.trace(s1_inv @ s0) + diff @ s1_inv @ diff - len(diff) + log_det_ratio)
+
+    return 0.5 * (one_way(mean_f, cov_f, mean_g, cov_g) + one_way(mean_g, cov_g, mean_f, cov_f))
+    ### END SOLUTION
+
+
+# %% nbgrader={"grade": true, "grade_id": "ex01_symmetric_kl_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false}
+g1 = models["control 1"]
+for i, j in [(0, 1), (0, g1.n_components - 1), (1, g1.n_components // 2)]:
+    f_i = GMM([1.0], [g1.means[i]], [g1.covariances[i]])
+    g_j = GMM([1.0], [g1.means[j]], [g1.covariances[j]])
+    mine = symmetric_gaussian_kl(g1.means[i], g1.covariances[i], g1.means[j], g1.covariances[j])
+    assert np.isclose(mine, symmetric_kl(f_i, g_j)), f"components {i} and {j}: differs from the library"
+    assert np.isclose(mine, symmetric_gaussian_kl(g1.means[j], g1.covariances[j], g1.means[i], g1.covariances[i])), "not symmetric"
+assert abs(symmetric_gaussian_kl(g1.means[0], g1.covariances[0], g1.means[0], g1.covariances[0])) < 1e-9, "D(f, f) must be 0"
+# 1-D: N(0, 1) and N(1, 4): D(f||g) = (1/4 + 1/4 - 1 + ln 4) / 2, D(g||f) = (4 + 1 - 1 - ln 4) / 2
+by_hand = 0.5 * ((0.25 + 0.25 - 1 + np.log(4)) / 2 + (4 + 1 - 1 - np.log(4)) / 2)
+assert np.isclose(symmetric_gaussian_kl(np.zeros(1), np.eye(1), np.ones(1), 4 * np.eye(1)), by_hand)
+print("symmetric_gaussian_kl matches the library and the case worked out by hand")

@@ -5,6 +5,8 @@ Usage::
     stgmm reproduce [--quick] [--out DIR] [--data DIR] [--only NN ...] [--seed N] [-p NAME=VALUE ...]
     stgmm synth --out DIR [--seed N] [--subjects S01 S02 ...]
     stgmm report --out DIR
+    stgmm student --out DIR [--only NN ...]
+    stgmm book [--out DIR] [--results DIR] [--only NN ...] [--stored]
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from __future__ import annotations
 import argparse
 import ast
 import sys
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -201,6 +204,48 @@ def report(args: argparse.Namespace) -> int:
     return 0
 
 
+def student(args: argparse.Namespace) -> int:
+    """Write the student version of the notebooks (solutions removed); returns the exit code."""
+    import nbformat
+
+    from .exercises import exercise_cells, write_student_version
+
+    for path in write_student_version(find_notebooks(Path(args.notebooks), args.only), args.out):
+        cells = exercise_cells(nbformat.read(path, as_version=4), name=path.name)
+        n_solutions = sum(c.role == "solution" for c in cells)
+        print(f"{path}: {n_solutions} exercise(s) to solve" if n_solutions else f"{path}: no exercise")
+    return 0
+
+
+def _book_sources(books: list[Path], args: argparse.Namespace, scratch: Path) -> tuple[list, list[str]]:
+    """The pages of the book: stored outputs, or executed copies of a reproduction with quick runs for the rest."""
+    from .book import choose_sources, run_quick, stored_sources
+
+    if args.stored:
+        return stored_sources(books), []
+    usable, to_run, reasons = choose_sources(books, Path(args.results).expanduser().resolve() / "executed")
+    for reason in reasons:
+        print(f"quick run for the book: {reason}")
+    ran, failures = run_quick(to_run, scratch) if to_run else ([], [])
+    order = {p.stem: i for i, p in enumerate(books)}
+    return sorted([*usable, *ran], key=lambda s: order[s.name]), failures
+
+
+def book(args: argparse.Namespace) -> int:
+    """Build the HTML book of the executed notebooks; returns the exit code."""
+    from .book import build_book, check_book_folder
+
+    books = find_notebooks(Path(args.notebooks), args.only)
+    check_book_folder(Path(args.out).expanduser().resolve())
+    with tempfile.TemporaryDirectory(prefix="stgmm_book_runs_") as scratch:
+        sources, failures = _book_sources(books, args, Path(scratch))
+        index = build_book(sources, args.out, left_out=failures)
+    print(f"book: {index} ({len(sources)} pages, {sum(s.quick for s in sources)} with quick-mode results)")
+    for failure in failures:
+        print(f"left out: {failure}", file=sys.stderr)
+    return 1 if failures else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``stgmm``."""
     parser = argparse.ArgumentParser(prog="stgmm", description=__doc__.split("\n")[0])
@@ -227,6 +272,21 @@ def build_parser() -> argparse.ArgumentParser:
     rpt = sub.add_parser("report", help="rebuild report.md of an output folder")
     rpt.add_argument("--out", default="results")
     rpt.set_defaults(func=report)
+
+    stu = sub.add_parser("student", help="write the student version of the notebooks (solutions removed)")
+    stu.add_argument("--out", required=True, help="folder to write; must be new, empty or a previous student output")
+    stu.add_argument("--only", nargs="+", metavar="NN", help="only these notebook numbers")
+    stu.add_argument("--notebooks", default=str(default_notebook_dir()), help=argparse.SUPPRESS)
+    stu.set_defaults(func=student)
+
+    bk = sub.add_parser("book", help="build a static HTML book of the executed notebooks")
+    bk.add_argument("--out", default="results/book", help="site folder (default: results/book)")
+    bk.add_argument("--results", default="results", help="output folder of 'stgmm reproduce' (default: results)")
+    bk.add_argument("--only", nargs="+", metavar="NN", help="only these notebook numbers")
+    bk.add_argument("--stored", action="store_true",
+                    help="show the quick-mode outputs stored in the notebooks instead of runs of 'stgmm reproduce'")
+    bk.add_argument("--notebooks", default=str(default_notebook_dir()), help=argparse.SUPPRESS)
+    bk.set_defaults(func=book)
     return parser
 
 

@@ -28,10 +28,13 @@ import matplotlib
 import numpy as np
 import pandas as pd
 
-__all__ = ["NotebookContext", "setup_notebook", "DATA_SOURCES", "OUTPUT_ID"]
+__all__ = ["NotebookContext", "setup_notebook", "run_mode_text", "DATA_SOURCES", "OUTPUT_ID", "RUN_MODE_KEY"]
 
 DATA_SOURCES = ("thesis", "synthetic", "user")
 """Where a table's input came from: the thesis's published data, the kit's synthetic generators, or the user's files."""
+
+RUN_MODE_KEY = "stgmm_run"
+"""Key of the output metadata in which :func:`setup_notebook` records the mode of the run (``{"quick": bool}``)."""
 
 OUTPUT_ID = re.compile(r"^[a-z][a-z0-9_]*$")
 """Pattern every table and figure id must match (the thesis label in lower case, e.g. ``table_b5_2``)."""
@@ -222,12 +225,14 @@ def setup_notebook(
     env_out = os.environ.get("STGMM_OUT_DIR")
     out = Path(env_out if env_out else out_dir).expanduser().resolve()
     env_quick = _env_flag("STGMM_QUICK")
+    quick_param = quick
     quick = bool(quick) if env_quick is None else env_quick
     if data_dir is not None:
         data_dir = Path(data_dir).expanduser().resolve()
         if not data_dir.is_dir():
             raise ValueError(f"data_dir {str(data_dir)!r} is not a folder")
     out.mkdir(parents=True, exist_ok=True)
+    _announce_mode(quick=quick, requested=bool(quick_param), forced=env_quick is not None)
     notes = out / "notes" / f"{name}.md"
     if notes.exists():
         notes.unlink()  # the notes of a run describe that run only
@@ -237,3 +242,40 @@ def setup_notebook(
     return NotebookContext(
         name=name, out_dir=out, quick=quick, seed=int(seed), data_dir=data_dir, rng=np.random.default_rng(int(seed))
     )
+
+
+def run_mode_text(*, quick: bool, requested: bool, forced: bool) -> str:
+    """One Markdown sentence saying which mode a notebook's outputs come from.
+
+    Parameters
+    ----------
+    quick : bool
+        The mode the run uses.
+    requested : bool
+        The value of ``quick`` in the notebook's parameter cell (or given by papermill).
+    forced : bool
+        Whether ``STGMM_QUICK`` set the mode.
+    """
+    if quick:
+        why = ("`STGMM_QUICK=1` overrides the parameter cell's `quick = False`" if forced and not requested
+               else "`quick = True`")
+        return (f"**The outputs below come from a quick-mode run** ({why}): smaller sweeps, fewer subjects and runs, "
+                "so numbers differ from the full reproduction. For full results run with `quick = False` "
+                "(`python3 dev.py reproduce`).")
+    why = "`STGMM_QUICK=0` overrides the parameter cell" if forced and requested else "`quick = False`"
+    return f"**The outputs below come from a full run** ({why}): full sweeps, every subject and run."
+
+
+def _announce_mode(*, quick: bool, requested: bool, forced: bool) -> None:
+    """Show the run mode under the setup cell and record it in the output's metadata (for the book)."""
+    try:
+        from IPython import get_ipython
+        from IPython.display import display
+    except ImportError:  # pragma: no cover - IPython comes with the kit
+        return
+    if get_ipython() is None:
+        return
+    text = run_mode_text(quick=quick, requested=requested, forced=forced)
+    plain = text.replace("**", "").replace("`", "")
+    display({"text/markdown": text, "text/plain": plain}, raw=True,
+            metadata={RUN_MODE_KEY: {"quick": bool(quick)}})

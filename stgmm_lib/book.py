@@ -1,0 +1,268 @@
+"""A static HTML book of the executed notebooks, readable offline without running anything.
+
+The book shows each notebook with its outputs. It takes the executed copies of the last full ``stgmm reproduce``
+(``results/executed/NN_*.ipynb``) where they are full-mode runs of the current notebooks; for every other notebook
+it runs the notebook in quick mode first. Every page says at its top which mode its outputs come from. The site is
+built with Sphinx, myst-nb and sphinx-book-theme; MathJax is served from the book itself
+(``sphinx-mathjax-offline``), so equations render with no network. Solution cells of the exercises are folded
+("Show solution").
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+import shutil
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import nbformat
+
+from .notebook import RUN_MODE_KEY
+
+__all__ = ["BookSource", "recorded_quick", "choose_sources", "stored_sources", "run_quick", "build_book",
+           "check_book_folder", "MARKER"]
+
+MARKER = ".stgmm-book"
+"""File that marks a folder as a book written by the kit (only such a folder is replaced by a new build)."""
+
+_INJECTED = "injected-parameters"
+
+
+@dataclass(frozen=True)
+class BookSource:
+    """An executed notebook that becomes one page of the book.
+
+    Attributes
+    ----------
+    name : str
+        Notebook name without extension, e.g. ``"01_gmm_gmr_kld"``.
+    path : pathlib.Path
+        The executed notebook.
+    quick : bool
+        Whether its outputs come from a quick-mode run.
+    origin : str
+        Where the outputs come from, in words (shown on the page).
+    """
+
+    name: str
+    path: Path
+    quick: bool
+    origin: str
+
+
+def recorded_quick(nb: nbformat.NotebookNode) -> bool | None:
+    """The mode an executed notebook ran in: True for quick, False for full, None if it is not recorded.
+
+    The mode is read from the output of ``setup_notebook`` (metadata key ``stgmm_run``), else from the parameters
+    papermill recorded.
+    """
+    for cell in nb.cells:
+        for output in cell.get("outputs", []):
+            record = output.get("metadata", {}).get(RUN_MODE_KEY)
+            if isinstance(record, dict) and "quick" in record:
+                return bool(record["quick"])
+    params = nb.metadata.get("papermill", {}).get("parameters", {})
+    return bool(params["quick"]) if "quick" in params else None
+
+
+def _sources(nb: nbformat.NotebookNode) -> list[str]:
+    return [c.source for c in nb.cells if _INJECTED not in c.metadata.get("tags", [])]
+
+
+def _finished(nb: nbformat.NotebookNode, path: Path) -> str:
+    end = nb.metadata.get("papermill", {}).get("end_time")
+    if end:
+        return str(end)[:19].replace("T", " ")
+    from datetime import datetime
+
+    return datetime.fromtimestamp(path.stat().st_mtime).strftime("%Y-%m-%d %H:%M:%S")
+
+
+def choose_sources(notebooks: Sequence[Path], executed_dir: Path) -> tuple[list[BookSource], list[Path], list[str]]:
+    """Pick the executed copy of each notebook that the book can show as it is.
+
+    Parameters
+    ----------
+    notebooks : sequence of pathlib.Path
+        The current notebooks (``notebooks/NN_*.ipynb``).
+    executed_dir : pathlib.Path
+        ``results/executed`` of a reproduction.
+
+    Returns
+    -------
+    usable : list of BookSource
+        Executed copies whose cells equal the current notebook's and whose mode is recorded (full or quick).
+    to_run : list of pathlib.Path
+        Notebooks with no such copy; they have to be run in quick mode.
+    reasons : list of str
+        Why each notebook of ``to_run`` has no usable copy.
+    """
+    usable, to_run, reasons = [], [], []
+    for path in notebooks:
+        executed = executed_dir / path.name
+        if not executed.exists():
+            to_run.append(path)
+            reasons.append(f"{path.stem}: no executed copy in {executed_dir}")
+            continue
+        nb = nbformat.read(executed, as_version=4)
+        quick = recorded_quick(nb)
+        if _sources(nb) != _sources(nbformat.read(path, as_version=4)):
+            to_run.append(path)
+            reasons.append(f"{path.stem}: {executed} was made from an older version of the notebook "
+                           f"(refresh it with 'python3 dev.py reproduce --only {path.name[:2]}')")
+        elif quick is None:
+            to_run.append(path)
+            reasons.append(f"{path.stem}: {executed} does not record whether it ran in quick or full mode")
+        else:
+            mode = "quick-mode" if quick else "full"
+            usable.append(BookSource(path.stem, executed, quick,
+                                     f"{mode} run of `dev.py reproduce`, finished {_finished(nb, executed)}"))
+    return usable, to_run, reasons
+
+
+def stored_sources(notebooks: Sequence[Path]) -> list[BookSource]:
+    """The notebooks as committed: their stored outputs are quick-mode runs made by ``dev.py notebook``."""
+    return [BookSource(p.stem, p, True, "outputs stored in `notebooks/` by `dev.py notebook`") for p in notebooks]
+
+
+def run_quick(notebooks: Sequence[Path], work_dir: Path) -> tuple[list[BookSource], list[str]]:
+    """Run notebooks in order in quick mode into ``work_dir``; a failing one is reported and left out.
+
+    Returns
+    -------
+    sources : list of BookSource
+    failures : list of str
+        One line per notebook that failed, naming the failing cell.
+    """
+    from tqdm.auto import tqdm
+
+    from .cli import NotebookFailure, run_notebook
+
+    sources, failures = [], []
+    out = work_dir / "outputs"
+    for path in tqdm(list(notebooks), desc="quick runs for the book", unit="nb"):
+        executed = work_dir / "executed" / path.name
+        try:
+            run_notebook(path, executed, {"out_dir": str(out), "quick": True})
+        except NotebookFailure as failure:
+            failures.append(str(failure))
+            continue
+        sources.append(BookSource(path.stem, executed, True, "quick-mode run made for this book"))
+    return sources, failures
+
+
+def _banner(source: BookSource) -> str:
+    if source.quick:
+        return ("```{warning}\n**Quick-mode results.** The outputs on this page come from a quick-mode run "
+                f"({source.origin}): smaller sweeps, fewer subjects and runs, so its numbers differ from the full "
+                "reproduction. For full results run `python3 dev.py reproduce`, then `python3 dev.py book`.\n```")
+    return f"```{{note}}\n**Full results.** The outputs on this page come from the {source.origin}.\n```"
+
+
+def _page(source: BookSource) -> nbformat.NotebookNode:
+    """The notebook as a page: mode banner under the title, injected parameters dropped, solutions folded."""
+    nb = copy.deepcopy(nbformat.read(source.path, as_version=4))
+    nb.cells = [c for c in nb.cells if _INJECTED not in c.metadata.get("tags", [])]
+    for cell in nb.cells:
+        if cell.cell_type == "code" and cell.metadata.get("nbgrader", {}).get("solution"):
+            cell.metadata["tags"] = [*cell.metadata.get("tags", []), "hide-input"]
+            cell.metadata["mystnb"] = {"code_prompt_show": "Show solution", "code_prompt_hide": "Hide solution"}
+    at = 1 if nb.cells and nb.cells[0].cell_type == "markdown" else 0
+    nb.cells.insert(at, nbformat.v4.new_markdown_cell(_banner(source)))
+    return nb
+
+
+def _index(sources: Sequence[BookSource], title: str, left_out: Sequence[str]) -> str:
+    rows = "\n".join(f"| [{s.name}]({s.name}.ipynb) | {'quick mode' if s.quick else 'full run'} | {s.origin} |"
+                     for s in sources)
+    quick = [s.name for s in sources if s.quick]
+    lines = [
+        f"# {title}", "",
+        "The notebooks of the kit with their outputs, to read without running anything. Each page says at its top "
+        "which mode its outputs come from.", "",
+    ]
+    if quick:
+        lines += ["```{warning}", f"{len(quick)} of {len(sources)} pages show **quick-mode results** (smaller sweeps, "
+                  "fewer subjects and runs). `python3 dev.py reproduce` followed by `python3 dev.py book` shows full "
+                  "results.", "```", ""]
+    lines += ["| notebook | outputs | from |", "|---|---|---|", rows, ""]
+    if left_out:
+        lines += ["Left out of this book:", "", *[f"- {line}" for line in left_out], ""]
+    lines += ["```{toctree}", ":hidden:", ":maxdepth: 1", "", *[s.name for s in sources], "```", ""]
+    return "\n".join(lines)
+
+
+def _sphinx_config(title: str) -> dict:
+    return {
+        "project": title,
+        "html_title": title,
+        "extensions": ["myst_nb", "sphinx-mathjax-offline"],
+        "html_theme": "sphinx_book_theme",
+        "html_theme_options": {"show_toc_level": 2, "use_download_button": True},
+        "nb_execution_mode": "off",
+        "myst_enable_extensions": ["dollarmath", "amsmath"],
+        "html_last_updated_fmt": "",
+        "exclude_patterns": ["_build"],
+    }
+
+
+def check_book_folder(out: Path) -> None:
+    """Raise ValueError if ``out`` exists and is neither empty nor a book written by the kit."""
+    if out.exists() and (not out.is_dir() or (any(out.iterdir()) and not (out / MARKER).exists())):
+        raise ValueError(f"{out} exists and is not a book written by the kit (no {MARKER}); "
+                         "choose an empty or new folder, or delete it yourself")
+
+
+def build_book(sources: Sequence[BookSource], out_dir: str | os.PathLike, *, title: str = "stgmm-kit",
+               left_out: Sequence[str] = ()) -> Path:
+    """Build the HTML book of the given executed notebooks.
+
+    Parameters
+    ----------
+    sources : sequence of BookSource
+        One page per source, in order.
+    out_dir : path-like
+        The site's folder: new, empty, or a previous book (marked by ``.stgmm-book``), which is replaced.
+    title : str
+        Title of the book.
+    left_out : sequence of str
+        Lines listed on the front page (notebooks that could not be run).
+
+    Returns
+    -------
+    pathlib.Path
+        The front page, ``out_dir/index.html``.
+
+    Raises
+    ------
+    ValueError
+        If ``out_dir`` holds anything but a previous book, or there is no source.
+    RuntimeError
+        If Sphinx reports an error.
+    """
+    from sphinx.application import Sphinx
+
+    out = Path(out_dir).expanduser().resolve()
+    check_book_folder(out)
+    if not sources:
+        raise ValueError("no notebook to put in the book")
+    with tempfile.TemporaryDirectory(prefix="stgmm_book_") as scratch:
+        src, html = Path(scratch) / "src", Path(scratch) / "site" / "html"
+        src.mkdir()
+        for source in sources:
+            nbformat.write(_page(source), src / f"{source.name}.ipynb")
+        (src / "index.md").write_text(_index(sources, title, left_out))
+        app = Sphinx(str(src), None, str(html), str(Path(scratch) / "doctrees"), "html",
+                     confoverrides=_sphinx_config(title), status=None, warning=sys.stderr, freshenv=True)
+        app.build()
+        if app.statuscode:
+            raise RuntimeError(f"Sphinx failed to build the book (status {app.statuscode}); see the messages above")
+        (html / MARKER).write_text("HTML book of the stgmm-kit notebooks; this folder is replaced by the next build\n")
+        if out.exists():
+            shutil.rmtree(out)
+        shutil.copytree(html, out)
+    return out / "index.html"
