@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import argparse
 import ast
+import contextlib
+import os
 import sys
 import tempfile
 import time
@@ -98,13 +100,28 @@ def run_notebook(path: Path, executed: Path, parameters: dict) -> None:
     check_parameters(path, parameters)
     executed.parent.mkdir(parents=True, exist_ok=True)
     try:
-        papermill.execute_notebook(
-            str(path), str(executed), parameters=parameters, cwd=str(path.parent), kernel_name="python3",
-            progress_bar=False,
-        )
+        with _inline_figures():
+            papermill.execute_notebook(
+                str(path), str(executed), parameters=parameters, cwd=str(path.parent), kernel_name="python3",
+                progress_bar=False,
+            )
     except PapermillExecutionError as err:
         raise NotebookFailure(path.name, _describe_cell(executed), f"{err.ename}: {err.evalue}",
                               executed) from None
+
+
+@contextlib.contextmanager
+def _inline_figures():
+    """Let the kernel keep figures in the executed notebook whatever ``MPLBACKEND`` this process has."""
+    before = os.environ.get("MPLBACKEND")
+    os.environ["MPLBACKEND"] = "module://matplotlib_inline.backend_inline"
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop("MPLBACKEND", None)
+        else:
+            os.environ["MPLBACKEND"] = before
 
 
 def _describe_cell(executed: Path) -> str:
@@ -210,8 +227,9 @@ def student(args: argparse.Namespace) -> int:
 
     from .exercises import exercise_cells, write_student_version
 
-    for path in write_student_version(find_notebooks(Path(args.notebooks), args.only), args.out):
-        cells = exercise_cells(nbformat.read(path, as_version=4), name=path.name)
+    books = find_notebooks(Path(args.notebooks), args.only)
+    for book, path in zip(books, write_student_version(books, args.out)):
+        cells = exercise_cells(nbformat.read(book, as_version=4), name=book.name)
         n_solutions = sum(c.role == "solution" for c in cells)
         print(f"{path}: {n_solutions} exercise(s) to solve" if n_solutions else f"{path}: no exercise")
     return 0
