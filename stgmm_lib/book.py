@@ -16,6 +16,7 @@ import shutil
 import sys
 import tempfile
 from dataclasses import dataclass
+from datetime import datetime
 from pathlib import Path
 from typing import Sequence
 
@@ -77,8 +78,6 @@ def _finished(nb: nbformat.NotebookNode, path: Path) -> str:
     end = nb.metadata.get("papermill", {}).get("end_time")
     if end:
         return str(end)[:19].replace("T", " ")
-    from datetime import datetime
-
     return datetime.fromtimestamp(path.stat().st_mtime).strftime("%Y-%m-%d %H:%M:%S")
 
 

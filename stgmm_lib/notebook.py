@@ -11,6 +11,10 @@ Every notebook of the kit calls :func:`setup_notebook` right after its ``paramet
         notes/<notebook>.md  free text for the report (findings, errata, inconsistencies)
         data/                files one notebook writes for a later one
 
+Inside a kernel, :func:`setup_notebook` shows under its cell which mode the run uses (quick or full, and whether
+``STGMM_QUICK`` set it), so a reader of stored outputs knows where the numbers come from; the output's metadata
+records the mode for the book (``RUN_MODE_KEY``).
+
 Two environment variables override the parameters, so a test suite can run the committed notebooks in quick
 mode into a scratch folder without editing them: ``STGMM_QUICK=1`` forces quick mode and ``STGMM_OUT_DIR``
 replaces ``out_dir``.
@@ -268,11 +272,9 @@ def run_mode_text(*, quick: bool, requested: bool, forced: bool) -> str:
 
 def _announce_mode(*, quick: bool, requested: bool, forced: bool) -> None:
     """Show the run mode under the setup cell and record it in the output's metadata (for the book)."""
-    try:
-        from IPython import get_ipython
-        from IPython.display import display
-    except ImportError:  # pragma: no cover - IPython comes with the kit
-        return
+    from IPython import get_ipython
+    from IPython.display import display
+
     if get_ipython() is None:
         return
     text = run_mode_text(quick=quick, requested=requested, forced=forced)

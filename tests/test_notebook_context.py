@@ -9,7 +9,7 @@ import matplotlib.pyplot as plt
 import pandas as pd
 import pytest
 
-from stgmm_lib.notebook import setup_notebook
+from stgmm_lib.notebook import run_mode_text, setup_notebook
 
 
 @pytest.fixture
@@ -59,3 +59,10 @@ def test_missing_data_dir_is_an_error(tmp_path, monkeypatch):
     monkeypatch.delenv("STGMM_OUT_DIR", raising=False)
     with pytest.raises(ValueError, match="not a folder"):
         setup_notebook("99_example", out_dir=tmp_path, data_dir=tmp_path / "nope")
+
+
+def test_run_mode_text_names_the_mode_and_what_set_it():
+    forced = run_mode_text(quick=True, requested=False, forced=True)
+    assert "quick-mode run" in forced and "`STGMM_QUICK=1` overrides the parameter cell's `quick = False`" in forced
+    assert "(`quick = True`)" in run_mode_text(quick=True, requested=True, forced=False)
+    assert "full run** (`quick = False`)" in run_mode_text(quick=False, requested=False, forced=False)
