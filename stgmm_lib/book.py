@@ -1,11 +1,11 @@
 """A static HTML book of the executed notebooks, readable offline without running anything.
 
-The book shows each notebook with its outputs. It takes the executed copies of the last full ``stgmm reproduce``
-(``results/executed/NN_*.ipynb``) where they are full-mode runs of the current notebooks; for every other notebook
-it runs the notebook in quick mode first. Every page says at its top which mode its outputs come from. The site is
-built with Sphinx, myst-nb and sphinx-book-theme; MathJax is served from the book itself
-(``sphinx-mathjax-offline``), so equations render with no network. Solution cells of the exercises are folded
-("Show solution").
+The book shows each notebook with its outputs. It takes the executed copies of the last ``stgmm reproduce``
+(``results/executed/NN_*.ipynb``) that were made from the current notebooks (full runs, or quick ones after
+``reproduce --quick``); every other notebook is run in quick mode first. Every page says at its top which mode its
+outputs come from. The site is built with Sphinx, myst-nb and sphinx-book-theme; MathJax is served from the book
+itself (``sphinx-mathjax-offline``), so equations render with no network. Solution cells of the exercises are
+folded ("Show solution"); progress bars and warnings (stderr) are left out.
 """
 
 from __future__ import annotations
@@ -175,9 +175,19 @@ def _page(source: BookSource) -> nbformat.NotebookNode:
     return nb
 
 
-def _index(sources: Sequence[BookSource], title: str, left_out: Sequence[str]) -> str:
-    rows = "\n".join(f"| [{s.name}]({s.name}.ipynb) | {'quick mode' if s.quick else 'full run'} | {s.origin} |"
-                     for s in sources)
+def _heading(nb: nbformat.NotebookNode, default: str) -> str:
+    """The first Markdown heading of a notebook (its page title)."""
+    for cell in nb.cells:
+        if cell.cell_type == "markdown":
+            for line in cell.source.splitlines():
+                if line.startswith("# "):
+                    return line[2:].strip()
+    return default
+
+
+def _index(sources: Sequence[BookSource], headings: dict[str, str], title: str, left_out: Sequence[str]) -> str:
+    rows = "\n".join(f"| [{headings[s.name]}]({s.name}.ipynb) | {'quick mode' if s.quick else 'full run'} | "
+                     f"{s.origin} |" for s in sources)
     quick = [s.name for s in sources if s.quick]
     lines = [
         f"# {title}", "",
@@ -203,6 +213,7 @@ def _sphinx_config(title: str) -> dict:
         "html_theme": "sphinx_book_theme",
         "html_theme_options": {"show_toc_level": 2, "use_download_button": True},
         "nb_execution_mode": "off",
+        "nb_output_stderr": "remove",  # progress bars and library warnings are for the person running the notebook
         "myst_enable_extensions": ["dollarmath", "amsmath"],
         "html_last_updated_fmt": "",
         "exclude_patterns": ["_build"],
@@ -252,9 +263,12 @@ def build_book(sources: Sequence[BookSource], out_dir: str | os.PathLike, *, tit
     with tempfile.TemporaryDirectory(prefix="stgmm_book_") as scratch:
         src, html = Path(scratch) / "src", Path(scratch) / "site" / "html"
         src.mkdir()
+        headings = {}
         for source in sources:
-            nbformat.write(_page(source), src / f"{source.name}.ipynb")
-        (src / "index.md").write_text(_index(sources, title, left_out))
+            page = _page(source)
+            headings[source.name] = _heading(page, source.name)
+            nbformat.write(page, src / f"{source.name}.ipynb")
+        (src / "index.md").write_text(_index(sources, headings, title, left_out))
         app = Sphinx(str(src), None, str(html), str(Path(scratch) / "doctrees"), "html",
                      confoverrides=_sphinx_config(title), status=None, warning=sys.stderr, freshenv=True)
         app.build()
