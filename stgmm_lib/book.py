@@ -117,9 +117,8 @@ def choose_sources(notebooks: Sequence[Path], executed_dir: Path) -> tuple[list[
             to_run.append(path)
             reasons.append(f"{path.stem}: {executed} does not record whether it ran in quick or full mode")
         else:
-            mode = "quick-mode" if quick else "full"
             usable.append(BookSource(path.stem, executed, quick,
-                                     f"{mode} run of `dev.py reproduce`, finished {_finished(nb, executed)}"))
+                                     f"`dev.py reproduce`, finished {_finished(nb, executed)}"))
     return usable, to_run, reasons
 
 
@@ -150,7 +149,7 @@ def run_quick(notebooks: Sequence[Path], work_dir: Path) -> tuple[list[BookSourc
         except NotebookFailure as failure:
             failures.append(str(failure))
             continue
-        sources.append(BookSource(path.stem, executed, True, "quick-mode run made for this book"))
+        sources.append(BookSource(path.stem, executed, True, "run for this book by papermill"))
     return sources, failures
 
 
@@ -159,7 +158,7 @@ def _banner(source: BookSource) -> str:
         return ("```{warning}\n**Quick-mode results.** The outputs on this page come from a quick-mode run "
                 f"({source.origin}): smaller sweeps, fewer subjects and runs, so its numbers differ from the full "
                 "reproduction. For full results run `python3 dev.py reproduce`, then `python3 dev.py book`.\n```")
-    return f"```{{note}}\n**Full results.** The outputs on this page come from the {source.origin}.\n```"
+    return f"```{{note}}\n**Full results.** The outputs on this page come from a full run ({source.origin}).\n```"
 
 
 def _page(source: BookSource) -> nbformat.NotebookNode:

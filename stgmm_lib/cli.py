@@ -241,9 +241,14 @@ def _book_sources(books: list[Path], args: argparse.Namespace, scratch: Path) ->
 
     if args.stored:
         return stored_sources(books), []
-    usable, to_run, reasons = choose_sources(books, Path(args.results).expanduser().resolve() / "executed")
-    for reason in reasons:
-        print(f"quick run for the book: {reason}")
+    executed = Path(args.results).expanduser().resolve() / "executed"
+    usable, to_run, reasons = choose_sources(books, executed)
+    if not executed.is_dir():
+        print(f"no executed notebooks in {executed} ('stgmm reproduce' writes them): "
+              f"running {len(to_run)} notebook(s) in quick mode for the book")
+    else:
+        for reason in reasons:
+            print(f"quick run for the book: {reason}")
     ran, failures = run_quick(to_run, scratch) if to_run else ([], [])
     order = {p.stem: i for i, p in enumerate(books)}
     return sorted([*usable, *ran], key=lambda s: order[s.name]), failures

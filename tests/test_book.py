@@ -34,7 +34,7 @@ def _html(site, name):
 def test_every_page_says_its_outputs_are_quick_mode(site):
     for name in PAGES:
         assert "Quick-mode results." in _html(site, name), name
-    assert "quick-mode run made for this book" in _html(site, PAGES[0])
+    assert "run for this book by papermill" in _html(site, PAGES[0])
     assert "outputs stored in <code" in _html(site, PAGES[1])
     assert "2 of 2 pages show <strong>quick-mode results</strong>" in _html(site, "index")
     assert (site / MARKER).exists()
@@ -98,7 +98,7 @@ def test_full_runs_are_used_and_the_rest_is_named(tmp_path, monkeypatch):
     assert "come from a full run" in full.cells[-1].outputs[0]["data"]["text/markdown"]
     usable, to_run, reasons = choose_sources(sorted(books.glob("*.ipynb")), executed)
     assert [(s.name, s.quick) for s in usable] == [("01_full", False), ("02_quick", True)]
-    assert "full run of `dev.py reproduce`, finished 20" in usable[0].origin
+    assert "`dev.py reproduce`, finished 20" in usable[0].origin
     assert [p.stem for p in to_run] == ["03_stale", "04_missing"]
     assert "older version of the notebook" in reasons[0] and "no executed copy" in reasons[1]
 
