@@ -14,8 +14,9 @@ face:
 ==================  ===========================================================================================
 
 Running: :mod:`stgmm_lib.cache` (content-keyed cache), :mod:`stgmm_lib.workflow` (load-or-build steps of the
-notebooks; the only module that uses the synthetic data generators), :mod:`stgmm_lib.notebook` (run context) and
-:mod:`stgmm_lib.cli` (the ``stgmm`` command).
+notebooks; the only module that uses the synthetic data generators), :mod:`stgmm_lib.notebook` (run context),
+:mod:`stgmm_lib.cli` (the ``stgmm`` command), :mod:`stgmm_lib.book` (the HTML book of the executed notebooks) and
+:mod:`stgmm_lib.exercises` (nbgrader-style exercises and their student version).
 """
 
 from __future__ import annotations
