@@ -2,10 +2,11 @@
 
 The book shows each notebook with its outputs. It takes the executed copies of the last ``stgmm reproduce``
 (``results/executed/NN_*.ipynb``) that were made from the current notebooks (full runs, or quick ones after
-``reproduce --quick``); every other notebook is run in quick mode first. Every page says at its top which mode its
-outputs come from. The site is built with Sphinx, myst-nb and sphinx-book-theme; MathJax is served from the book
-itself (``sphinx-mathjax-offline``), so equations render with no network. Solution cells of the exercises are
-folded ("Show solution"); progress bars and warnings (stderr) are left out.
+``reproduce --quick``); every other notebook is run in quick mode first (by :func:`stgmm_lib.cli.run_quick`).
+Every page says at its top which mode its outputs come from. The site is built with Sphinx, myst-nb and
+sphinx-book-theme; MathJax is served from the book itself (``sphinx-mathjax-offline``), so equations render with
+no network. Solution cells of the exercises are folded ("Show solution"); progress bars and warnings (stderr) are
+left out.
 """
 
 from __future__ import annotations
@@ -24,8 +25,8 @@ import nbformat
 
 from .notebook import RUN_MODE_KEY
 
-__all__ = ["BookSource", "recorded_quick", "choose_sources", "stored_sources", "run_quick", "build_book",
-           "check_book_folder", "MARKER"]
+__all__ = ["BookSource", "recorded_quick", "choose_sources", "stored_sources", "build_book", "check_book_folder",
+           "MARKER"]
 
 MARKER = ".stgmm-book"
 """File that marks a folder as a book written by the kit (only such a folder is replaced by a new build)."""
@@ -125,32 +126,6 @@ def choose_sources(notebooks: Sequence[Path], executed_dir: Path) -> tuple[list[
 def stored_sources(notebooks: Sequence[Path]) -> list[BookSource]:
     """The notebooks as committed: their stored outputs are quick-mode runs made by ``dev.py notebook``."""
     return [BookSource(p.stem, p, True, "outputs stored in `notebooks/` by `dev.py notebook`") for p in notebooks]
-
-
-def run_quick(notebooks: Sequence[Path], work_dir: Path) -> tuple[list[BookSource], list[str]]:
-    """Run notebooks in order in quick mode into ``work_dir``; a failing one is reported and left out.
-
-    Returns
-    -------
-    sources : list of BookSource
-    failures : list of str
-        One line per notebook that failed, naming the failing cell.
-    """
-    from tqdm.auto import tqdm
-
-    from .cli import NotebookFailure, run_notebook
-
-    sources, failures = [], []
-    out = work_dir / "outputs"
-    for path in tqdm(list(notebooks), desc="quick runs for the book", unit="nb"):
-        executed = work_dir / "executed" / path.name
-        try:
-            run_notebook(path, executed, {"out_dir": str(out), "quick": True})
-        except NotebookFailure as failure:
-            failures.append(str(failure))
-            continue
-        sources.append(BookSource(path.stem, executed, True, "run for this book by papermill"))
-    return sources, failures
 
 
 def _banner(source: BookSource) -> str:

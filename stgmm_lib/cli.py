@@ -23,7 +23,7 @@ from pathlib import Path
 
 from . import __version__
 
-__all__ = ["main", "find_notebooks", "NotebookFailure", "run_notebook", "CHAPTER3_NOTEBOOKS"]
+__all__ = ["main", "find_notebooks", "NotebookFailure", "run_notebook", "run_quick", "CHAPTER3_NOTEBOOKS"]
 
 CHAPTER3_NOTEBOOKS = ("02", "03", "04", "05")
 """Numbers of the notebooks that read a chapter-3 dataset folder (``--data``)."""
@@ -235,9 +235,35 @@ def student(args: argparse.Namespace) -> int:
     return 0
 
 
+def run_quick(notebooks: list[Path], work_dir: Path) -> tuple[list, list[str]]:
+    """Run notebooks in order in quick mode into ``work_dir`` for the book; a failing one is reported and left out.
+
+    Returns
+    -------
+    sources : list of stgmm_lib.book.BookSource
+    failures : list of str
+        One line per notebook that failed, naming the failing cell.
+    """
+    from tqdm.auto import tqdm
+
+    from .book import BookSource
+
+    sources, failures = [], []
+    out = work_dir / "outputs"
+    for path in tqdm(list(notebooks), desc="quick runs for the book", unit="nb"):
+        executed = work_dir / "executed" / path.name
+        try:
+            run_notebook(path, executed, {"out_dir": str(out), "quick": True})
+        except NotebookFailure as failure:
+            failures.append(str(failure))
+            continue
+        sources.append(BookSource(path.stem, executed, True, "run for this book by papermill"))
+    return sources, failures
+
+
 def _book_sources(books: list[Path], args: argparse.Namespace, scratch: Path) -> tuple[list, list[str]]:
     """The pages of the book: stored outputs, or executed copies of a reproduction with quick runs for the rest."""
-    from .book import choose_sources, run_quick, stored_sources
+    from .book import choose_sources, stored_sources
 
     if args.stored:
         return stored_sources(books), []

@@ -179,12 +179,15 @@ def exercise_cells(nb: nbformat.NotebookNode, *, name: str = "notebook") -> list
             continue
         entry = _check_metadata(meta, cell.cell_type, where)
         if entry.grade_id in seen:
-            raise ExerciseFormatError(f"{where}: grade_id {entry.grade_id!r} is already used by cell {seen[entry.grade_id]}")
+            raise ExerciseFormatError(
+                f"{where}: grade_id {entry.grade_id!r} is already used by cell {seen[entry.grade_id]}")
         seen[entry.grade_id] = index
         if entry.role == "solution" and cell.cell_type == "code" and not regions:
-            raise ExerciseFormatError(f"{where}: solution cell {entry.grade_id!r} has no {BEGIN_SOLUTION} ... {END_SOLUTION}")
+            raise ExerciseFormatError(
+                f"{where}: solution cell {entry.grade_id!r} has no {BEGIN_SOLUTION} ... {END_SOLUTION}")
         if entry.role != "solution" and regions:
-            raise ExerciseFormatError(f"{where}: solution markers in cell {entry.grade_id!r}, which is not a solution cell")
+            raise ExerciseFormatError(
+                f"{where}: solution markers in cell {entry.grade_id!r}, which is not a solution cell")
         found.append(ExerciseCell(index=index, grade_id=entry.grade_id, role=entry.role, points=entry.points))
     return found
 
@@ -271,7 +274,8 @@ def _check_target(out_dir: Path) -> dict[str, str]:
     try:
         recorded = json.loads(manifest.read_text())["files"]
     except (ValueError, KeyError, TypeError) as err:
-        raise ValueError(f"{manifest}: not a valid student manifest ({err}); refusing to write into {out_dir}") from None
+        raise ValueError(
+            f"{manifest}: not a valid student manifest ({err}); refusing to write into {out_dir}") from None
     foreign = [p for p in present if p != MANIFEST and p not in recorded]
     changed = [p for p in present if p in recorded and _sha256(out_dir / p) != recorded[p]]
     if foreign or changed:

@@ -11,8 +11,15 @@ import nbformat
 import pytest
 
 from headless_chromium import INSTALL_HINT, chromium, find_chromium, wait_for_mathjax
-from stgmm_lib.book import MARKER, build_book, check_book_folder, choose_sources, recorded_quick, run_quick, stored_sources
-from stgmm_lib.cli import run_notebook
+from stgmm_lib.book import (
+    MARKER,
+    build_book,
+    check_book_folder,
+    choose_sources,
+    recorded_quick,
+    stored_sources,
+)
+from stgmm_lib.cli import run_notebook, run_quick
 
 NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
 PAGES = ("01_gmm_gmr_kld", "07_rl_adaptation")
