@@ -1,4 +1,4 @@
-"""Satterthwaite type III tests and marginal means against R's lmerTest / emmeans.
+"""Type III tests (Satterthwaite, Kenward-Roger) and marginal means against R's lmerTest / pbkrtest / emmeans.
 
 Reference values were computed once with R 4.2.2, lme4 1.1.31, lmerTest 3.1.3 and emmeans 1.8.4.1
 by ``tests/data/lmertest_reference.R`` (full output in ``tests/data/lmertest_reference_output.txt``),
@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from stgmm_lib.stats.mixed import fit_lmm, holm_adjust, lmm_anova
+from stgmm_lib.stats.mixed import SingularFitWarning, fit_lmm, holm_adjust, lmm_anova
 
 DATA = Path(__file__).parent / "data"
 
@@ -133,9 +133,226 @@ def test_clear_errors():
 def test_singular_fit_matches_lmertest():
     """Subject variance at its boundary (0): lmerTest reports the df of the model without the random effect."""
     d = pd.read_csv(DATA / "mixed_singular_data.csv")  # 10 subjects x 3 targets, no subject effect
-    fit = fit_lmm(d, "y ~ group * target", "subject")
+    with pytest.warns(SingularFitWarning):
+        fit = fit_lmm(d, "y ~ group * target", "subject")
     assert fit.sigma_subject == 0.0
     table = fit.anova().set_index("term")
     np.testing.assert_allclose(table["den_df"], 24.0, rtol=1e-9)
     np.testing.assert_allclose(table["F"], [1.985428139887135, 0.722260794357642, 0.224201188548626], rtol=RTOL)
     np.testing.assert_allclose(table["p"], [0.171645310535678, 0.495910638483527, 0.800809256600773], rtol=RTOL)
+
+
+# --------------------------------------------------------------------------- thesis covariate models, Kenward-Roger
+# Reference: tests/data/ch3_models_reference.R (R 4.2.2, lme4 1.1.31, lmerTest 3.1.3, pbkrtest 0.5.2,
+# emmeans 1.8.4.1) -> ch3_models_reference_anova.csv, ch3_models_reference_emmeans.csv, ch3_models_reference_output.txt.
+# mixed_ch3_data.csv has the stroke-group structure of thesis 3.6: 16 subjects x 4 targets with 7 rows missing,
+# Biceps / Triceps MAS grades (one subject at 0, two at 2), FMA, movement time and final angles.
+
+MAS_FACTOR = "kld_EE ~ (mas_biceps + mas_triceps) * target + time + fa_EE"
+MAS_NUMERIC = "kld_EE ~ (biceps_score + triceps_score) * target + time + fa_EE"
+FMA_EE = "kld_EE ~ fma * target + time + fa_EE"
+FMA_SA = "kld_SA ~ fma * target + fa_SA * time"  # covariate x covariate term
+CH3_MODELS = {  # id -> (formula, data set, columns centred at their mean)
+    "mas_factor": (MAS_FACTOR, "ch3", ()),
+    "mas_factor_centred": (MAS_FACTOR, "ch3", ("time", "fa_EE")),
+    "mas_numeric": (MAS_NUMERIC, "ch3", ()),
+    "mas_numeric_centred": (MAS_NUMERIC, "ch3", ("biceps_score", "triceps_score", "time", "fa_EE")),
+    "fma_EE": (FMA_EE, "ch3", ()),
+    "fma_EE_centred": (FMA_EE, "ch3", ("fma", "time", "fa_EE")),
+    "fma_SA": (FMA_SA, "ch3", ()),
+    "fma_SA_centred": (FMA_SA, "ch3", ("fma", "time", "fa_SA")),
+    "A": ("y ~ group * target", "reference", ()),
+    "C": ("y ~ mas * target + x", "reference stroke", ()),
+    "E": ("y ~ group * target + x", "reference", ()),
+    "singular": ("y ~ group * target", "singular", ()),
+}
+KR_DESIGNS = ("A", "C", "E", "mas_factor", "mas_numeric", "fma_EE", "fma_SA", "singular")
+
+
+def _ch3_data(model_id):
+    from stgmm_lib.stats.ordinal import mas_to_numeric
+
+    formula, source, centred = CH3_MODELS[model_id]
+    if source == "ch3":
+        d = pd.read_csv(DATA / "mixed_ch3_data.csv", dtype={"mas_biceps": str, "mas_triceps": str})
+        d["biceps_score"] = mas_to_numeric(d["mas_biceps"])
+        d["triceps_score"] = mas_to_numeric(d["mas_triceps"])
+    elif source == "singular":
+        d = pd.read_csv(DATA / "mixed_singular_data.csv")
+    else:
+        d = _data("stroke" if source.endswith("stroke") else None)
+    for col in centred:
+        d[col] = d[col] - d[col].mean()
+    return formula, d
+
+
+@pytest.fixture(scope="module")
+def ch3_fits():
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the singular design warns
+        return {mid: fit_lmm(_ch3_data(mid)[1], CH3_MODELS[mid][0], "subject") for mid in CH3_MODELS}
+
+
+def _reference(name):
+    return pd.read_csv(DATA / f"ch3_models_reference_{name}.csv")
+
+
+@pytest.mark.parametrize("ddf", ["Satterthwaite", "Kenward-Roger"])
+@pytest.mark.parametrize("model_id", sorted(CH3_MODELS))
+def test_type3_tables_match_lmertest(ch3_fits, model_id, ddf):
+    ref = _reference("anova")
+    expected = ref[(ref["model"] == model_id) & (ref["ddf"] == ddf)].set_index("term")
+    table = ch3_fits[model_id].anova(ddf=ddf).set_index("term")
+    assert list(table.columns) == ["num_df", "den_df", "F", "p"]
+    assert table.attrs["ddf"] == ddf.lower()
+    assert set(table.index) == set(expected.index)
+    for term, row in expected.iterrows():
+        assert table.loc[term, "num_df"] == row["num_df"]
+        for col in ("den_df", "F", "p"):
+            np.testing.assert_allclose(table.loc[term, col], float(row[col]), rtol=RTOL,
+                                       err_msg=f"{model_id} {ddf} {term} {col}")
+
+
+@pytest.mark.parametrize("model_id", sorted(CH3_MODELS))
+def test_ch3_reml_fits_match_lme4(ch3_fits, model_id):
+    ref = _reference("anova")
+    fit_rows = ref[(ref["model"] == model_id) & (ref["ddf"] == "fit")].set_index("term")["F"].astype(float)
+    fit = ch3_fits[model_id]
+    np.testing.assert_allclose(fit.reml_deviance, fit_rows["REMLcrit"], rtol=1e-9)
+    np.testing.assert_allclose(fit.sigma_residual, fit_rows["sd_residual"], rtol=RTOL)
+    np.testing.assert_allclose(fit.sigma_subject, fit_rows["sd_subject"], rtol=RTOL, atol=1e-6)
+
+
+def _python_emmeans(fit, kind, ddf):
+    if kind == "pairs holm":
+        by = "group" if "group" in fit._design.variables else None
+        out = fit.pairwise("target", by=by, ddf=ddf)
+        label = out["level_1"] + " - " + out["level_2"]
+        if by:
+            label = out["group"] + " | " + label
+    else:
+        specs = kind.split()[1].split(":")
+        out = fit.emmeans(specs, ddf=ddf)
+        label = out[specs].astype(str).agg(" | ".join, axis=1)
+    return out.assign(label=label.to_numpy()).set_index("label")
+
+
+@pytest.mark.parametrize("ddf", ["kenward-roger", "satterthwaite"])
+@pytest.mark.parametrize("model_id", sorted(CH3_MODELS))
+def test_marginal_means_and_holm_pairs_match_emmeans(ch3_fits, model_id, ddf):
+    """emmeans(model, ~ target) and pairs(..., adjust = "holm"); emmeans' default for lmer is Kenward-Roger."""
+    ref = _reference("emmeans")
+    ref = ref[(ref["model"] == model_id) & (ref["ddf"] == ddf)]
+    assert len(ref)
+    for kind, expected in ref.groupby("kind"):
+        got = _python_emmeans(ch3_fits[model_id], kind, ddf)
+        expected = expected.set_index("label")
+        se = expected["se"].astype(float).to_numpy()
+        np.testing.assert_allclose(got.loc[expected.index, "estimate"], expected["estimate"].astype(float),
+                                   rtol=RTOL, atol=1e-6 * se.max(), err_msg=f"{model_id} {kind} estimate")
+        for col in ("se", "df") + (("p_adj",) if kind == "pairs holm" else ()):
+            np.testing.assert_allclose(got.loc[expected.index, col], expected[col].astype(float), rtol=RTOL,
+                                       err_msg=f"{model_id} {ddf} {kind} {col}")
+
+
+def test_kenward_roger_covariance_and_scaling_match_pbkrtest(ch3_fits):
+    """pbkrtest::vcovAdj and KRmodcomp (ch3_models_reference_output.txt) for the target term of fma_EE."""
+    fit = ch3_fits["fma_EE"]
+    kr = fit.kenward_roger()
+    # R coefficient order: (Intercept) fma target1-3 time fa_EE fma:target1-3
+    r_diag = [154.6204434990546872, 0.0416476931209171, 12.3449679810632418, 14.8648697918725627,
+              14.2927948122432866, 11.5020308762655308, 0.0104774219862836, 0.0161298402215158,
+              0.0182141843960449, 0.0201974292545811]
+    names = ["(Intercept)", "fma", "target[S.FC]", "target[S.FCL]", "target[S.FIL]", "time", "fa_EE",
+             "fma:target[S.FC]", "fma:target[S.FCL]", "fma:target[S.FIL]"]
+    idx = [fit.coef_names.index(n) for n in names]
+    np.testing.assert_allclose(np.diag(kr.vcov_adjusted)[idx], r_diag, rtol=RTOL)
+    np.testing.assert_allclose(np.diag(kr.vcov)[idx], np.diag(fit.vcov)[idx], rtol=1e-12)
+    assert np.all(np.diag(kr.vcov_adjusted) >= np.diag(kr.vcov))  # the adjustment inflates the variances here
+    table = fit.anova(ddf="kenward-roger").set_index("term")
+    np.testing.assert_allclose(table.loc["target", ["den_df", "F", "p"]].to_numpy(float),
+                               [33.8492630793192, 1.34130550124635, 0.277313059376085], rtol=RTOL)
+
+
+def test_kenward_roger_is_exact_in_a_balanced_split_plot():
+    """Balanced split-plot: Kenward-Roger reproduces the classical F tests (8 and 16 df, F unscaled)."""
+    d = pd.read_csv(DATA / "mixed_balanced_data.csv")
+    fit = fit_lmm(d, "y ~ group * target", "subject")
+    kr = fit.anova(ddf="kenward-roger").set_index("term")
+    sat = fit.anova().set_index("term")
+    np.testing.assert_allclose(kr["den_df"], [8.0, 16.0, 16.0], rtol=1e-8)
+    np.testing.assert_allclose(kr["F"], sat["F"], rtol=1e-8)
+
+
+def test_one_df_kenward_roger_is_satterthwaite_with_expected_information(ch3_fits):
+    """For one contrast row, m = 2 (l' Phi l)^2 / (g' W g) with g_i = d(l' Phi l) / d sigma_i = -l' Phi P_i Phi l."""
+    fit = ch3_fits["fma_SA"]
+    kr = fit.kenward_roger()
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        lrow = rng.normal(size=len(fit.beta))
+        var = lrow @ kr.vcov @ lrow
+        grad = np.array([-(lrow @ kr.vcov @ pm @ kr.vcov @ lrow) for pm in kr.p_matrices])
+        np.testing.assert_allclose(kr.ddf(lrow), 2.0 * var**2 / (grad @ kr.w @ grad), rtol=1e-10)
+        q, den_df, f_value, _ = kr.f_test(lrow, fit.beta)
+        np.testing.assert_allclose(f_value, (lrow @ fit.beta) ** 2 / (lrow @ kr.vcov_adjusted @ lrow), rtol=1e-10)
+
+
+def test_centring_sets_what_the_target_test_means(ch3_fits):
+    """Uncentred, 'target' in fma * target is tested at FMA = 0; centred, at the mean FMA (emmeans' grid)."""
+    uncentred, centred = ch3_fits["fma_EE"], ch3_fits["fma_EE_centred"]
+    f_u = uncentred.anova().set_index("term").loc["target", "F"]
+    f_c = centred.anova().set_index("term").loc["target", "F"]
+    assert abs(f_u / f_c - 1) > 0.05
+    # the centred test is the joint test of the marginal-mean differences at the covariates' means
+    _, lmat = uncentred._grid_rows(["target"])
+    diffs = lmat[1:] - lmat[0]
+    np.testing.assert_allclose(uncentred.contrast_test(diffs)[2], f_c, rtol=1e-8)
+    # interactions, covariate slopes and the model fit do not depend on the centring
+    for term in ("fma:target", "fma", "time"):
+        np.testing.assert_allclose(uncentred.anova().set_index("term").loc[term, "F"],
+                                   centred.anova().set_index("term").loc[term, "F"], rtol=1e-7)
+    # with MAS as a factor, 'target' is averaged over the MAS grades, whatever the covariates' origin
+    np.testing.assert_allclose(ch3_fits["mas_factor"].anova().set_index("term").loc["target", "F"],
+                               ch3_fits["mas_factor_centred"].anova().set_index("term").loc["target", "F"], rtol=1e-8)
+
+
+def test_singular_fit_is_flagged():
+    d = pd.read_csv(DATA / "mixed_singular_data.csv")
+    with pytest.warns(SingularFitWarning, match="effects that vary between subjects rest on 10 subjects"):
+        fit = fit_lmm(d, "y ~ group * target", "subject")
+    assert fit.singular
+    table = fit.anova(ddf="kenward-roger")
+    assert table.attrs["singular"] is True
+    assert table.attrs["warning"].startswith("singular fit: subject SD estimated as 0")
+    regular = fit_lmm(_data(None), "y ~ group * target", "subject")
+    assert not regular.singular and regular.singular_message == ""
+    assert regular.anova().attrs["singular"] is False
+
+
+@pytest.mark.parametrize("change, formula, message", [
+    (lambda d: d.assign(y=3.5), "y ~ group * target", r"response 'y' is constant \(3.5 in all"),
+    (lambda d: d.assign(y=np.nan), "y ~ group * target", r"response 'y' has no values \(all 49 rows are missing\)"),
+    (lambda d: d, "", "formula is empty"),
+    (lambda d: d, "   ", "formula is empty"),
+    (lambda d: d, "y ~ ", "has no fixed-effect terms after '~'"),
+    (lambda d: d, "y ~ group +", "cannot be parsed: expected a noun"),
+    (lambda d: d, "y group", "has no '~'"),
+    (lambda d: d.assign(subject="S00"), "y ~ group * target", "must have at least two subjects, got 1"),
+    (lambda d: d.drop_duplicates("subject"), "y ~ x", "every subject in 'subject' has a single observation"),
+    (lambda d: d[d["subject"].isin(["S00", "S08"])], "y ~ group + target",
+     "factor 'group' has a single subject in every level"),
+    (lambda d: d.assign(y=d["y"].astype(str)), "y ~ group", "response 'y' must be numeric"),
+])
+def test_bad_input_gives_a_clear_error(change, formula, message):
+    d = change(_data(None))
+    with pytest.raises(ValueError, match=message) as info:
+        lmm_anova(d, formula, "subject")
+    assert info.value.__cause__ is None  # no chained patsy traceback
+
+
+def test_unknown_ddf_method():
+    with pytest.raises(ValueError, match="ddf must be one of"):
+        lmm_anova(_data(None), "y ~ group", "subject", ddf="containment")

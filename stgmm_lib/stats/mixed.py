@@ -29,6 +29,18 @@ six-significant-digit agreement with ``lmerTest`` needs. All derivatives
 (gradient and Hessian of the REML deviance, Jacobian of ``cov(beta)``) are
 analytic.
 
+* **Kenward-Roger** (``ddf="kenward-roger"``): the adjusted covariance of the fixed effects and the
+  Kenward-Roger denominator df and scaled F of :mod:`stgmm_lib.stats.kenward_roger`, as ``lmerTest``'s
+  ``anova(model, type = 3, ddf = "Kenward-Roger")`` (through ``pbkrtest``) and, for marginal means and their
+  comparisons, as ``emmeans`` computes them by default for ``lmer`` models (adjusted standard errors,
+  ``pbkrtest::Lb_ddf`` df for every row).
+
+A fit whose subject variance lies at its boundary (``theta < 1e-4``, lme4's ``isSingular`` rule) is *singular*:
+observations of the same subject are then treated as independent, so a between-subject effect is tested on the
+df of the observations, not of the subjects. :func:`fit_lmm` warns (:class:`SingularFitWarning`), the fit says so
+(:attr:`LmmFit.singular`, :attr:`LmmFit.singular_message`) and :meth:`LmmFit.anova` records it in the table's
+``attrs``.
+
 Formulas follow the usual Wilkinson notation (``"kld ~ group * target"``,
 ``"y ~ (a + b) * f + x"``); variables are plain column names, and a numeric
 column is treated as a factor when wrapped in ``C(...)``. Non-numeric columns
@@ -48,12 +60,27 @@ import numpy as np
 import pandas as pd
 from scipy import optimize, stats
 
+from stgmm_lib.stats.kenward_roger import KenwardRoger, kenward_roger
+
 __all__ = [
     "LmmFit",
     "fit_lmm",
     "lmm_anova",
     "holm_adjust",
+    "KenwardRoger",
+    "SingularFitWarning",
+    "DDF_METHODS",
 ]
+
+DDF_METHODS = ("satterthwaite", "kenward-roger")
+"""Denominator-df methods of the F and t tests."""
+
+SINGULAR_TOL = 1e-4
+"""A fit with ``theta = sigma_subject / sigma`` below this is singular (lme4's ``isSingular`` default)."""
+
+
+class SingularFitWarning(UserWarning):
+    """The subject variance of a mixed model was estimated at its boundary (0)."""
 
 _CALL = re.compile(r"^C\((\w+)\)$")
 _NAME = re.compile(r"^\w+$")
@@ -77,11 +104,18 @@ class _Term:
 
 def _parse_formula(formula: str) -> tuple[str, list[_Term], dict[str, bool]]:
     """Response name, fixed-effect terms and variables forced to factors."""
-    from patsy import ModelDesc
+    from patsy import ModelDesc, PatsyError
 
-    if not isinstance(formula, str) or "~" not in formula:
-        raise ValueError(f"formula must be a string 'response ~ terms', got {formula!r}")
-    desc = ModelDesc.from_formula(formula)
+    if not isinstance(formula, str) or not formula.strip():
+        raise ValueError(f"formula is empty: give 'response ~ terms', e.g. 'kld ~ group * target' (got {formula!r})")
+    if "~" not in formula:
+        raise ValueError(f"formula {formula!r} has no '~': give 'response ~ terms'")
+    if not formula.split("~", 1)[1].strip():
+        raise ValueError(f"formula {formula!r} has no fixed-effect terms after '~'")
+    try:
+        desc = ModelDesc.from_formula(formula)
+    except PatsyError as err:
+        raise ValueError(f"formula {formula!r} cannot be parsed: {err.message}") from None
     if len(desc.lhs_termlist) != 1 or len(desc.lhs_termlist[0].factors) != 1:
         raise ValueError(f"formula {formula!r} must have exactly one response variable")
     response = desc.lhs_termlist[0].factors[0].code
@@ -444,20 +478,45 @@ class LmmFit:
     _frame: pd.DataFrame = field(repr=False)
     _x: np.ndarray = field(repr=False)
     _deriv: _VarparDerivatives = field(repr=False)
+    _codes: np.ndarray = field(repr=False)
+    _kr: KenwardRoger | None = field(default=None, repr=False)
+
+    # ---- diagnostics
+    @property
+    def singular(self) -> bool:
+        """True when the subject variance is at its boundary (``sigma_subject / sigma < 1e-4``, as lme4)."""
+        return bool(self.sigma_subject < SINGULAR_TOL * self.sigma_residual)
+
+    @property
+    def singular_message(self) -> str:
+        """One-line warning on the effective sample size of a singular fit ('' when the fit is not singular)."""
+        if not self.singular:
+            return ""
+        return (f"singular fit: subject SD estimated as 0, so the {self.n_obs} rows count as independent; "
+                f"effects that vary between subjects rest on {self.n_groups} subjects, not {self.n_obs} rows")
+
+    def kenward_roger(self) -> KenwardRoger:
+        """Kenward-Roger adjustment at the REML estimates (computed once)."""
+        if self._kr is None:
+            self._kr = kenward_roger(self._x, self._codes, self.sigma_subject**2, self.sigma_residual**2)
+        return self._kr
 
     # ---- tests
-    def contrast_test(self, lmat: np.ndarray) -> tuple[float, float, float, float]:
-        """F test of ``L beta = 0`` with Satterthwaite denominator df.
+    def contrast_test(self, lmat: np.ndarray, *, ddf: str = "satterthwaite") -> tuple[float, float, float, float]:
+        """F test of ``L beta = 0``.
 
         Parameters
         ----------
         lmat : numpy.ndarray, shape (q, p) or (p,)
             Contrast matrix on the coefficients ``coef_names``.
+        ddf : {"satterthwaite", "kenward-roger"}
+            Denominator df (and, for Kenward-Roger, the adjusted covariance and scaled F).
 
         Returns
         -------
         (num_df, den_df, F, p) : tuple of float
         """
+        method = _ddf_method(ddf)
         lmat = np.atleast_2d(np.asarray(lmat, dtype=float))
         if lmat.shape[1] != len(self.beta):
             raise ValueError(f"contrast has {lmat.shape[1]} columns, the model has {len(self.beta)} coefficients")
@@ -469,28 +528,39 @@ class LmmFit:
         q = int(np.sum(evals > tol))
         if q == 0:
             raise ValueError("contrast is not estimable (zero variance)")
+        if method == "kenward-roger":
+            return self.kenward_roger().f_test(lmat, self.beta)
         ptl = evecs[:, :q].T @ lmat
         t2 = (ptl @ self.beta) ** 2 / evals[:q]
         f_value = float(np.sum(t2) / q)
         nu = np.array([_satterthwaite_nu(row, self._deriv, self.varpar_vcov) for row in ptl])
-        ddf = _fstat_ddf(nu)
-        p_value = float(stats.f.sf(f_value, q, ddf))
-        return float(q), float(ddf), f_value, p_value
+        den_df = _fstat_ddf(nu)
+        p_value = float(stats.f.sf(f_value, q, den_df))
+        return float(q), float(den_df), f_value, p_value
 
-    def anova(self) -> pd.DataFrame:
-        """Type III ANOVA table with Satterthwaite df (``lmerTest::anova(type = 3)``).
+    def anova(self, *, ddf: str = "satterthwaite") -> pd.DataFrame:
+        """Type III ANOVA table (``lmerTest::anova(type = 3)``).
+
+        Parameters
+        ----------
+        ddf : {"satterthwaite", "kenward-roger"}
+            Denominator df method (``lmerTest``'s ``ddf = "Satterthwaite"`` / ``"Kenward-Roger"``).
 
         Returns
         -------
         pandas.DataFrame
-            Columns ``term, num_df, den_df, F, p``, one row per fixed-effect term.
+            Columns ``term, num_df, den_df, F, p``, one row per fixed-effect term. ``attrs`` holds
+            ``ddf`` (the method), ``singular`` (bool) and ``warning`` (:attr:`singular_message`).
         """
+        method = _ddf_method(ddf)
         contrasts = _type3_contrasts(self._design, self._frame, self._x)
         rows = []
         for term in self._design.terms:
-            num_df, den_df, f_value, p_value = self.contrast_test(contrasts[term.label])
+            num_df, den_df, f_value, p_value = self.contrast_test(contrasts[term.label], ddf=method)
             rows.append({"term": term.label, "num_df": num_df, "den_df": den_df, "F": f_value, "p": p_value})
-        return pd.DataFrame(rows, columns=["term", "num_df", "den_df", "F", "p"])
+        table = pd.DataFrame(rows, columns=["term", "num_df", "den_df", "F", "p"])
+        table.attrs.update(ddf=method, singular=self.singular, warning=self.singular_message)
+        return table
 
     # ---- estimated marginal means
     def _grid_rows(self, specs: list[str]) -> tuple[pd.DataFrame, np.ndarray]:
@@ -516,21 +586,29 @@ class LmmFit:
             labels.append(dict(zip(specs, combo, strict=True)))
         return pd.DataFrame(labels), np.array(rows)
 
-    def _estimates(self, lmat: np.ndarray) -> pd.DataFrame:
+    def _estimates(self, lmat: np.ndarray, method: str) -> pd.DataFrame:
         est = lmat @ self.beta
-        se = np.sqrt(np.einsum("ij,jk,ik->i", lmat, self.vcov, lmat))
-        df = np.array([_satterthwaite_nu(row, self._deriv, self.varpar_vcov) for row in lmat])
+        if method == "kenward-roger":
+            kr = self.kenward_roger()
+            se = np.sqrt(np.einsum("ij,jk,ik->i", lmat, kr.vcov_adjusted, lmat))
+            df = np.array([kr.ddf(row) for row in lmat])
+        else:
+            se = np.sqrt(np.einsum("ij,jk,ik->i", lmat, self.vcov, lmat))
+            df = np.array([_satterthwaite_nu(row, self._deriv, self.varpar_vcov) for row in lmat])
         t = est / se
         p = 2.0 * stats.t.sf(np.abs(t), df)
         return pd.DataFrame({"estimate": est, "se": se, "df": df, "t": t, "p": p})
 
-    def emmeans(self, specs: str | list[str]) -> pd.DataFrame:
-        """Estimated marginal means over the reference grid (as ``emmeans``, Satterthwaite df).
+    def emmeans(self, specs: str | list[str], *, ddf: str = "satterthwaite") -> pd.DataFrame:
+        """Estimated marginal means over the reference grid (as ``emmeans``).
 
         Parameters
         ----------
         specs : str or list of str
             Factor(s) whose level combinations get a marginal mean.
+        ddf : {"satterthwaite", "kenward-roger"}
+            ``emmeans``'s ``lmer.df``; ``"kenward-roger"`` (emmeans' default) also uses the adjusted covariance
+            for the standard errors.
 
         Returns
         -------
@@ -538,16 +616,18 @@ class LmmFit:
             One row per level combination: the factor columns, ``estimate, se, df, lower, upper``
             (95 % confidence limits).
         """
+        method = _ddf_method(ddf)
         specs = [specs] if isinstance(specs, str) else list(specs)
         labels, lmat = self._grid_rows(specs)
-        est = self._estimates(lmat)
+        est = self._estimates(lmat, method)
         half = stats.t.ppf(0.975, est["df"]) * est["se"]
         out = pd.concat([labels, est[["estimate", "se", "df"]]], axis=1)
         out["lower"] = est["estimate"] - half
         out["upper"] = est["estimate"] + half
         return out
 
-    def pairwise(self, specs: str | list[str], *, by: str | None = None, adjust: str = "holm") -> pd.DataFrame:
+    def pairwise(self, specs: str | list[str], *, by: str | None = None, adjust: str = "holm",
+                 ddf: str = "satterthwaite") -> pd.DataFrame:
         """Pairwise differences of marginal means with Holm-adjusted p-values.
 
         Parameters
@@ -559,12 +639,15 @@ class LmmFit:
             Holm adjustment is applied within each level (as ``emmeans`` does).
         adjust : {"holm", "none"}
             Multiplicity adjustment.
+        ddf : {"satterthwaite", "kenward-roger"}
+            As in :meth:`emmeans`.
 
         Returns
         -------
         pandas.DataFrame
             Columns ``[by], level_1, level_2, estimate (level_1 - level_2), se, df, t, p, p_adj``.
         """
+        method = _ddf_method(ddf)
         if adjust not in ("holm", "none"):
             raise ValueError(f"adjust must be 'holm' or 'none', got {adjust!r}")
         specs = [specs] if isinstance(specs, str) else list(specs)
@@ -577,7 +660,7 @@ class LmmFit:
         for lev, idx in blocks:
             pairs = list(itertools.combinations(idx, 2))
             diff = np.array([lmat[i] - lmat[j] for i, j in pairs])
-            est = self._estimates(diff)
+            est = self._estimates(diff, method)
             est.insert(0, "level_2", [names[j] for _, j in pairs])
             est.insert(0, "level_1", [names[i] for i, _ in pairs])
             if by is not None:
@@ -585,6 +668,13 @@ class LmmFit:
             est["p_adj"] = holm_adjust(est["p"]) if adjust == "holm" else est["p"]
             frames.append(est)
         return pd.concat(frames, ignore_index=True)
+
+
+def _ddf_method(ddf: str) -> str:
+    method = str(ddf).strip().lower().replace("_", "-").replace(" ", "-")
+    if method not in DDF_METHODS:
+        raise ValueError(f"ddf must be one of {DDF_METHODS}, got {ddf!r}")
+    return method
 
 
 def fit_lmm(data: pd.DataFrame, formula: str, group: str) -> LmmFit:
@@ -606,10 +696,41 @@ def fit_lmm(data: pd.DataFrame, formula: str, group: str) -> LmmFit:
     Raises
     ------
     ValueError
-        For unknown columns, too few groups, or a rank-deficient design (empty cells).
-    """
-    from statsmodels.regression.mixed_linear_model import MixedLM
+        With the problem named: an empty or unparsable formula, unknown columns, a response that is missing,
+        non-numeric or constant, fewer than two subjects, a single observation per subject, a between-subject
+        factor with one subject per level, or a rank-deficient design (empty cells).
 
+    Warns
+    -----
+    SingularFitWarning
+        When the subject variance is estimated at 0 (:attr:`LmmFit.singular_message`).
+    """
+    response, frame, design, n_dropped = _model_frame(data, formula, group)
+    x, coef_names, _ = design.matrix(frame, "sum")
+    y = frame[response].to_numpy(float)
+    codes, sizes = _group_index(frame[group].to_numpy())
+    _check_identifiable(formula, group, design, frame, x, codes)
+    sm_result, theta, sigma, deriv = _reml_optimum(y, x, codes, sizes)
+    if theta == 0.0:
+        # Singular fit (subject variance at its boundary): cov(beta) does not depend on theta there
+        # (d cov / d theta = 0), so only sigma's variance enters the Satterthwaite df, which become
+        # those of the fixed-effects-only model.
+        varpar_vcov = np.array([[0.0, 0.0], [0.0, 2.0 / deriv.hessian[1, 1]]])
+    else:
+        varpar_vcov = 2.0 * np.linalg.inv(deriv.hessian)
+    fit = LmmFit(
+        formula=formula, group=group, coef_names=coef_names, beta=deriv.beta, vcov=deriv.vcov,
+        sigma_subject=theta * sigma, sigma_residual=sigma, reml_deviance=deriv.deviance,
+        varpar_vcov=varpar_vcov, n_obs=len(y), n_groups=len(sizes), n_dropped=n_dropped,
+        statsmodels_result=sm_result, _design=design, _frame=frame, _x=x, _deriv=deriv, _codes=codes,
+    )
+    if fit.singular:
+        warnings.warn(f"{formula}: {fit.singular_message}", SingularFitWarning, stacklevel=2)
+    return fit
+
+
+def _model_frame(data: pd.DataFrame, formula: str, group: str) -> tuple[str, pd.DataFrame, _Design, int]:
+    """Response name, complete-case frame, design and number of dropped rows; clear errors for bad input."""
     if not isinstance(data, pd.DataFrame):
         raise ValueError("data must be a pandas DataFrame")
     response, terms, forced = _parse_formula(formula)
@@ -617,12 +738,20 @@ def fit_lmm(data: pd.DataFrame, formula: str, group: str) -> LmmFit:
     missing = [c for c in [response, group, *var_names] if c not in data.columns]
     if missing:
         raise ValueError(f"columns {missing} used in formula {formula!r} / group are not in the data")
+    if data[response].isna().all():
+        raise ValueError(f"response {response!r} has no values (all {len(data)} rows are missing)")
+    if not pd.api.types.is_numeric_dtype(data[response]) or data[response].dtype == bool:
+        raise ValueError(f"response {response!r} must be numeric, got dtype {data[response].dtype}")
     frame = data[[response, group, *var_names]].copy()
     n_before = len(frame)
     frame = frame.dropna().reset_index(drop=True)
-    n_dropped = n_before - len(frame)
-    if not pd.api.types.is_numeric_dtype(frame[response]):
-        raise ValueError(f"response {response!r} must be numeric")
+    if frame.empty:
+        raise ValueError(f"no row has values in all of {[response, group, *var_names]} (formula {formula!r})")
+    if not np.all(np.isfinite(frame[response].to_numpy(float))):
+        raise ValueError(f"response {response!r} has infinite values")
+    if np.ptp(frame[response].to_numpy(float)) == 0.0:
+        raise ValueError(f"response {response!r} is constant ({frame[response].iloc[0]:g} in all "
+                         f"{len(frame)} rows): there is no variation to model")
     variables = {}
     for name in var_names:
         col = frame[name]
@@ -637,18 +766,46 @@ def fit_lmm(data: pd.DataFrame, formula: str, group: str) -> LmmFit:
             variables[name] = _Variable(name, True, levels)
         else:
             variables[name] = _Variable(name, False)
-    design = _Design(variables, terms)
-    x, coef_names, _ = design.matrix(frame, "sum")
-    y = frame[response].to_numpy(float)
+    return response, frame, _Design(variables, terms), n_before - len(frame)
+
+
+def _check_identifiable(formula: str, group: str, design: _Design, frame: pd.DataFrame, x: np.ndarray,
+                        codes: np.ndarray) -> None:
+    """Raise a ValueError naming the problem when the fixed effects or the subject variance are not estimable."""
     n, p = x.shape
+    n_groups = int(codes.max()) + 1
+    if n_groups < 2:
+        raise ValueError(f"grouping column {group!r} must have at least two subjects, got {n_groups}")
+    if n_groups == n:
+        raise ValueError(f"every subject in {group!r} has a single observation: the subject variance cannot be "
+                         "separated from the residual variance")
     if np.linalg.matrix_rank(x) < p:
         raise ValueError(f"the fixed-effects design of {formula!r} is rank deficient (empty cells or collinear terms)")
-    codes, sizes = _group_index(frame[group].to_numpy())
-    if len(sizes) < 2:
-        raise ValueError(f"grouping column {group!r} must have at least two subjects")
     if n - p < 1:
         raise ValueError(f"too few observations ({n}) for {p} fixed-effect coefficients")
+    for var in design.variables.values():
+        if not var.is_factor:
+            continue
+        per_subject = frame.groupby(group, sort=False)[var.name].nunique()
+        if (per_subject == 1).all():
+            counts = frame.drop_duplicates(group)[var.name].value_counts()
+            if (counts == 1).all():
+                raise ValueError(f"factor {var.name!r} has a single subject in every level: its effect cannot be "
+                                 f"separated from the subjects' random intercepts ({group!r})")
+    sums = np.zeros((n_groups, p))
+    np.add.at(sums, codes, x)
+    sizes = np.bincount(codes, minlength=n_groups)
+    between = np.all(np.isclose(x, (sums / sizes[:, None])[codes]), axis=0)
+    if np.linalg.matrix_rank(x[:, between]) >= n_groups:
+        raise ValueError(f"the between-subject terms of {formula!r} take up all {n_groups} subjects of "
+                         f"{group!r}: no subject df is left to estimate the subject variance")
 
+
+def _reml_optimum(y, x, codes, sizes) -> tuple[object, float, float, _VarparDerivatives]:
+    """REML estimates: statsmodels MixedLM start, 1-D polish of theta, Newton steps on (theta, sigma)."""
+    from statsmodels.regression.mixed_linear_model import MixedLM
+
+    n, p = x.shape
     sm_result, theta0 = None, 1.0
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -683,19 +840,7 @@ def fit_lmm(data: pd.DataFrame, formula: str, group: str) -> LmmFit:
         theta, sigma, deriv = new_theta, new_sigma, trial
         if np.all(np.abs(step) < 1e-12 * max(1.0, theta, sigma)):
             break
-    if theta == 0.0:
-        # Singular fit (subject variance at its boundary): cov(beta) does not depend on theta there
-        # (d cov / d theta = 0), so only sigma's variance enters the Satterthwaite df, which become
-        # those of the fixed-effects-only model.
-        varpar_vcov = np.array([[0.0, 0.0], [0.0, 2.0 / deriv.hessian[1, 1]]])
-    else:
-        varpar_vcov = 2.0 * np.linalg.inv(deriv.hessian)
-    return LmmFit(
-        formula=formula, group=group, coef_names=coef_names, beta=deriv.beta, vcov=deriv.vcov,
-        sigma_subject=theta * sigma, sigma_residual=sigma, reml_deviance=deriv.deviance,
-        varpar_vcov=varpar_vcov, n_obs=n, n_groups=len(sizes), n_dropped=n_dropped,
-        statsmodels_result=sm_result, _design=design, _frame=frame, _x=x, _deriv=deriv,
-    )
+    return sm_result, theta, sigma, deriv
 
 
 def _polish_theta(theta0: float, y, x, codes, sizes) -> float:
@@ -727,8 +872,8 @@ def _polish_theta(theta0: float, y, x, codes, sizes) -> float:
     return best_theta
 
 
-def lmm_anova(data: pd.DataFrame, formula: str, group: str) -> pd.DataFrame:
-    """Type III ANOVA of a REML random-intercept model with Satterthwaite df (as lmerTest).
+def lmm_anova(data: pd.DataFrame, formula: str, group: str, ddf: str = "satterthwaite") -> pd.DataFrame:
+    """Type III ANOVA of a REML random-intercept model (as ``lmerTest::anova(type = 3)``).
 
     Parameters
     ----------
@@ -738,10 +883,13 @@ def lmm_anova(data: pd.DataFrame, formula: str, group: str) -> pd.DataFrame:
         Fixed effects, e.g. ``"kld ~ group * target"``.
     group : str
         Random-intercept grouping column (subject).
+    ddf : {"satterthwaite", "kenward-roger"}
+        Denominator df: Satterthwaite (lmerTest's default) or Kenward-Roger (adjusted covariance and scaled F,
+        as ``lmerTest`` with ``ddf = "Kenward-Roger"`` / ``pbkrtest::KRmodcomp``).
 
     Returns
     -------
     pandas.DataFrame
-        Columns ``term, num_df, den_df, F, p``.
+        Columns ``term, num_df, den_df, F, p``; ``attrs`` holds ``ddf``, ``singular`` and ``warning``.
     """
-    return fit_lmm(data, formula, group).anova()
+    return fit_lmm(data, formula, group).anova(ddf=ddf)
