@@ -356,3 +356,16 @@ def test_bad_input_gives_a_clear_error(change, formula, message):
 def test_unknown_ddf_method():
     with pytest.raises(ValueError, match="ddf must be one of"):
         lmm_anova(_data(None), "y ~ group", "subject", ddf="containment")
+
+
+def test_term_conditions_state_what_each_type3_test_means(ch3_fits):
+    fma = ch3_fits["fma_SA"]
+    assert fma.term_conditions("target") == ([], ["fma"])  # target differences at FMA = 0
+    assert fma.term_conditions("fma") == (["target"], [])  # the FMA slope averaged over the targets
+    assert fma.term_conditions("fa_SA") == ([], ["time"])  # the final-angle slope at time = 0
+    assert fma.term_conditions("fa_SA:time") == ([], [])
+    mas = ch3_fits["mas_factor"]
+    assert mas.term_conditions("target") == (["mas_biceps", "mas_triceps"], [])
+    assert ch3_fits["mas_numeric"].term_conditions("target") == ([], ["biceps_score", "triceps_score"])
+    with pytest.raises(ValueError, match="not a term"):
+        mas.term_conditions("fma")

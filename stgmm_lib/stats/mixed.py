@@ -495,6 +495,39 @@ class LmmFit:
         return (f"singular fit: subject SD estimated as 0, so the {self.n_obs} rows count as independent; "
                 f"effects that vary between subjects rest on {self.n_groups} subjects, not {self.n_obs} rows")
 
+    def term_conditions(self, term: str) -> tuple[list[str], list[str]]:
+        """What the type III test of ``term`` holds fixed: factors averaged over, covariates held at 0.
+
+        A term is orthogonalised against the terms that contain it with the same covariates (its type III
+        hypothesis averages over the extra factors' levels with equal weights), but not against terms that add a
+        covariate: there it is tested where that covariate is 0 (its mean, if the covariate is centred).
+
+        Parameters
+        ----------
+        term : str
+            A term label of the model, e.g. ``"target"`` or ``"fma:target"``.
+
+        Returns
+        -------
+        (averaged_over, held_at_zero) : tuple of list of str
+            Factor names, covariate names (formula order, no duplicates).
+        """
+        labels = {t.label: t for t in self._design.terms}
+        if term not in labels:
+            raise ValueError(f"{term!r} is not a term of {self.formula!r}; terms: {list(labels)}")
+        own = set(labels[term].variables)
+        averaged, held = [], []
+        for other in self._design.terms:
+            extra = [v for v in other.variables if v not in own]
+            if not own < set(other.variables):
+                continue
+            numeric_extra = [v for v in extra if not self._design.variables[v].is_factor]
+            target = held if numeric_extra else averaged
+            for v in (numeric_extra or extra):
+                if v not in target:
+                    target.append(v)
+        return averaged, held
+
     def kenward_roger(self) -> KenwardRoger:
         """Kenward-Roger adjustment at the REML estimates (computed once)."""
         if self._kr is None:
