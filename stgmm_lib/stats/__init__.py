@@ -1,7 +1,8 @@
 """General statistics used by both chapters.
 
-* linear mixed models by REML with type III F tests and Satterthwaite denominator df (:mod:`.mixed`);
-* ordinal (proportional-odds) logistic regression (:mod:`.ordinal`);
+* linear mixed models by REML with type III F tests and Satterthwaite or Kenward-Roger denominator df
+  (:mod:`.mixed`, :mod:`.kenward_roger`);
+* ordinal (proportional-odds) logistic regression (:mod:`.ordinal`), with a random intercept (:mod:`.ordinal_mixed`);
 * SPSS-style two-way and one-way ANOVA with type III sums of squares (:mod:`.anova`), estimated marginal means,
   Bonferroni comparisons and post hoc tests (:mod:`.comparisons`), descriptives (:mod:`.descriptives`), profile
   plots (:mod:`.profile_plot`) and SPSS's number formatting (:mod:`.spss_format`).
@@ -12,8 +13,10 @@ from __future__ import annotations
 from .anova import ONE_WAY_COLUMNS, SOURCE_COLUMNS, TwoWayAnova, one_way_anova, two_way_anova
 from .comparisons import COMPARISON_COLUMNS, bonferroni_posthoc, emm_pairwise_comparisons, estimated_marginal_means
 from .descriptives import LABEL_SEPARATOR, TOTAL_LABEL, cell_descriptives, group_descriptives
-from .mixed import LmmFit, fit_lmm, holm_adjust, lmm_anova
-from .ordinal import MAS_GRADES, OrdinalFit, mas_to_numeric, ordinal_logit
+from .kenward_roger import KenwardRoger
+from .mixed import DDF_METHODS, LmmFit, SingularFitWarning, fit_lmm, holm_adjust, lmm_anova
+from .ordinal import MAS_GRADES, OrdinalFit, SeparationCheck, mas_to_numeric, ordinal_logit, separation_check
+from .ordinal_mixed import OrdinalMixedFit, ordinal_logit_mixed
 from .profile_plot import profile_plot
 from .spss_format import SPSS_MAX_DIGITS, format_number, format_table, round_half_up, spss_decimals
 
@@ -22,8 +25,15 @@ __all__ = [
     "fit_lmm",
     "lmm_anova",
     "holm_adjust",
+    "DDF_METHODS",
+    "SingularFitWarning",
+    "KenwardRoger",
     "OrdinalFit",
     "ordinal_logit",
+    "SeparationCheck",
+    "separation_check",
+    "OrdinalMixedFit",
+    "ordinal_logit_mixed",
     "MAS_GRADES",
     "mas_to_numeric",
     "SOURCE_COLUMNS",

@@ -7,30 +7,44 @@ The modules follow the thesis's steps:
 * :mod:`.kinematics` - joint angles from sensor frames (3.4.1, Table A4.1); :mod:`.joint_centers` - Appendix A3;
 * :mod:`.pipeline` - the batch over a dataset folder; :mod:`.validation` - checks against synthetic ground truth;
 * :mod:`.subject_models` - per-subject ST-GMMs (3.5); :mod:`.nn_kld` and :mod:`.kld` - nearest-neighbour KLD;
-* :mod:`.analysis` - mixed models, Table 1, Tables A5-A6 (3.6-3.7); :mod:`.figures` - Figures 5-10.
+* :mod:`.analysis` - mixed models, Table 1, Tables A5-A6 (3.6-3.7) under an :class:`AnalysisChoice`;
+  :mod:`.verdicts` - the findings of 3.7 and their verdicts; :mod:`.sensitivity` - which findings depend on which
+  analysis choice (``table_ch3_sensitivity``); :mod:`.figures` - Figures 5-10.
 """
 
 from __future__ import annotations
 
 from .analysis import (
+    COVARIATE_MODELS,
     KLD_JOINTS,
     MEASURES,
+    ORDINAL_VARIANTS,
     TARGET_NAMES,
     TARGETS,
+    THESIS_READING,
+    AnalysisChoice,
     Ch3Models,
     anova_table,
     findings,
     fit_ch3_models,
+    fit_ordinal_variants,
+    group_difference,
+    ordinal_table,
     sig_code,
+    singular_notes,
     subject_target_table,
     table_1,
     table_a5_1,
     table_a5_2,
     table_a6_1,
     table_a6_2,
+    term_meaning,
+    within_group_means,
+    within_group_pairs,
 )
 from .figures import (
     SENSOR_LABELS,
+    figure_10_caption,
     plot_approximation,
     plot_bic_curves,
     plot_gmm_example,
@@ -101,6 +115,7 @@ from .signals import (
     tangential_velocity,
     zero_phase_gain,
 )
+from .sensitivity import FLAG_MARKS, Sensitivity, analysis_choices, run_sensitivity
 from .subject_models import (
     JOINTS,
     TRAJECTORY_COLUMNS,
@@ -110,6 +125,7 @@ from .subject_models import (
     model_points,
 )
 from .validation import name_repair_check, read_name_truth, segmentation_accuracy, segmentation_errors
+from .verdicts import FINDINGS, Finding, Verdict, evaluate_findings
 
 __all__ = [
     "read_text_table",
@@ -200,6 +216,26 @@ __all__ = [
     "table_a6_2",
     "anova_table",
     "findings",
+    "COVARIATE_MODELS",
+    "ORDINAL_VARIANTS",
+    "AnalysisChoice",
+    "THESIS_READING",
+    "fit_ordinal_variants",
+    "group_difference",
+    "ordinal_table",
+    "singular_notes",
+    "term_meaning",
+    "within_group_means",
+    "within_group_pairs",
+    "Finding",
+    "Verdict",
+    "FINDINGS",
+    "evaluate_findings",
+    "Sensitivity",
+    "analysis_choices",
+    "run_sensitivity",
+    "FLAG_MARKS",
+    "figure_10_caption",
     "SENSOR_LABELS",
     "plot_sensor_frames",
     "plot_kld_by_target",

@@ -5,38 +5,58 @@ Inputs are the nearest-neighbour KLD scores (``subject, group, joint, target, kl
 and the dataset's ``subjects.csv`` (``mas_biceps, mas_triceps, fma_arm56``).
 
 All models are linear mixed models with a random intercept per subject, fitted by REML, with type III F tests
-and Satterthwaite denominator df (:mod:`stgmm_lib.stats.mixed`), on one row per subject and target (the
-measures are averaged over the subject's trials to that target, as in thesis 3.5):
+(:mod:`stgmm_lib.stats.mixed`), on one row per subject and target (the measures are averaged over the subject's
+trials to that target, as in thesis 3.5):
 
 * ``kld_EE``, ``kld_SA``, ``kld_SE``: ``kld ~ group * target`` (within-control and stroke-to-control KLD);
 * ``EE FA``, ``SA FA``, ``SE FA``, ``Trunk``, ``Time``: ``measure ~ group * target``;
-* ``mas_EE`` (stroke): ``kld_EE ~ (mas_biceps + mas_triceps) * target + time + EE final angle``;
+* ``<group>_<model>`` (one group): ``measure ~ target``, for the comparisons of targets within a group;
+* ``mas_EE`` (stroke): ``kld_EE ~ (Biceps MAS + Triceps MAS) * target + time + EE final angle``;
 * ``fma_EE`` (stroke): ``kld_EE ~ fma * target + time + EE final angle``;
 * ``fma_SA``, ``fma_SE`` (stroke): ``kld ~ fma * target + final angle * time`` (the corresponding final angle,
   time and their interaction as covariates);
-* ``stroke_kld_EE/SA/SE`` (stroke): ``kld ~ target``;
 
 plus the ordinal logistic regression of Biceps MAS on EE final angle, time and EE KLD
-(:func:`stgmm_lib.stats.ordinal.ordinal_logit`). MAS grades enter the mixed models as scores
-(0, 1, 1+ = 1.5, 2, ...), not as factors: with 16 subjects, one of them at grade 0, a factor coding
-would leave MAS x target cells with a single subject.
+(:func:`stgmm_lib.stats.ordinal.ordinal_logit`) and its variants (:func:`fit_ordinal_variants`).
 
-Multiple comparisons use estimated marginal means with Holm-adjusted p-values.
+The thesis leaves choices open; an :class:`AnalysisChoice` fixes them. :data:`THESIS_READING`, the default, is the
+most likely reading of the thesis:
+
+* **MAS as a factor** (3.6: "Biceps and Triceps MAS ... as factors"; Figure 9A has a box per grade; R reads a
+  column holding "1+" as text, i.e. a factor); ``mas="numeric"`` scores the grades 0, 1, 1+ = 1.5, 2 instead;
+* **stroke-only models for every comparison within the stroke group** (3.6 names them for target differences;
+  the groups' KLD SDs differ 10-20 times, which a pooled model ignores): Tables A5.1 and A6.1 and the stroke
+  columns of A6.2 and Figure 10 come from ``stroke_<model>`` (``within="pooled"`` uses the group x target model);
+* **covariates centred** at their mean over the rows of the model, so that a factor crossed with a covariate
+  (target in ``fma * target``) is tested at the mean covariate, not at covariate = 0 (MAS 0 is one subject and FMA 0
+  lies off the scale); the uncentred lmerTest reading is fitted alongside (:attr:`Ch3Models.uncentred`) and every
+  term states what its test holds fixed (:func:`term_meaning`);
+* the **refit without Subject 5** (3.7: "even when removing Subject 5, there is a significant difference ...");
+* Satterthwaite df (3.6); ``ddf="kenward-roger"`` for emmeans' default.
+
+Multiple comparisons use estimated marginal means with Holm-adjusted p-values (within each group).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import re
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 
-from stgmm_lib.stats.mixed import LmmFit, fit_lmm
+from stgmm_lib.stats.mixed import LmmFit, SingularFitWarning, fit_lmm
 from stgmm_lib.stats.ordinal import OrdinalFit, mas_to_numeric, ordinal_logit
+from stgmm_lib.stats.ordinal_mixed import ordinal_logit_mixed
 
 __all__ = [
-    "TARGETS", "TARGET_NAMES", "MEASURES", "KLD_JOINTS", "sig_code", "subject_target_table", "Ch3Models", "fit_ch3_models",
-    "table_1", "table_a5_1", "table_a5_2", "table_a6_1", "table_a6_2", "anova_table", "findings",
+    "TARGETS", "TARGET_NAMES", "MEASURES", "KLD_JOINTS", "COVARIATE_MODELS", "sig_code",
+    "subject_target_table", "AnalysisChoice", "THESIS_READING", "Ch3Models", "fit_ch3_models",
+    "fit_ordinal_variants", "ORDINAL_VARIANTS", "term_meaning", "within_group_means", "within_group_pairs",
+    "table_1", "table_a5_1", "table_a5_2", "table_a6_1", "table_a6_2", "anova_table", "singular_notes",
+    "ordinal_table", "findings", "group_difference",
 ]
 
 TARGETS = ("NC", "FC", "FCL", "FIL")
@@ -48,6 +68,16 @@ MEASURES = {  # label -> column of the per-trial measures table
     "SE FA": "final_SE_deg",
     "Trunk": "trunk_displacement_cm",
     "Time": "movement_time_s",
+}
+COVARIATE_MODELS = ("mas_EE", "fma_EE", "fma_SA", "fma_SE")
+"""The stroke-group models with covariates (thesis 3.7.1)."""
+
+ORDINAL_PREDICTORS = ["final_EE_deg", "movement_time_s", "kld_EE"]
+ORDINAL_VARIANTS = {
+    "rows": "one row per subject and target (the thesis's model), model-based SEs",
+    "rows, cluster-robust": "one row per subject and target, SEs robust to the clustering by subject",
+    "per subject": "one row per stroke subject, measures averaged over the targets",
+    "random intercept": "one row per subject and target with a random intercept per subject (as ordinal::clmm)",
 }
 _SUBJECT_COLUMNS = ("subject_id", "group", "mas_biceps", "mas_triceps", "fma_arm56")
 
@@ -81,12 +111,13 @@ def subject_target_table(kld_scores: pd.DataFrame, measures: pd.DataFrame, subje
     -------
     pandas.DataFrame
         ``subject, group, target`` (categorical, thesis order), ``kld_EE, kld_SA, kld_SE``, the mean of every
-        measure column, ``n_trials``, ``mas_biceps`` (grade), ``mas_biceps_score``, ``mas_triceps_score``, ``fma``.
+        measure column, ``n_trials``, ``mas_biceps``, ``mas_triceps`` (grades), ``mas_biceps_score``,
+        ``mas_triceps_score`` (1+ = 1.5) and ``fma``; clinical columns are empty for controls.
     """
-    for name, table, cols in (("kld_scores", kld_scores, ("subject", "group", "joint", "target", "kld")),
+    for name, frame, cols in (("kld_scores", kld_scores, ("subject", "group", "joint", "target", "kld")),
                               ("measures", measures, ("subject", "group", "target", *MEASURES.values())),
                               ("subjects", subjects, _SUBJECT_COLUMNS)):
-        missing = [c for c in cols if c not in table.columns]
+        missing = [c for c in cols if c not in frame.columns]
         if missing:
             raise ValueError(f"{name} table lacks columns {missing}")
     means = (measures.assign(subject=measures["subject"].astype(str))
@@ -97,13 +128,13 @@ def subject_target_table(kld_scores: pd.DataFrame, measures: pd.DataFrame, subje
     kld.columns.name = None
     table = means.merge(kld, on=["subject", "target"], how="outer")
     subj = subjects.assign(subject=subjects["subject_id"].astype(str)).set_index("subject")
-    stroke = table["group"] == "stroke"
-    grades = subj["mas_biceps"].reindex(table["subject"]).to_numpy()
-    table["mas_biceps"] = np.where(stroke, grades, None)
+    stroke = (table["group"] == "stroke").to_numpy()
     for col in ("mas_biceps", "mas_triceps"):
-        vals = subj[col].reindex(table["subject"]).astype(str).str.strip().to_numpy()
+        vals = subj[col].reindex(table["subject"]).astype(str).str.strip().str.replace(r"\.0$", "", regex=True)
+        vals = vals.to_numpy()
+        ok = stroke & ~np.isin(vals, ["", "nan", "NA", "None"])
+        table[col] = np.where(ok, vals, None)
         score = np.full(len(table), np.nan)
-        ok = stroke.to_numpy() & ~np.isin(vals, ["", "nan", "NA", "None"])
         score[ok] = mas_to_numeric(vals[ok])
         table[f"{col}_score"] = score
     fma = pd.to_numeric(subj["fma_arm56"].reindex(table["subject"]), errors="coerce").to_numpy()
@@ -113,12 +144,95 @@ def subject_target_table(kld_scores: pd.DataFrame, measures: pd.DataFrame, subje
     return table.sort_values(["group", "subject", "target"]).reset_index(drop=True)
 
 
+# --------------------------------------------------------------------------- analysis choices
+
+
+@dataclass(frozen=True)
+class AnalysisChoice:
+    """How the chapter-3 models are run (the choices the thesis leaves open).
+
+    Attributes
+    ----------
+    label : str
+        Name shown in tables.
+    mas : {"factor", "numeric"}
+        Biceps / Triceps MAS as factors (grades) or as scores (1+ = 1.5).
+    centre : bool
+        Centre the covariates of the stroke-group models at their mean.
+    within : {"separate", "pooled"}
+        Comparisons of targets within a group from that group's own model, or from the group x target model.
+    ddf : {"satterthwaite", "kenward-roger"}
+        Denominator df of the F tests and of the marginal-mean comparisons.
+    exclude : tuple of str
+        Subjects left out of every model.
+    refit_without : str or None
+        Subject whose exclusion refit of the KLD group models is reported (thesis 3.7: Subject 5).
+    ordinal : str
+        Variant of the ordinal Biceps MAS model (:data:`ORDINAL_VARIANTS`; the thesis's: ``"rows"``).
+    """
+
+    label: str = "thesis reading"
+    mas: str = "factor"
+    centre: bool = True
+    within: str = "separate"
+    ddf: str = "satterthwaite"
+    exclude: tuple = ()
+    refit_without: str | None = "S05"
+    ordinal: str = "rows"
+
+    def __post_init__(self):
+        if self.mas not in ("factor", "numeric"):
+            raise ValueError(f"mas must be 'factor' or 'numeric', got {self.mas!r}")
+        if self.within not in ("separate", "pooled"):
+            raise ValueError(f"within must be 'separate' or 'pooled', got {self.within!r}")
+        if self.ddf not in ("satterthwaite", "kenward-roger"):
+            raise ValueError(f"ddf must be 'satterthwaite' or 'kenward-roger', got {self.ddf!r}")
+        if self.ordinal not in ORDINAL_VARIANTS:
+            raise ValueError(f"ordinal must be one of {list(ORDINAL_VARIANTS)}, got {self.ordinal!r}")
+
+    def replace(self, **changes) -> AnalysisChoice:
+        """A copy with some fields changed."""
+        return dataclasses.replace(self, **changes)
+
+
+THESIS_READING = AnalysisChoice()
+"""MAS as factor, stroke-only models within the stroke group, centred covariates, Satterthwaite, Subject 5 refit."""
+
+
+def _mas_terms(choice: AnalysisChoice) -> tuple[str, str]:
+    if choice.mas == "factor":
+        return "mas_biceps", "mas_triceps"
+    return "mas_biceps_score", "mas_triceps_score"
+
+
+def model_specs(choice: AnalysisChoice = THESIS_READING) -> dict[str, tuple[str, str | None, tuple]]:
+    """Model name -> (formula, group subset or None, covariates to centre when ``choice.centre``)."""
+    specs = {f"kld_{j}": (f"kld_{j} ~ group * target", None, ()) for j in KLD_JOINTS}
+    for label, col in MEASURES.items():
+        specs[label] = (f"{col} ~ group * target", None, ())
+    for group in ("stroke", "control"):
+        for j in KLD_JOINTS:
+            specs[f"{group}_kld_{j}"] = (f"kld_{j} ~ target", group, ())
+        for label, col in MEASURES.items():
+            specs[f"{group}_{label}"] = (f"{col} ~ target", group, ())
+    biceps, triceps = _mas_terms(choice)
+    mas_centred = () if choice.mas == "factor" else (biceps, triceps)
+    specs["mas_EE"] = (f"kld_EE ~ ({biceps} + {triceps}) * target + movement_time_s + final_EE_deg", "stroke",
+                       (*mas_centred, "movement_time_s", "final_EE_deg"))
+    specs["fma_EE"] = ("kld_EE ~ fma * target + movement_time_s + final_EE_deg", "stroke",
+                       ("fma", "movement_time_s", "final_EE_deg"))
+    for j in ("SA", "SE"):
+        specs[f"fma_{j}"] = (f"kld_{j} ~ fma * target + final_{j}_deg * movement_time_s", "stroke",
+                             ("fma", f"final_{j}_deg", "movement_time_s"))
+    return specs
+
+
 # --------------------------------------------------------------------------- models
 
 
 @dataclass
 class Ch3Models:
-    """The fitted chapter-3 models.
+    """The fitted chapter-3 models under one :class:`AnalysisChoice`.
 
     Attributes
     ----------
@@ -126,84 +240,269 @@ class Ch3Models:
         Model name -> :class:`~stgmm_lib.stats.mixed.LmmFit` (names in the module docstring).
     formulas : dict
         Model name -> formula.
-    ordinal : OrdinalFit or None
-        Biceps MAS ordinal model (None when fewer than two MAS grades are present).
+    choice : AnalysisChoice
+    centred : dict
+        Model name -> {covariate: mean subtracted} for the models fitted with centred covariates.
+    uncentred : dict
+        Covariate model name -> the same model with the covariates as measured (the uncentred lmerTest reading).
+    without : dict
+        KLD group x target model name -> its refit without ``choice.refit_without``.
+    ordinal : OrdinalFit, OrdinalMixedFit or None
+        Biceps MAS ordinal model in the choice's variant (default: one row per subject and target, the thesis's).
+    ordinal_variants : dict
+        Variant name (:data:`ORDINAL_VARIANTS`) -> fit: the choice's variant, or all of them when requested.
     failed : dict
         Model name -> reason, for models that could not be fitted.
     """
 
     fits: dict = field(default_factory=dict)
     formulas: dict = field(default_factory=dict)
+    choice: AnalysisChoice = THESIS_READING
+    centred: dict = field(default_factory=dict)
+    uncentred: dict = field(default_factory=dict)
+    without: dict = field(default_factory=dict)
     ordinal: OrdinalFit | None = None
+    ordinal_variants: dict = field(default_factory=dict)
     failed: dict = field(default_factory=dict)
+    _anova_cache: dict = field(default_factory=dict, repr=False)
 
-    def anova(self, name: str) -> pd.DataFrame:
-        """Type III table (``term, num_df, den_df, F, p``) of one model."""
-        return self.fits[name].anova()
+    def anova(self, name: str, *, source: str = "fits") -> pd.DataFrame:
+        """Type III table (``term, num_df, den_df, F, p``) of one model, with the choice's df method.
 
-    def p(self, name: str, term: str) -> float:
-        """p-value of one term of one model (NaN if the model is missing)."""
-        if name not in self.fits:
+        ``source`` is ``"fits"``, ``"uncentred"`` or ``"without"``.
+        """
+        key = (source, name)
+        if key not in self._anova_cache:
+            self._anova_cache[key] = getattr(self, source)[name].anova(ddf=self.choice.ddf)
+        return self._anova_cache[key]
+
+    def p(self, name: str, term: str, *, source: str = "fits") -> float:
+        """p-value of one term of one model (NaN if the model or term is missing)."""
+        if name not in getattr(self, source):
             return float("nan")
-        table = self.anova(name).set_index("term")
+        table = self.anova(name, source=source).set_index("term")
         return float(table.loc[term, "p"]) if term in table.index else float("nan")
 
-
-def _model_specs() -> dict:
-    specs = {f"kld_{j}": (f"kld_{j} ~ group * target", None) for j in KLD_JOINTS}
-    for label, col in MEASURES.items():
-        specs[label] = (f"{col} ~ group * target", None)
-    specs["mas_EE"] = ("kld_EE ~ (mas_biceps_score + mas_triceps_score) * target + movement_time_s + final_EE_deg",
-                       "stroke")
-    specs["fma_EE"] = ("kld_EE ~ fma * target + movement_time_s + final_EE_deg", "stroke")
-    for j in ("SA", "SE"):
-        specs[f"fma_{j}"] = (f"kld_{j} ~ fma * target + final_{j}_deg * movement_time_s", "stroke")
-    for j in KLD_JOINTS:
-        specs[f"stroke_kld_{j}"] = (f"kld_{j} ~ target", "stroke")
-    return specs
+    def singular(self, name: str) -> bool:
+        """Whether a fitted model is singular (False when it is missing)."""
+        return bool(name in self.fits and self.fits[name].singular)
 
 
-def fit_ch3_models(table: pd.DataFrame) -> Ch3Models:
+def _centre(data: pd.DataFrame, formula: str, cols: tuple) -> tuple[pd.DataFrame, dict]:
+    """Subtract from each covariate its mean over the complete rows of the model."""
+    used = [c for c in data.columns if c in set(re.findall(r"\w+", formula))]
+    complete = data[used].notna().all(axis=1)
+    out = data.copy()
+    means = {}
+    for col in cols:
+        means[col] = float(out.loc[complete, col].mean())
+        out[col] = out[col] - means[col]
+    return out, means
+
+
+def _fit(data: pd.DataFrame, formula: str) -> LmmFit:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SingularFitWarning)  # recorded on the fit and shown in the tables
+        return fit_lmm(data, formula, "subject")
+
+
+def fit_ch3_models(table: pd.DataFrame, choice: AnalysisChoice = THESIS_READING, *,
+                   ordinal_variants: bool = False) -> Ch3Models:
     """Fit every chapter-3 model to the subject x target table.
 
     Parameters
     ----------
     table : pandas.DataFrame
         Output of :func:`subject_target_table`.
+    choice : AnalysisChoice
+        How the models are run (default: :data:`THESIS_READING`).
+    ordinal_variants : bool
+        Fit all variants of the ordinal model (:func:`fit_ordinal_variants`; the random-intercept one takes a few
+        seconds), not only the choice's.
 
     Returns
     -------
     Ch3Models
         Models that cannot be fitted (e.g. a clinical score missing) are listed in ``failed``.
     """
-    out = Ch3Models()
-    for name, (formula, subset) in _model_specs().items():
-        data = table if subset is None else table[table["group"] == subset]
+    out = Ch3Models(choice=choice)
+    data = table[~table["subject"].isin(choice.exclude)]
+    for name, (formula, subset, covariates) in model_specs(choice).items():
+        rows = data if subset is None else data[data["group"] == subset]
         out.formulas[name] = formula
         try:
-            out.fits[name] = fit_lmm(data, formula, "subject")
+            if covariates and choice.centre:
+                centred, means = _centre(rows, formula, covariates)
+                out.fits[name] = _fit(centred, formula)
+                out.centred[name] = means
+                out.uncentred[name] = _fit(rows, formula)
+            else:
+                out.fits[name] = _fit(rows, formula)
         except (ValueError, np.linalg.LinAlgError) as err:
             out.failed[name] = str(err)
-    stroke = table[(table["group"] == "stroke")].dropna(subset=["mas_biceps", "final_EE_deg", "movement_time_s",
-                                                                 "kld_EE"])
-    if stroke["mas_biceps"].nunique() >= 2:
-        try:
-            out.ordinal = ordinal_logit(stroke, "mas_biceps", ["final_EE_deg", "movement_time_s", "kld_EE"])
-        except ValueError as err:
-            out.failed["ordinal_mas"] = str(err)
-    else:
-        out.failed["ordinal_mas"] = "fewer than two Biceps MAS grades among the stroke subjects"
+    if choice.refit_without is not None and choice.refit_without in set(data["subject"]):
+        for j in KLD_JOINTS:
+            try:
+                out.without[f"kld_{j}"] = _fit(data[data["subject"] != choice.refit_without], out.formulas[f"kld_{j}"])
+            except (ValueError, np.linalg.LinAlgError) as err:
+                out.failed[f"kld_{j} without {choice.refit_without}"] = str(err)
+    variants, failures = fit_ordinal_variants(data, which=None if ordinal_variants else (choice.ordinal,))
+    out.ordinal = variants.get(choice.ordinal)
+    out.ordinal_variants = variants
+    out.failed.update(failures)
     return out
 
 
+def fit_ordinal_variants(table: pd.DataFrame, *, which: tuple | None = None) -> tuple[dict, dict]:
+    """The ordinal model of Biceps MAS on EE final angle, time and EE KLD, in the variants of :data:`ORDINAL_VARIANTS`.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        Output of :func:`subject_target_table` (controls are ignored).
+    which : tuple of str, optional
+        Variants to fit (default: all).
+
+    Returns
+    -------
+    fits, failed : dict, dict
+        Variant -> :class:`~stgmm_lib.stats.ordinal.OrdinalFit` (or
+        :class:`~stgmm_lib.stats.ordinal_mixed.OrdinalMixedFit` for ``"random intercept"``); variant -> reason.
+        Failure keys are ``"ordinal_mas"`` for the thesis's model and ``"ordinal_mas (<variant>)"`` for the others.
+    """
+    which = tuple(ORDINAL_VARIANTS) if which is None else which
+    stroke = table[table["group"] == "stroke"].dropna(subset=["mas_biceps", *ORDINAL_PREDICTORS])
+    fits, failed = {}, {}
+    if stroke["mas_biceps"].nunique() < 2:
+        for v in which:
+            failed["ordinal_mas" if v == "rows" else f"ordinal_mas ({v})"] = \
+                "fewer than two Biceps MAS grades among the stroke subjects"
+        return fits, failed
+    per_subject = (stroke.groupby("subject", as_index=False)
+                   .agg(mas_biceps=("mas_biceps", "first"), **{c: (c, "mean") for c in ORDINAL_PREDICTORS}))
+    makers = {
+        "rows": lambda: ordinal_logit(stroke, "mas_biceps", ORDINAL_PREDICTORS),
+        "rows, cluster-robust": lambda: ordinal_logit(stroke, "mas_biceps", ORDINAL_PREDICTORS, cluster="subject"),
+        "per subject": lambda: ordinal_logit(per_subject, "mas_biceps", ORDINAL_PREDICTORS),
+        "random intercept": lambda: ordinal_logit_mixed(stroke, "mas_biceps", ORDINAL_PREDICTORS, "subject"),
+    }
+    for v in which:
+        try:
+            fits[v] = makers[v]()
+        except (ValueError, np.linalg.LinAlgError) as err:
+            failed["ordinal_mas" if v == "rows" else f"ordinal_mas ({v})"] = str(err)
+    return fits, failed
+
+
+# --------------------------------------------------------------------------- what the tests mean
+
+
+_VARIABLE_NAMES = {"movement_time_s": "time", "final_EE_deg": "EE FA", "final_SA_deg": "SA FA",
+                   "final_SE_deg": "SE FA", "fma": "FMA", "mas_biceps": "Biceps MAS", "mas_triceps": "Triceps MAS",
+                   "mas_biceps_score": "Biceps MAS", "mas_triceps_score": "Triceps MAS"}
+
+
+def term_meaning(fit: LmmFit, term: str, centred: dict | None = None) -> str:
+    """What the type III test of one term holds fixed, in words (e.g. ``"at FMA = 0"``).
+
+    Parameters
+    ----------
+    fit : LmmFit
+    term : str
+        Term label.
+    centred : dict, optional
+        Covariate -> mean subtracted before the fit (:attr:`Ch3Models.centred`).
+
+    Returns
+    -------
+    str
+        '' when the term holds nothing fixed.
+    """
+    centred = centred or {}
+    averaged, held = fit.term_conditions(term)
+    parts = []
+    for v in held:
+        name = _VARIABLE_NAMES.get(v, v)
+        parts.append(f"at mean {name} ({centred[v]:.3g})" if v in centred else f"at {name} = 0")
+    if averaged:
+        parts.append("averaged over " + ", ".join(_VARIABLE_NAMES.get(v, v) for v in averaged))
+    return "; ".join(parts)
+
+
 def anova_table(models: Ch3Models) -> pd.DataFrame:
-    """All type III tables stacked: index ``model | term``; ``formula, num_df, den_df, F, p, sig``."""
+    """All type III tables stacked, with what each test means and the uncentred reading beside it.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Index ``model | term``; ``formula, num_df, den_df, F, p, sig, tested`` (what the test holds fixed),
+        ``F uncentred, p uncentred, tested uncentred`` (covariate models fitted with centred covariates) and
+        ``singular`` (True for a fit with subject SD 0; see :func:`singular_notes`).
+    """
     rows = []
     for name, fit in models.fits.items():
-        for r in fit.anova().itertuples(index=False):
-            rows.append({"row": f"{name} | {r.term}", "formula": models.formulas[name], "num_df": r.num_df,
-                         "den_df": r.den_df, "F": r.F, "p": r.p, "sig": sig_code(r.p, empty="ns")})
+        plain = models.uncentred.get(name)
+        other = models.anova(name, source="uncentred").set_index("term") if plain is not None else None
+        for r in models.anova(name).itertuples(index=False):
+            row = {"row": f"{name} | {r.term}", "formula": models.formulas[name], "num_df": r.num_df,
+                   "den_df": r.den_df, "F": r.F, "p": r.p, "sig": sig_code(r.p, empty="ns"),
+                   "tested": term_meaning(fit, r.term, models.centred.get(name)),
+                   "F uncentred": np.nan, "p uncentred": np.nan, "tested uncentred": "", "singular": fit.singular}
+            if other is not None:
+                row.update({"F uncentred": other.loc[r.term, "F"], "p uncentred": other.loc[r.term, "p"],
+                            "tested uncentred": term_meaning(plain, r.term)})
+            rows.append(row)
     return pd.DataFrame(rows).set_index("row")
+
+
+def singular_notes(models: Ch3Models) -> list[str]:
+    """One line per singular model: its name and the effective-sample-size warning."""
+    return [f"{name}: {fit.singular_message}" for name, fit in models.fits.items() if fit.singular]
+
+
+# --------------------------------------------------------------------------- comparisons within a group
+
+
+def _within_fit(models: Ch3Models, name: str, group: str) -> tuple[LmmFit | None, bool]:
+    """The model for comparisons of targets within ``group``: its own (separate) or the pooled one."""
+    if models.choice.within == "separate":
+        return models.fits.get(f"{group}_{name}"), False
+    return models.fits.get(name), True
+
+
+def within_group_means(models: Ch3Models, name: str, group: str) -> pd.DataFrame | None:
+    """Marginal means per target within one group (``target, estimate, se, df, lower, upper``), or None."""
+    fit, pooled = _within_fit(models, name, group)
+    if fit is None:
+        return None
+    if pooled:
+        e = fit.emmeans(["group", "target"], ddf=models.choice.ddf)
+        return e[e["group"] == group].drop(columns="group").reset_index(drop=True)
+    return fit.emmeans("target", ddf=models.choice.ddf)
+
+
+def within_group_pairs(models: Ch3Models, name: str, group: str) -> pd.DataFrame | None:
+    """Holm-adjusted pairwise target differences within one group (as :meth:`LmmFit.pairwise`), or None."""
+    fit, pooled = _within_fit(models, name, group)
+    if fit is None:
+        return None
+    if pooled:
+        pairs = fit.pairwise("target", by="group", ddf=models.choice.ddf)
+        return pairs[pairs["group"] == group].drop(columns="group").reset_index(drop=True)
+    return fit.pairwise("target", ddf=models.choice.ddf)
+
+
+def pair(pairs: pd.DataFrame | None, a: str, b: str) -> tuple[float, float]:
+    """(estimate a - b, Holm p) from a pairwise table, whatever the order of the pair in it."""
+    if pairs is None:
+        return np.nan, np.nan
+    hit = pairs[(pairs["level_1"] == a) & (pairs["level_2"] == b)]
+    if len(hit):
+        return float(hit["estimate"].iloc[0]), float(hit["p_adj"].iloc[0])
+    hit = pairs[(pairs["level_1"] == b) & (pairs["level_2"] == a)]
+    if len(hit):
+        return -float(hit["estimate"].iloc[0]), float(hit["p_adj"].iloc[0])
+    return np.nan, np.nan
 
 
 # --------------------------------------------------------------------------- tables
@@ -217,7 +516,8 @@ def _column(measure: str) -> str:
     return f"kld_{measure}" if measure in KLD_JOINTS else MEASURES[measure]
 
 
-def _model_name(measure: str) -> str:
+def model_name(measure: str) -> str:
+    """Model name of a measure label (``"EE"`` -> ``"kld_EE"``, ``"EE FA"`` -> ``"EE FA"``)."""
     return f"kld_{measure}" if measure in KLD_JOINTS else measure
 
 
@@ -230,6 +530,7 @@ def table_1(table: pd.DataFrame, models: Ch3Models) -> pd.DataFrame:
     stroke rows as in the thesis).
     """
     measures = [*KLD_JOINTS, "EE FA", "SA FA", "SE FA", "Time", "Trunk"]
+    table = table[~table["subject"].isin(models.choice.exclude)]
     rows = {}
     for group, label in (("stroke", "Stroke"), ("control", "Control")):
         sub = table[table["group"] == group]
@@ -240,46 +541,26 @@ def table_1(table: pd.DataFrame, models: Ch3Models) -> pd.DataFrame:
                 vals = sub.loc[sub["target"] == t, col].dropna()
                 row[f"{TARGET_NAMES[t]} mean"] = float(vals.mean()) if len(vals) else np.nan
                 row[f"{TARGET_NAMES[t]} SD"] = float(vals.std(ddof=1)) if len(vals) > 1 else np.nan
-            p = models.p(_model_name(m), "group")
+            p = models.p(model_name(m), "group")
             row["group p"] = p if group == "stroke" else np.nan
             row["group sig"] = sig_code(p, empty="ns") if group == "stroke" else ""
             rows[f"{label} | {_row_label(m)}"] = row
     return pd.DataFrame.from_dict(rows, orient="index")
 
 
-def _emm(fit: LmmFit, group: str | None = None) -> pd.Series:
-    if group is None:
-        e = fit.emmeans("target")
-        return e.set_index("target")["estimate"]
-    e = fit.emmeans(["group", "target"])
-    return e[e["group"] == group].set_index("target")["estimate"]
-
-
-def _pair(pairs: pd.DataFrame, a: str, b: str, by: str | None = None, level: str | None = None) -> tuple[float, float]:
-    """(estimate a - b, Holm p) from a pairwise table, whatever the order of the pair in it."""
-    sel = pairs if by is None else pairs[pairs[by] == level]
-    hit = sel[(sel["level_1"] == a) & (sel["level_2"] == b)]
-    if len(hit):
-        return float(hit["estimate"].iloc[0]), float(hit["p_adj"].iloc[0])
-    hit = sel[(sel["level_1"] == b) & (sel["level_2"] == a)]
-    if len(hit):
-        return -float(hit["estimate"].iloc[0]), float(hit["p_adj"].iloc[0])
-    return np.nan, np.nan
-
-
 def table_a5_1(models: Ch3Models) -> pd.DataFrame:
     """Table A5.1: stroke-group marginal means at NC and FC and the Holm-adjusted NC - FC comparison.
 
-    From the group x target models; Holm over the six target pairs within the stroke group.
+    From the stroke-only models (``within="separate"``) or the group x target models (``"pooled"``); Holm over
+    the six target pairs within the stroke group.
     """
     rows = {}
     for m in ("EE FA", "SA FA", "SE FA", *KLD_JOINTS):
-        name = _model_name(m)
-        if name not in models.fits:
+        emm = within_group_means(models, model_name(m), "stroke")
+        if emm is None:
             continue
-        fit = models.fits[name]
-        emm = _emm(fit, "stroke")
-        diff, p = _pair(fit.pairwise("target", by="group"), "NC", "FC", "group", "stroke")
+        emm = emm.set_index("target")["estimate"]
+        diff, p = pair(within_group_pairs(models, model_name(m), "stroke"), "NC", "FC")
         rows[_row_label(m)] = {"NC": emm.get("NC", np.nan), "FC": emm.get("FC", np.nan), "NC - FC": diff,
                                "NC-FC p": p, "NC-FC sig": sig_code(p, empty="ns")}
     return pd.DataFrame.from_dict(rows, orient="index")
@@ -288,17 +569,18 @@ def table_a5_1(models: Ch3Models) -> pd.DataFrame:
 def table_a5_2(models: Ch3Models) -> pd.DataFrame:
     """Table A5.2: control minus stroke differences of EE final angle and time at the centre targets.
 
-    Pairwise comparisons of the group x target marginal means, Holm over all pairs of the eight cells.
+    Pairwise comparisons of the group x target marginal means (a comparison between the groups needs the pooled
+    model), Holm over all pairs of the eight cells.
     """
     rows = {}
     cells = [("NC", "NC"), ("NC", "FC"), ("FC", "NC"), ("FC", "FC")]
     for m in ("EE FA", "Time"):
         if m not in models.fits:
             continue
-        pairs = models.fits[m].pairwise(["group", "target"])
+        pairs = models.fits[m].pairwise(["group", "target"], ddf=models.choice.ddf)
         row = {}
         for tc, ts in cells:
-            diff, p = _pair(pairs, f"control | {tc}", f"stroke | {ts}")
+            diff, p = pair(pairs, f"control | {tc}", f"stroke | {ts}")
             key = f"{tc} Control - {ts} Stroke"
             row[key] = diff
             row[f"{key} sig"] = sig_code(p, empty="ns")
@@ -307,22 +589,21 @@ def table_a5_2(models: Ch3Models) -> pd.DataFrame:
 
 
 def table_a6_1(models: Ch3Models) -> pd.DataFrame:
-    """Table A6.1: stroke-only KLD-by-target marginal means at the far targets, FCL and FIL vs FC, FCL - FIL.
+    """Table A6.1: stroke KLD marginal means at the far targets, FCL and FIL vs FC, FCL - FIL (Holm).
 
-    From the ``stroke_kld_*`` models; Holm over the six target pairs.
+    From the stroke-only KLD models (or the pooled ones, ``within="pooled"``).
     """
     rows = {}
     for j in KLD_JOINTS:
-        name = f"stroke_kld_{j}"
-        if name not in models.fits:
+        emm = within_group_means(models, f"kld_{j}", "stroke")
+        if emm is None:
             continue
-        fit = models.fits[name]
-        emm = _emm(fit)
-        pairs = fit.pairwise("target")
+        emm = emm.set_index("target")["estimate"]
+        pairs = within_group_pairs(models, f"kld_{j}", "stroke")
         row = {"FC": emm.get("FC", np.nan), "FCL": emm.get("FCL", np.nan), "FIL": emm.get("FIL", np.nan)}
         for t in ("FCL", "FIL"):
-            row[f"{t} vs FC sig"] = sig_code(_pair(pairs, t, "FC")[1], empty="ns")
-        diff, p = _pair(pairs, "FCL", "FIL")
+            row[f"{t} vs FC sig"] = sig_code(pair(pairs, t, "FC")[1], empty="ns")
+        diff, p = pair(pairs, "FCL", "FIL")
         row["FCL - FIL"] = diff
         row["FCL - FIL sig"] = sig_code(p, empty="ns")
         rows[f"{j} KLD"] = row
@@ -330,111 +611,70 @@ def table_a6_1(models: Ch3Models) -> pd.DataFrame:
 
 
 def table_a6_2(models: Ch3Models) -> pd.DataFrame:
-    """Table A6.2: per-group marginal means at the far targets, FCL and FIL vs FC within each group.
+    """Table A6.2: per-group marginal means at the far targets, FCL and FIL vs FC within each group (Holm).
 
-    From the group x target models of the final angles and time; Holm over the six target pairs per group.
+    From each group's own model (or the pooled ones, ``within="pooled"``).
     """
     rows = {}
     for m in ("EE FA", "SA FA", "SE FA", "Time"):
-        if m not in models.fits:
-            continue
-        fit = models.fits[m]
-        pairs = fit.pairwise("target", by="group")
         row = {}
         for group, label in (("control", "Control"), ("stroke", "Stroke")):
-            emm = _emm(fit, group)
+            emm = within_group_means(models, m, group)
+            if emm is None:
+                continue
+            emm = emm.set_index("target")["estimate"]
+            pairs = within_group_pairs(models, m, group)
             for t in ("FC", "FCL", "FIL"):
                 row[f"{label} {t}"] = emm.get(t, np.nan)
             for t in ("FCL", "FIL"):
-                row[f"{label} {t} sig"] = sig_code(_pair(pairs, t, "FC", "group", group)[1], empty="ns")
-        rows[m] = row
+                row[f"{label} {t} sig"] = sig_code(pair(pairs, t, "FC")[1], empty="ns")
+        if row:
+            rows[m] = row
     return pd.DataFrame.from_dict(rows, orient="index")
+
+
+def ordinal_table(models: Ch3Models) -> pd.DataFrame:
+    """The ordinal model's slopes in every fitted variant, with what the fit rests on.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Index ``variant | term``; ``n_obs, n_clusters, estimate, se, z, p, sig, trusted, note`` (separation,
+        near-separation or a random intercept that is not estimable).
+    """
+    rows = []
+    for variant, fit in models.ordinal_variants.items():
+        if hasattr(fit, "estimable"):  # random intercept
+            n_clusters, trusted, note = fit.n_groups, fit.estimable and fit.separation.trusted, fit.message
+            note = "; ".join(x for x in (note, fit.separation.message) if x and x not in note) or note
+        else:
+            n_clusters, trusted, note = fit.n_clusters, fit.separation.trusted, fit.separation.message
+        for r in fit.coefficients.itertuples(index=False):
+            rows.append({"row": f"{variant} | {r.term}", "n_obs": fit.n_obs, "n_clusters": n_clusters,
+                         "estimate": r.estimate, "se": r.se, "z": r.z, "p": r.p, "sig": sig_code(r.p, empty="ns"),
+                         "trusted": bool(trusted), "note": note})
+    return pd.DataFrame(rows).set_index("row") if rows else pd.DataFrame()
 
 
 # --------------------------------------------------------------------------- findings
 
 
-def group_difference(models: Ch3Models, name: str) -> tuple[float, float]:
+def group_difference(models: Ch3Models, name: str, *, source: str = "fits") -> tuple[float, float]:
     """Estimated stroke - control difference (marginal over targets) and the group-effect p-value."""
-    fit = models.fits[name]
-    emm = fit.emmeans("group").set_index("group")["estimate"]
-    return float(emm["stroke"] - emm["control"]), models.p(name, "group")
-
-
-# thesis 3.7 target-effect findings: model -> (thesis text, {term: significant at .05 expected})
-_TERM_FINDINGS = {
-    "Time": ("only a group effect (P < 0.001)", {"group": True, "target": False, "group:target": False}),
-    "Trunk": ("group, target and interaction P < 0.001", {"group": True, "target": True, "group:target": True}),
-    "EE FA": ("group P < 0.01, target P < 0.001, interaction P < 0.001",
-              {"group": True, "target": True, "group:target": True}),
-    "SA FA": ("no group effect; target and interaction P < 0.001",
-              {"group": False, "target": True, "group:target": True}),
-    "SE FA": ("group P < 0.001, target P < 0.05, interaction P < 0.05",
-              {"group": True, "target": True, "group:target": True}),
-    "mas_EE": ("target P < 0.001 and Biceps MAS x target interaction P < 0.001",
-               {"target": True, "mas_biceps_score:target": True}),
-    **{f"kld_{j}": ("no main effect of target and no interaction", {"target": False, "group:target": False})
-       for j in KLD_JOINTS},
-}
+    fit = getattr(models, source)[name]
+    emm = fit.emmeans("group", ddf=models.choice.ddf).set_index("group")["estimate"]
+    return float(emm["stroke"] - emm["control"]), models.p(name, "group", source=source)
 
 
 def findings(table: pd.DataFrame, models: Ch3Models) -> pd.DataFrame:
-    """Each thesis finding of 3.7 with the regenerated value and whether the regenerated data show it.
-
-    Significance is judged at the 5 % level; "shown" means the direction (where the thesis states one) and the
-    pattern of significant and non-significant terms agree with the thesis.
+    """Each finding of thesis 3.7 beside the value computed here (see :mod:`stgmm_lib.stroke.verdicts`).
 
     Returns
     -------
     pandas.DataFrame
-        Index: finding; columns ``thesis`` (as published), ``regenerated`` (computed here), ``shown`` (bool).
+        Index: finding; columns ``thesis`` (as published), ``regenerated`` (computed here), ``shown`` (bool or
+        None when it cannot be evaluated), ``flags``.
     """
-    rows = {}
-    thesis_diff = {"EE": "21.61 (P < 0.05)", "SA": "20.25 (P < 0.01)", "SE": "47.22 (P < 0.001)"}
-    for j in KLD_JOINTS:
-        if f"kld_{j}" in models.fits:
-            diff, p = group_difference(models, f"kld_{j}")
-            rows[f"{j} KLD: stroke above control (group effect; estimated difference)"] = {
-                "thesis": thesis_diff[j], "regenerated": f"{diff:.2f} (p = {p:.3g})",
-                "shown": bool(diff > 0 and p < 0.05)}
-    for m, text, sign in (("Time", "stroke movement time above control", 1),
-                          ("Trunk", "stroke trunk displacement above control", 1),
-                          ("EE FA", "stroke EE final angle below control", -1)):
-        if m in models.fits:
-            diff, p = group_difference(models, m)
-            rows[f"{m}: {text}"] = {"thesis": "P < 0.001" if m != "EE FA" else "P < 0.01",
-                                    "regenerated": f"{diff:+.2f} (p = {p:.3g})",
-                                    "shown": bool(sign * diff > 0 and p < 0.05)}
-    if "mas_EE" in models.fits:
-        pb, pt = models.p("mas_EE", "mas_biceps_score"), models.p("mas_EE", "mas_triceps_score")
-        slope = _slope_sign(models.fits["mas_EE"], "mas_biceps_score")
-        rows["EE KLD related to Biceps MAS (higher MAS, higher KLD)"] = {
-            "thesis": "P < 0.05", "regenerated": f"p = {pb:.3g}, slope sign {slope:+d}",
-            "shown": bool(pb < 0.05 and slope > 0)}
-        rows["EE KLD not related to Triceps MAS"] = {"thesis": "n.s.", "regenerated": f"p = {pt:.3g}",
-                                                     "shown": bool(pt >= 0.05)}
-    fma_p = {j: models.p(f"fma_{j}", "fma") for j in KLD_JOINTS if f"fma_{j}" in models.fits}
-    if fma_p:
-        rows["KLD (EE, SA, SE) not related to FMA"] = {
-            "thesis": "n.s.", "regenerated": ", ".join(f"{j} p = {p:.3g}" for j, p in fma_p.items()),
-            "shown": bool(all(p >= 0.05 for p in fma_p.values()))}
-    if models.ordinal is not None:
-        coef = models.ordinal.coefficients.set_index("term")["p"]
-        rows["Ordinal Biceps MAS model: only EE KLD significant"] = {
-            "thesis": "EE KLD P < 0.001; final angle, time n.s.",
-            "regenerated": f"EE KLD p = {coef['kld_EE']:.3g}, EE FA p = {coef['final_EE_deg']:.3g}, "
-                           f"time p = {coef['movement_time_s']:.3g}",
-            "shown": bool(coef["kld_EE"] < 0.05 and coef["final_EE_deg"] >= 0.05 and coef["movement_time_s"] >= 0.05)}
-    for name, (text, expected) in _TERM_FINDINGS.items():
-        if name not in models.fits:
-            continue
-        ps = {term: models.p(name, term) for term in expected}
-        rows[f"{name}: pattern of effects"] = {
-            "thesis": text, "regenerated": ", ".join(f"{t} p = {p:.3g}" for t, p in ps.items()),
-            "shown": bool(all((ps[t] < 0.05) == sig for t, sig in expected.items()))}
-    return pd.DataFrame.from_dict(rows, orient="index")
+    from stgmm_lib.stroke.verdicts import evaluate_findings
 
-
-def _slope_sign(fit: LmmFit, name: str) -> int:
-    """Sign of a covariate's average slope (its main-effect coefficient under sum coding)."""
-    return int(np.sign(fit.beta[fit.coef_names.index(name)]))
+    return evaluate_findings(models)[["thesis", "regenerated", "shown", "flags"]]

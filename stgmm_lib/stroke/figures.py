@@ -11,12 +11,12 @@ import pandas as pd
 
 from stgmm_lib.gmr import regress
 from stgmm_lib.plotting import draw_gmm_ellipses
-from stgmm_lib.stroke.analysis import KLD_JOINTS, TARGETS, Ch3Models
+from stgmm_lib.stroke.analysis import KLD_JOINTS, TARGETS, Ch3Models, within_group_means
 from stgmm_lib.stroke.kinematics import rotation_zyx
 from stgmm_lib.stroke.subject_models import SubjectModel, SubjectModelSet, model_points
 
 __all__ = ["SENSOR_LABELS", "plot_sensor_frames", "plot_kld_by_target", "plot_trajectories", "plot_gmm_example",
-           "plot_mas_fma", "plot_measures", "plot_bic_curves", "plot_kl_matrix", "plot_approximation"]
+           "plot_mas_fma", "plot_measures", "figure_10_caption", "plot_bic_curves", "plot_kl_matrix", "plot_approximation"]
 
 GROUP_COLOURS = {"control": "tab:blue", "stroke": "tab:red"}
 JOINT_NAMES = {"EE": "elbow extension", "SA": "shoulder abduction", "SE": "shoulder extension"}
@@ -164,61 +164,76 @@ def plot_gmm_example(model: SubjectModel, trajectories: pd.DataFrame, *, time_co
 
 
 def plot_mas_fma(table: pd.DataFrame) -> plt.Figure:
-    """Figure 9: (A) Biceps MAS grade and (B) FMA score versus EE KLD, stroke group (points coloured by target)."""
+    """Figure 9: (A) Biceps MAS grade and (B) FMA score versus EE KLD, one point per stroke subject.
+
+    Each subject's EE KLD is its mean over the targets (MAS and FMA do not change between targets); A has a box per
+    grade over those subject means, with the number of subjects under each grade.
+    """
     stroke = table[table["group"] == "stroke"].dropna(subset=["kld_EE"])
-    fig, (ax_a, ax_b) = plt.subplots(1, 2, figsize=(12, 4.5))
-    grade_text = stroke["mas_biceps"].astype(str)
+    subjects = (stroke.groupby("subject", as_index=False)
+                .agg(kld_EE=("kld_EE", "mean"), mas_biceps=("mas_biceps", "first"), fma=("fma", "first"),
+                     n_targets=("kld_EE", "size")))
+    grade_text = subjects["mas_biceps"].astype(str)
     grades = [g for g in ("0", "1", "1+", "2", "3", "4") if g in set(grade_text)]
-    targets = _present_targets(stroke["target"])
-    cmap = plt.get_cmap("viridis", max(len(targets), 2))
-    pooled = [stroke.loc[grade_text == g, "kld_EE"].to_numpy() for g in grades]
-    ax_a.boxplot(pooled, positions=range(len(grades)), widths=0.5, showfliers=False)
+    fig, (ax_a, ax_b) = plt.subplots(1, 2, figsize=(12, 4.5))
+    values = [subjects.loc[grade_text == g, "kld_EE"].to_numpy() for g in grades]
+    ax_a.boxplot(values, positions=range(len(grades)), widths=0.5, showfliers=False)
     rng = np.random.default_rng(0)
-    for i, target in enumerate(targets):
-        sub = stroke[stroke["target"] == target]
-        pos = np.array([grades.index(g) for g in sub["mas_biceps"].astype(str)], dtype=float)
-        ax_a.scatter(pos + rng.uniform(-0.15, 0.15, len(pos)), sub["kld_EE"], s=18, color=cmap(i), label=target,
-                     zorder=3)
-        ax_b.scatter(sub["fma"], sub["kld_EE"], color=cmap(i), s=18, label=target)
-    counts = stroke.drop_duplicates("subject")["mas_biceps"].astype(str).value_counts()
-    ax_a.set_xticks(range(len(grades)), [f"{g}\n(n = {counts.get(g, 0)})" for g in grades])
-    ax_a.set_xlabel("Biceps MAS grade (subjects)")
-    ax_a.set_ylabel("EE KLD (nats)")
+    pos = np.array([grades.index(g) for g in grade_text], dtype=float)
+    ax_a.scatter(pos + rng.uniform(-0.12, 0.12, len(pos)), subjects["kld_EE"], s=28, color=GROUP_COLOURS["stroke"],
+                 zorder=3, label="subject (mean over targets)")
+    ax_a.set_xticks(range(len(grades)), [f"{g}\n(n = {len(v)})" for g, v in zip(grades, values, strict=True)])
+    ax_a.set_xlabel("Biceps MAS grade (number of subjects)")
+    ax_a.set_ylabel("EE KLD, subject mean over targets (nats)")
     ax_a.set_title("A: Biceps MAS vs elbow extension KLD")
-    ax_a.legend(title="target", fontsize=8)
+    ax_a.legend(fontsize=8)
+    ax_b.scatter(subjects["fma"], subjects["kld_EE"], s=28, color=GROUP_COLOURS["stroke"])
     ax_b.set_xlabel("FMA arm score (of 56 points)")
-    ax_b.set_ylabel("EE KLD (nats)")
+    ax_b.set_ylabel("EE KLD, subject mean over targets (nats)")
     ax_b.set_title("B: FMA vs elbow extension KLD")
-    ax_b.legend(title="target", fontsize=8)
     fig.tight_layout()
     return fig
 
 
 def plot_measures(models: Ch3Models) -> plt.Figure:
-    """Figure 10: marginal means (95 % CI) of time and final angles per target and group."""
+    """Figure 10: marginal means (95 % CI) of time and final angles per target and group.
+
+    The intervals are those of each group's own model (``<group>_<measure> ~ target``) under the thesis's reading,
+    or of the pooled group x target model when the models' choice says ``within="pooled"``.
+    """
     panels = [("Time", "A: movement time", "movement time (s)"),
               ("EE FA", "B: elbow extension final angle", "EE final angle (deg)"),
               ("SA FA", "C: shoulder abduction final angle", "SA final angle (deg)"),
               ("SE FA", "D: shoulder extension final angle", "SE final angle (deg)")]
     fig, axes = plt.subplots(1, 4, figsize=(16, 4))
     for ax, (name, title, ylabel) in zip(axes, panels, strict=True):
-        if name not in models.fits:
-            ax.set_visible(False)
-            continue
-        emm = models.fits[name].emmeans(["group", "target"])
-        for k, (group, sub) in enumerate(emm.groupby("group")):
-            order = [t for t in TARGETS if t in set(sub["target"])]
-            sub = sub.set_index("target").loc[order]
+        shown = False
+        for k, group in enumerate(("control", "stroke")):
+            emm = within_group_means(models, name, group)
+            if emm is None:
+                continue
+            order = [t for t in TARGETS if t in set(emm["target"])]
+            emm = emm.set_index("target").loc[order]
             x = np.arange(len(order)) + (k - 0.5) * 0.08
-            ax.errorbar(x, sub["estimate"], yerr=[sub["estimate"] - sub["lower"], sub["upper"] - sub["estimate"]],
-                        marker="o", capsize=3, color=GROUP_COLOURS.get(group, "k"), label=group)
+            ax.errorbar(x, emm["estimate"], yerr=[emm["estimate"] - emm["lower"], emm["upper"] - emm["estimate"]],
+                        marker="o", capsize=3, color=GROUP_COLOURS[group], label=group)
             ax.set_xticks(np.arange(len(order)), order)
+            shown = True
+        ax.set_visible(shown)
         ax.set_title(title)
         ax.set_xlabel("target")
         ax.set_ylabel(ylabel)
     axes[0].legend()
     fig.tight_layout()
     return fig
+
+
+def figure_10_caption(models: Ch3Models) -> str:
+    """Caption of Figure 10 that says where its intervals come from."""
+    source = ("each group's own mixed model (measure ~ target), so each group's interval reflects its own "
+              "variance" if models.choice.within == "separate" else
+              "the pooled group x target mixed model, whose variance is common to both groups")
+    return f"Mean estimates (95 % CI) for the final angle and time per target for each group; intervals from {source}"
 
 
 def plot_bic_curves(models: SubjectModelSet, *, joint: str = "EE") -> plt.Figure:
