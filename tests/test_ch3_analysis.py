@@ -226,6 +226,8 @@ def test_ordinal_variants_and_their_flags(inputs):
     # MAS is constant within a subject: the random intercept absorbs it
     mixed = models.ordinal_variants["random intercept"]
     assert not mixed.estimable and not out.loc["random intercept | kld_EE", "trusted"]
+    assert "not estimable" in out.loc["random intercept | kld_EE", "issue"]
+    assert out.loc["rows | kld_EE", "trusted"] == (out.loc["rows | kld_EE", "issue"] == "")
 
 
 def test_choice_validation():
@@ -256,7 +258,7 @@ def test_sensitivity_table_has_every_finding_under_every_choice(sensitivity):
     assert (wide.loc["kld_EE_group", ["MAS numeric", "uncentred covariates", "ordinal: one row per subject"]]
             == "=").all()
     assert (wide.loc["mas_biceps", [c for c in labels if c.startswith("ordinal:")]] == "=").all()
-    assert wide.loc["ordinal", "ordinal: random intercept"].startswith("n/a‡: not estimable")
+    assert wide.loc["ordinal", "ordinal: random intercept"].startswith("n/a‡: random intercept not estimable")
     compact = sensitivity.table(compact=True)
     assert compact.loc["kld_EE_group", "thesis reading"] == "yes"
 

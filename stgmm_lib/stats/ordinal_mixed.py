@@ -199,22 +199,16 @@ def ordinal_logit_mixed(data: pd.DataFrame, response: str, predictors: list[str]
         raise ValueError(f"grouping column {group!r} must have at least two subjects")
     x = frame[predictors].to_numpy(float)
     codes = endog.cat.codes.to_numpy()
-    problem = _Problem(x, codes, groups, len(levels), int(n_agq))
     start = ordinal_logit(frame, response, predictors, levels=levels)
-    par0 = np.concatenate([np.asarray(start.result.params)[len(predictors):],
-                           start.coefficients["estimate"].to_numpy(), [np.log(0.5)]])
-    bounds = [(None, None)] * (len(par0) - 1) + [(np.log(SD_BOUNDS[0]), np.log(SD_BOUNDS[1]))]
-    with warnings.catch_warnings(), np.errstate(all="ignore"):
-        warnings.simplefilter("ignore")
-        res = optimize.minimize(problem.nll, par0, jac=lambda p: _gradient(problem.nll, p), method="L-BFGS-B",
-                                bounds=bounds, options={"gtol": 1e-8, "ftol": 1e-15, "maxiter": 3000})
-    theta, beta, sigma = problem.unpack(res.x)
+    theta, beta, sigma, res = _maximise(x, codes, groups, len(levels), int(n_agq), start)
+    problem = _Problem(x, codes, groups, len(levels), int(n_agq))
     j = len(levels) - 1
     at_zero = sigma <= 1.01 * SD_BOUNDS[0]
     natural = np.concatenate([theta, beta] if at_zero else [theta, beta, [np.log(sigma)]])
     with np.errstate(all="ignore"):
         hess = _hessian(lambda v: problem.nll_natural(v[:j], v[j: j + len(predictors)],
                                                       sigma if at_zero else float(np.exp(v[-1]))), natural)
+        loglik = -problem.nll_natural(theta, beta, sigma)
     cov, pd_ok = _inverse_if_positive(hess)
     check = separation_check(x, codes, beta, list(predictors))
     reasons = []
@@ -233,7 +227,30 @@ def ordinal_logit_mixed(data: pd.DataFrame, response: str, predictors: list[str]
     thresholds = pd.DataFrame({"threshold": [f"{levels[i]}|{levels[i + 1]}" for i in range(j)],
                                "estimate": theta, "se": se[:j]})
     return OrdinalMixedFit(coefficients, thresholds, sigma, tuple(levels), len(frame), problem.n_groups, int(n_agq),
-                           -float(res.fun), bool(res.success), not reasons, "; ".join(reasons), check)
+                           float(loglik), bool(res.success), not reasons, "; ".join(reasons), check)
+
+
+def _maximise(x, codes, groups, n_cat: int, n_agq: int, start) -> tuple[np.ndarray, np.ndarray, float, object]:
+    """Maximum of the approximate likelihood, found on standardised predictors and mapped back.
+
+    With ``x_s = (x - m) / s`` the linear predictor is ``x_s' beta_s = x' beta - m' beta`` for ``beta = beta_s / s``,
+    so the thresholds on the original scale are ``theta = theta_s + m' beta``. The start is the model without the
+    random intercept (``start``) and a subject SD of 0.5 logits.
+    """
+    mean, sd = x.mean(axis=0), x.std(axis=0)
+    sd = np.where(sd > 0, sd, 1.0)
+    problem = _Problem((x - mean) / sd, codes, groups, n_cat, n_agq)
+    beta0 = start.coefficients["estimate"].to_numpy() * sd
+    theta0 = start.thresholds["estimate"].to_numpy() - mean @ start.coefficients["estimate"].to_numpy()
+    par0 = np.concatenate([theta0[:1], np.log(np.diff(theta0)), beta0, [np.log(0.5)]])
+    bounds = [(None, None)] * (len(par0) - 1) + [(np.log(SD_BOUNDS[0]), np.log(SD_BOUNDS[1]))]
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore")
+        res = optimize.minimize(problem.nll, par0, jac=lambda p: _gradient(problem.nll, p), method="L-BFGS-B",
+                                bounds=bounds, options={"gtol": 1e-8, "ftol": 1e-15, "maxiter": 3000})
+    theta_s, beta_s, sigma = problem.unpack(res.x)
+    beta = beta_s / sd
+    return theta_s + mean @ beta, beta, sigma, res
 
 
 def _gradient(fun, par: np.ndarray, rel_step: float = 1e-6) -> np.ndarray:

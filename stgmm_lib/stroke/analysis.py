@@ -639,20 +639,23 @@ def ordinal_table(models: Ch3Models) -> pd.DataFrame:
     Returns
     -------
     pandas.DataFrame
-        Index ``variant | term``; ``n_obs, n_clusters, estimate, se, z, p, sig, trusted, note`` (separation,
-        near-separation or a random intercept that is not estimable).
+        Index ``variant | term``; ``n_obs, n_clusters, estimate, se, z, p, sig, trusted, issue, note``: ``issue``
+        is ``separation``, ``near-separation`` or ``not estimable`` (a random intercept whose subject SD runs off
+        or whose Hessian is singular), '' for a trusted fit; ``note`` says why in full.
     """
     rows = []
     for variant, fit in models.ordinal_variants.items():
-        if hasattr(fit, "estimable"):  # random intercept
-            n_clusters, trusted, note = fit.n_groups, fit.estimable and fit.separation.trusted, fit.message
-            note = "; ".join(x for x in (note, fit.separation.message) if x and x not in note) or note
-        else:
-            n_clusters, trusted, note = fit.n_clusters, fit.separation.trusted, fit.separation.message
+        check = fit.separation
+        issues = [k for k, bad in (("not estimable", not getattr(fit, "estimable", True)),
+                                   ("separation", check.separated),
+                                   ("near-separation", bool(check.steep_terms))) if bad]
+        notes = [getattr(fit, "message", ""), check.message]
+        note = "; ".join(dict.fromkeys(n for n in notes if n))  # (the mixed fit's message may repeat the check's)
+        n_clusters = fit.n_groups if hasattr(fit, "n_groups") else fit.n_clusters
         for r in fit.coefficients.itertuples(index=False):
             rows.append({"row": f"{variant} | {r.term}", "n_obs": fit.n_obs, "n_clusters": n_clusters,
                          "estimate": r.estimate, "se": r.se, "z": r.z, "p": r.p, "sig": sig_code(r.p, empty="ns"),
-                         "trusted": bool(trusted), "note": note})
+                         "trusted": not issues, "issue": ", ".join(issues), "note": note})
     return pd.DataFrame(rows).set_index("row") if rows else pd.DataFrame()
 
 

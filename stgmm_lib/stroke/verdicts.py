@@ -227,10 +227,12 @@ def _ordinal(models: Ch3Models) -> Verdict:
     detail = (f"EE KLD {_p(coef['kld_EE'])}, EE FA {_p(coef['final_EE_deg'])}, "
               f"time {_p(coef['movement_time_s'])}")
     if hasattr(fit, "estimable") and not fit.estimable:
-        return Verdict(None, f"not estimable: {fit.message}", ("not estimable",))
+        return Verdict(None, "random intercept not estimable (reason in table_ordinal_mas)", ("not estimable",))
     shown = coef["kld_EE"] < ALPHA and coef["final_EE_deg"] >= ALPHA and coef["movement_time_s"] >= ALPHA
-    flags = () if fit.separation.trusted else ("separation",)
-    return Verdict(bool(shown), detail + ("" if fit.separation.trusted else f" ({fit.separation.message})"), flags)
+    if fit.separation.trusted:
+        return Verdict(bool(shown), detail)
+    kind = "separation" if fit.separation.separated else "near-separation"
+    return Verdict(bool(shown), f"{detail} ({kind}: not to be trusted)", ("separation",))
 
 
 def _a62_stroke(models: Ch3Models) -> Verdict:
