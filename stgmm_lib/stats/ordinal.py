@@ -298,7 +298,7 @@ def separation_check(x: np.ndarray, codes: np.ndarray, beta: np.ndarray, names: 
     """
     n, k = x.shape
     n_cat = int(codes.max()) + 1
-    rows, rhs = [], []
+    rows = []
     for xi, c in zip(x, codes, strict=True):
         if c < n_cat - 1:  # slack theta_c - x'b >= 0, written as x'b - theta_c <= 0
             row = np.zeros(k + n_cat - 1)
