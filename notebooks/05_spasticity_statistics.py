@@ -128,6 +128,8 @@ ctx.save_table(anova, "table_ch3_anova", data_source=data_source,
 print(anova[["num_df", "den_df", "F", "p", "sig", "singular"]].round({"den_df": 1, "F": 2, "p": 4}).to_string())
 for line in singular_notes(models):
     print("warning:", line)
+if singular_notes(models):
+    ctx.note("## Singular fits (subject SD estimated as 0)\n\n" + "\n".join(f"- {line}" for line in singular_notes(models)))
 
 # %% [markdown]
 # ## 3. Table 1: means (SD) per group and target
