@@ -6,6 +6,7 @@ import pytest
 
 from stgmm_lib.stats.mixed import fit_lmm
 from stgmm_lib.stroke import analysis as ch3
+from stgmm_lib.stroke.verdicts import findings
 from stgmm_lib.thesis.report import load_reference
 
 GRADES = ["0", "1", "1+", "2"]
@@ -60,7 +61,7 @@ def test_models_and_findings(inputs):
     assert t1.loc["Stroke | EE KLD", "Near center mean"] == pytest.approx(raw.mean())
     assert t1.loc["Stroke | EE KLD", "Near center SD"] == pytest.approx(raw.std(ddof=1))
     assert t1.loc["Stroke | Time", "group sig"] == "***"
-    found = ch3.findings(table, models)
+    found = findings(table, models)
     for key in ("kld_EE_group", "time", "mas_biceps", "kld_EE_target"):  # the effects built into this cohort
         assert found.loc[key, "shown"], (key, found.loc[key, "regenerated"])
     assert found.loc["kld_EE_group_without_s5", "shown"] is None  # this cohort has no S05
@@ -189,11 +190,11 @@ def test_exclusion_refit_and_excluded_subjects(inputs, sensitivity):
     assert models.choice.refit_without == "S07"
     assert set(models.without) == {"kld_EE", "kld_SA", "kld_SE"}
     assert models.without["kld_EE"].n_groups == 13
-    found = ch3.findings(table, models)
+    found = findings(table, models)
     assert found.loc["kld_EE_group_without_s5", "shown"] == True  # noqa: E712 (numpy bool)
     dropped = sensitivity.models["without S07"]
     assert dropped.fits["kld_EE"].n_groups == 13 and not dropped.without
-    assert ch3.findings(table, dropped).loc["kld_EE_group_without_s5", "shown"] == True  # noqa: E712
+    assert findings(table, dropped).loc["kld_EE_group_without_s5", "shown"] == True  # noqa: E712
 
 
 def test_singular_fits_are_flagged_in_tables(inputs):
@@ -209,7 +210,7 @@ def test_singular_fits_are_flagged_in_tables(inputs):
     assert bool(anova.loc["stroke_kld_SA | target", "singular"])
     notes = ch3.singular_notes(models)
     assert any(n.startswith("stroke_kld_SA: singular fit: subject SD estimated as 0") for n in notes)
-    assert "singular" in ch3.findings(flat, models).loc["a5_sa_kld", "flags"]
+    assert "singular" in findings(flat, models).loc["a5_sa_kld", "flags"]
 
 
 def test_ordinal_variants_and_their_flags(inputs):

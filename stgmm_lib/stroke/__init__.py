@@ -25,7 +25,6 @@ from .analysis import (
     AnalysisChoice,
     Ch3Models,
     anova_table,
-    findings,
     fit_ch3_models,
     fit_ordinal_variants,
     group_difference,
@@ -125,7 +124,7 @@ from .subject_models import (
     model_points,
 )
 from .validation import name_repair_check, read_name_truth, segmentation_accuracy, segmentation_errors
-from .verdicts import FINDINGS, Finding, Verdict, evaluate_findings
+from .verdicts import FINDINGS, Finding, Verdict, evaluate_findings, findings
 
 __all__ = [
     "read_text_table",

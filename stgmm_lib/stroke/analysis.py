@@ -56,7 +56,7 @@ __all__ = [
     "subject_target_table", "AnalysisChoice", "THESIS_READING", "Ch3Models", "fit_ch3_models",
     "fit_ordinal_variants", "ORDINAL_VARIANTS", "term_meaning", "within_group_means", "within_group_pairs",
     "table_1", "table_a5_1", "table_a5_2", "table_a6_1", "table_a6_2", "anova_table", "singular_notes",
-    "ordinal_table", "findings", "group_difference",
+    "ordinal_table", "group_difference",
 ]
 
 TARGETS = ("NC", "FC", "FCL", "FIL")
@@ -667,17 +667,3 @@ def group_difference(models: Ch3Models, name: str, *, source: str = "fits") -> t
     fit = getattr(models, source)[name]
     emm = fit.emmeans("group", ddf=models.choice.ddf).set_index("group")["estimate"]
     return float(emm["stroke"] - emm["control"]), models.p(name, "group", source=source)
-
-
-def findings(table: pd.DataFrame, models: Ch3Models) -> pd.DataFrame:
-    """Each finding of thesis 3.7 beside the value computed here (see :mod:`stgmm_lib.stroke.verdicts`).
-
-    Returns
-    -------
-    pandas.DataFrame
-        Index: finding; columns ``thesis`` (as published), ``regenerated`` (computed here), ``shown`` (bool or
-        None when it cannot be evaluated), ``flags``.
-    """
-    from stgmm_lib.stroke.verdicts import evaluate_findings
-
-    return evaluate_findings(models)[["thesis", "regenerated", "shown", "flags"]]

@@ -23,7 +23,7 @@ from stgmm_lib.stats.ordinal import mas_to_numeric
 from stgmm_lib.stroke.analysis import (KLD_JOINTS, Ch3Models, group_difference, pair, term_meaning,
                                        within_group_pairs)
 
-__all__ = ["Verdict", "Finding", "FINDINGS", "evaluate_findings", "ALPHA"]
+__all__ = ["Verdict", "Finding", "FINDINGS", "evaluate_findings", "findings", "ALPHA"]
 
 ALPHA = 0.05
 """Significance level of every verdict."""
@@ -323,3 +323,21 @@ def evaluate_findings(models: Ch3Models, findings: tuple = FINDINGS) -> pd.DataF
         rows.append({"key": f.key, "section": f.section, "thesis": f.claim, "regenerated": v.detail,
                      "shown": v.shown, "flags": ", ".join(v.flags)})
     return pd.DataFrame(rows).set_index("key")
+
+
+def findings(table: pd.DataFrame, models: Ch3Models) -> pd.DataFrame:
+    """Each finding of thesis 3.7 beside the value computed here, under the models' analysis choice.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        The subject x target table the models were fitted to (kept for the call's symmetry with the tables).
+    models : Ch3Models
+
+    Returns
+    -------
+    pandas.DataFrame
+        Index: finding key; columns ``thesis`` (as published), ``regenerated`` (computed here), ``shown`` (bool, or
+        None when it cannot be evaluated), ``flags``.
+    """
+    return evaluate_findings(models)[["thesis", "regenerated", "shown", "flags"]]
