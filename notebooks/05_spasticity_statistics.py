@@ -270,8 +270,10 @@ print(found[["shown", "flags", "regenerated"]].to_string())
 # cell, is `tables/table_ch3_sensitivity`.
 
 # %%
-# NBVAL_CHECK_OUTPUT
 sensitivity = run_sensitivity(table, analysis_choices(exclude_subject))
+
+# %%
+# NBVAL_CHECK_OUTPUT
 full = sensitivity.table()
 ctx.save_table(full, "table_ch3_sensitivity", data_source=data_source,
                caption="Each finding of thesis 3.7 under each analysis choice (yes / no / = unchanged / n/a; "
