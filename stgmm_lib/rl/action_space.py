@@ -12,10 +12,11 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Sequence
 
 import numpy as np
+
+from .kernel import EPSILON_PER_TRIAL, EpsilonRule, epsilon_information, next_epsilon
 
 __all__ = ["JointActions", "expansion_order", "PlateauDetector", "AdaptiveEpsilon", "N_JOINTS", "EPSILON_FLOOR"]
 
@@ -200,13 +201,15 @@ class AdaptiveEpsilon:
         """Set the joints of the action space; ``active_moc`` becomes their summed MoC."""
         self.active_moc = float(self.moc[list(_check_joints(active_joints, "active_joints"))].sum())
 
+    def rule(self, kind: int = EPSILON_PER_TRIAL) -> EpsilonRule:
+        """The rule as the compiled kernel applies it (``kind``: when; see :mod:`stgmm_lib.rl.kernel`)."""
+        return EpsilonRule(int(kind), self.delta, self.active_moc, self.value_unit, EPSILON_FLOOR)
+
     def information(self, q_change: float) -> float:
         """``f_{t+1}`` of eq. 4.2 for a value change ``q_change`` with the current action space."""
-        x = abs(float(q_change)) / self.value_unit
-        return -math.expm1(-x) / (1.0 + math.exp(-x)) * self.active_moc
+        return float(epsilon_information(self.rule(), float(q_change)))
 
     def update(self, q_change: float) -> float:
         """Apply eq. 4.1 once and return the new ε."""
-        eps = (1.0 - self.delta) * self.value + self.delta * self.information(q_change)
-        self.value = float(min(max(eps, EPSILON_FLOOR), 1.0 - EPSILON_FLOOR))
+        self.value = float(next_epsilon(self.rule(), self.value, float(q_change)))
         return self.value

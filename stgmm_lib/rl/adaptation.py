@@ -43,15 +43,17 @@ the start value changes again and ε rises towards the summed MoC of the action 
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from stgmm_lib.robot.trajectory import minimum_jerk
 
+from . import kernel
 from .action_space import N_JOINTS, AdaptiveEpsilon, JointActions, PlateauDetector, expansion_order
-from .sarsa import SarsaLambda
+from .jit import notice_if_plain
+from .lattice import DHChain, Lattice, TrialOutcome, greedy_rollout, learning_trial
 from .tile_coding import TileCoder
 
 __all__ = [
@@ -112,8 +114,9 @@ class AdaptationTask:
         Generalized joint trajectory (initial policy), radians.
     goal_mm : array_like, shape (3,)
         Learning goal ``s*``, flange position in the base frame, mm.
-    fk_position : callable
-        ``fk_position(q)`` with q of shape (N, 6) radians -> flange positions (N, 3) mm.
+    fk_position : DHChain
+        Forward kinematics of the flange (``fk_position(q)``: q of shape (N, 6) radians -> positions (N, 3) mm),
+        e.g. :func:`stgmm_lib.rl.lattice.rv2f_chain`; the trials run it compiled.
     joint_limits : ndarray, shape (6, 2)
         Joint ranges, radians.
     step_deg : float
@@ -136,7 +139,7 @@ class AdaptationTask:
 
     trajectory: np.ndarray
     goal_mm: np.ndarray
-    fk_position: Callable[[np.ndarray], np.ndarray]
+    fk_position: DHChain
     joint_limits: np.ndarray
     step_deg: float = 1.0
     tolerance_mm: float = 10.0
@@ -151,6 +154,9 @@ class AdaptationTask:
         traj = np.asarray(self.trajectory, dtype=float)
         if traj.ndim != 2 or traj.shape[1] != N_JOINTS or traj.shape[0] < 2 or not np.all(np.isfinite(traj)):
             raise ValueError(f"trajectory must be a finite array of shape (N >= 2, {N_JOINTS}), got {traj.shape}")
+        if not isinstance(self.fk_position, DHChain):
+            raise ValueError("fk_position must be a DHChain (e.g. stgmm_lib.rl.lattice.rv2f_chain()), got "
+                             f"{type(self.fk_position).__name__}")
         goal = np.asarray(self.goal_mm, dtype=float)
         if goal.shape != (3,) or not np.all(np.isfinite(goal)):
             raise ValueError(f"goal_mm must be 3 finite coordinates in mm, got {self.goal_mm}")
@@ -181,67 +187,15 @@ class AdaptationTask:
         return TileCoder(low=self.goal_mm - half, high=self.goal_mm + half,
                          n_tiles=int(round(2 * half / self.tile_mm)), n_tilings=self.n_tilings)
 
-
-class _Environment:
-    """Lattice of joint offsets (integer multiples of one step) with cached kinematics and features.
-
-    A lattice point is a tuple of 6 ints. When a point is visited for the first time, it and its 12 neighbours are
-    evaluated in one vectorised forward-kinematics call, so most later visits are cache hits.
-    """
-
-    def __init__(self, task: AdaptationTask, actions: JointActions) -> None:
-        self.task = task
-        self.coder = task.coder()
-        self._step = actions.step_rad
-        self._q_end = task.end_posture
-        lo, hi = task.joint_limits[:, 0], task.joint_limits[:, 1]
-        self._k_low = tuple(int(v) for v in np.ceil((lo - self._q_end) / self._step - 1e-9))
-        self._k_high = tuple(int(v) for v in np.floor((hi - self._q_end) / self._step + 1e-9))
-        self._tolerance = task.tolerance_mm
-        self._cache: dict[tuple[int, ...], tuple[np.ndarray, float]] = {}
-        self.k: tuple[int, ...] = (0,) * N_JOINTS
-        self._visit(self.k)
-
-    def _neighbours(self, k: tuple[int, ...]) -> list[tuple[int, ...]]:
-        out = []
-        for j in range(N_JOINTS):
-            for sign in (1, -1):
-                v = k[j] + sign
-                if self._k_low[j] <= v <= self._k_high[j]:
-                    out.append(k[:j] + (v,) + k[j + 1 :])
-        return out
-
-    def _visit(self, k: tuple[int, ...]) -> None:
-        if k in self._cache:
-            return
-        batch = [k] + [n for n in self._neighbours(k) if n not in self._cache]
-        positions = self.task.fk_position(self._q_end + np.array(batch, dtype=float) * self._step)
-        features = self.coder.encode(positions)
-        distances = np.linalg.norm(self.task.goal_mm - positions, axis=1)
-        for point, phi, d in zip(batch, features, distances, strict=True):
-            self._cache[point] = (phi, float(d))
-
-    def features(self, key: tuple[int, ...]) -> np.ndarray:
-        return self._cache[key][0]
-
-    def distance(self, key: tuple[int, ...]) -> float:
-        return self._cache[key][1]
-
-    def reset(self) -> tuple[int, ...]:
-        self.k = (0,) * N_JOINTS
-        return self.k
-
-    def step(self, action: int) -> tuple[tuple[int, ...], float, bool]:
-        joint, direction = divmod(int(action), 2)
-        v = self.k[joint] + (1 if direction == 0 else -1)
-        if self._k_low[joint] <= v <= self._k_high[joint]:
-            self.k = self.k[:joint] + (v,) + self.k[joint + 1 :]
-            self._visit(self.k)
-        d = self._cache[self.k][1]
-        return self.k, -d, d <= self._tolerance
-
-    def offset_rad(self) -> np.ndarray:
-        return np.array(self.k, dtype=float) * self._step
+    def lattice(self) -> Lattice:
+        """The lattice of end-posture offsets (one step of one joint per action) within the joint ranges."""
+        step = JointActions(self.step_deg).step_rad
+        q_end = self.end_posture
+        low, high = self.joint_limits[:, 0], self.joint_limits[:, 1]
+        return Lattice(chain=self.fk_position, q_end=q_end.copy(), step_rad=step,
+                       k_low=np.ceil((low - q_end) / step - 1e-9).astype(np.int64),
+                       k_high=np.floor((high - q_end) / step + 1e-9).astype(np.int64),
+                       goal_mm=self.goal_mm.copy(), tolerance_mm=float(self.tolerance_mm), max_steps=int(self.max_steps))
 
 
 @dataclass
@@ -264,6 +218,8 @@ class AdaptationResult:
         Learned end-posture offset, radians.
     returns : ndarray, shape (trials,)
         Accumulated reward of every trial, mm.
+    steps : ndarray of int, shape (trials,)
+        Actions (SARSA steps) of every trial.
     end_errors : ndarray, shape (trials,)
         Distance from the goal at the end of every trial, mm.
     epsilons : ndarray, shape (trials,)
@@ -282,6 +238,7 @@ class AdaptationResult:
     active_joints: tuple[int, ...]
     offset_rad: np.ndarray
     returns: np.ndarray = field(repr=False)
+    steps: np.ndarray = field(repr=False)
     end_errors: np.ndarray = field(repr=False)
     epsilons: np.ndarray = field(repr=False)
     n_active: np.ndarray = field(repr=False)
@@ -289,25 +246,34 @@ class AdaptationResult:
 
 
 class _Learner:
-    """Shared trial loop of both algorithms."""
+    """Shared trial loop of both algorithms: one compiled call per trial and one per greedy check.
+
+    All random numbers (exploration, ties, the joints Static_AS adds) come from one stream, in order.
+    """
 
     def __init__(self, task: AdaptationTask, initial_joints: Iterable[int], *, alpha: float, lam: float,
-                 gamma: float, epsilon: float, trace: str, rng: np.random.Generator) -> None:
+                 gamma: float, trace: str, stream: kernel.RandomStream, initial_value: float = 0.0) -> None:
+        notice_if_plain()
         self.task = task
         self.active = _check_initial(initial_joints)
         self.allowed = JointActions.allowed(self.active)
         self.events: list[tuple[int, str]] = []
-        self.env = _Environment(task, JointActions(task.step_deg))
-        self.agent = SarsaLambda(self.env.features, self.env.coder.n_features, JointActions.n_actions,
-                                 alpha=alpha / task.n_tilings, gamma=gamma, lam=lam, epsilon=epsilon, trace=trace,
-                                 random_state=rng)
+        coder = task.coder()
+        self.grid = coder.grid()
+        self.lattice = task.lattice()
+        self.initial_value = float(initial_value)
+        self.state = kernel.new_learner(JointActions.n_actions, coder.n_features, task.n_tilings,
+                                        alpha=alpha / task.n_tilings, gamma=gamma, lam=lam, trace=trace,
+                                        initial_value=self.initial_value)
+        self.stream = stream
         self.returns: list[float] = []
+        self.steps: list[int] = []
         self.end_errors: list[float] = []
         self.epsilons: list[float] = []
         self.n_active: list[int] = []
-        self.stable_trials = task.stable_trials
         self.streak = 0
         self.solved = False
+        self._k = np.zeros(N_JOINTS, dtype=np.int64)
         self.greedy_offset = np.zeros(N_JOINTS)
         self.greedy_error = float("nan")
 
@@ -317,46 +283,36 @@ class _Learner:
         self.allowed = JointActions.allowed(self.active)
         self.events.append((trial, description))
 
-    def trial(self, adaptive: AdaptiveEpsilon | None) -> tuple[float, bool]:
-        """Run one learning trial; with ``adaptive``, update ε once afterwards (eqs. 4.1-4.2, t = trial)."""
-        env, agent = self.env, self.agent
-        start = env.reset()
-        action = agent.start(start, self.allowed)
-        first_action, first_value = action, agent.q_values(start)[action]
-        accumulated, reached = 0.0, False
-        for _ in range(self.task.max_steps):
-            key, reward, reached = env.step(action)
-            accumulated += reward
-            if reached:
-                agent.end(reward)
-                break
-            action = agent.step(reward, key)
-        if adaptive is not None:
-            agent.epsilon = adaptive.update(agent.q_values(start)[first_action] - first_value)
-        self.returns.append(accumulated)
-        self.end_errors.append(env.distance(env.k))
-        self.epsilons.append(agent.epsilon)
+    def forget(self) -> None:
+        """Discard everything learned: every action value back to the initial value, traces cleared."""
+        self.state.weights.fill(self.initial_value / self.task.n_tilings)
+        kernel.clear_traces(self.state)
+        self.streak = 0
+
+    def trial(self, epsilon: float, rule: kernel.EpsilonRule) -> TrialOutcome:
+        """Run one learning trial with ε = ``epsilon`` (then updated by ``rule``) and record it."""
+        uniforms = self.stream.reserve(2 * (self.task.max_steps + 1))
+        outcome = learning_trial(self.state, self.grid, self.lattice, self.allowed, epsilon, rule, uniforms)
+        self.returns.append(outcome.accumulated_reward)
+        self.steps.append(outcome.steps)
+        self.end_errors.append(outcome.end_error_mm)
+        self.epsilons.append(outcome.epsilon)
         self.n_active.append(len(self.active))
-        return accumulated, reached
+        return outcome
 
     def greedy(self) -> bool:
         """Roll the greedy policy out from the unadapted trajectory (no learning); True if it reaches the goal."""
-        env, agent = self.env, self.agent
-        key = env.reset()
-        reached = env.distance(key) <= self.task.tolerance_mm
-        for _ in range(self.task.max_steps):
-            if reached:
-                break
-            key, _, reached = env.step(agent.greedy_action(key, agent.allowed))
-        self.greedy_offset, self.greedy_error = env.offset_rad(), env.distance(key)
-        return reached
+        uniforms = self.stream.reserve(2 * self.task.max_steps)
+        reached, distance = greedy_rollout(self.state, self.grid, self.lattice, self.allowed, uniforms, self._k)
+        self.greedy_offset, self.greedy_error = self._k * self.lattice.step_rad, float(distance)
+        return bool(reached)
 
     def converged(self) -> bool:
         """Convergence test after a trial: the greedy policy has reached the goal after ``stable_trials`` trials in
         a row (``self.solved`` tells whether it reached it after this one)."""
         self.solved = self.greedy()
         self.streak = self.streak + 1 if self.solved else 0
-        return self.streak >= self.stable_trials
+        return self.streak >= self.task.stable_trials
 
     def result(self, algorithm: str, converged: bool) -> AdaptationResult:
         """The procedure's outcome; when not converged, the greedy policy is rolled out once more first."""
@@ -365,9 +321,9 @@ class _Learner:
         return AdaptationResult(
             goal=self.task.name, algorithm=algorithm, trials=len(self.returns), converged=converged,
             final_error_mm=self.greedy_error, active_joints=tuple(self.active), offset_rad=self.greedy_offset,
-            returns=np.asarray(self.returns), end_errors=np.asarray(self.end_errors),
-            epsilons=np.asarray(self.epsilons), n_active=np.asarray(self.n_active, dtype=np.int64),
-            events=list(self.events),
+            returns=np.asarray(self.returns), steps=np.asarray(self.steps, dtype=np.int64),
+            end_errors=np.asarray(self.end_errors), epsilons=np.asarray(self.epsilons),
+            n_active=np.asarray(self.n_active, dtype=np.int64), events=list(self.events),
         )
 
 
@@ -418,21 +374,20 @@ def run_static_as(
     """
     if int(abort_after) < 1 or int(max_trials) < 1:
         raise ValueError(f"abort_after and max_trials must be >= 1, got {abort_after} and {max_trials}")
-    rng = np.random.default_rng(random_state)
-    learner = _Learner(task, initial_joints, alpha=alpha, lam=lam, gamma=gamma, epsilon=epsilon, trace=trace,
-                       rng=rng)
+    stream = kernel.RandomStream(random_state)
+    learner = _Learner(task, initial_joints, alpha=alpha, lam=lam, gamma=gamma, trace=trace, stream=stream)
+    rule = kernel.fixed_epsilon()
     in_phase = 0
     for trial in range(1, int(max_trials) + 1):
-        learner.trial(None)
+        learner.trial(epsilon, rule)
         if learner.converged():
             return learner.result("Static_AS", True)
         in_phase += 1
         remaining = [j for j in range(N_JOINTS) if j not in learner.active]
         if in_phase >= abort_after and remaining:
-            added = int(remaining[rng.integers(len(remaining))])
+            added = remaining[min(int(stream.uniform() * len(remaining)), len(remaining) - 1)]
             learner.add_joint(added, trial, f"abort and restart with J{added + 1} added")
-            learner.agent.reset()
-            learner.streak = 0
+            learner.forget()
             in_phase = 0
     return learner.result("Static_AS", False)
 
@@ -490,17 +445,17 @@ def run_dynamic_as(
     """
     if int(max_trials) < 1:
         raise ValueError(f"max_trials must be >= 1, got {max_trials}")
-    rng = np.random.default_rng(random_state)
-    learner = _Learner(task, initial_joints, alpha=alpha, lam=lam, gamma=gamma, epsilon=epsilon0, trace=trace,
-                       rng=rng)
+    learner = _Learner(task, initial_joints, alpha=alpha, lam=lam, gamma=gamma, trace=trace,
+                       stream=kernel.RandomStream(random_state))
     queue = list(expansion_order(moc, learner.active))
     adaptive = AdaptiveEpsilon(moc, learner.active, epsilon0=epsilon0, delta=delta, value_unit=value_unit_mm)
     plateau = PlateauDetector(window=window, band=band)
     for trial in range(1, int(max_trials) + 1):
-        accumulated, reached = learner.trial(adaptive)
+        outcome = learner.trial(adaptive.value, adaptive.rule())
+        adaptive.value = outcome.epsilon
         if learner.converged():
             return learner.result("Dynamic_AS", True)
-        if plateau.update(accumulated, reached or learner.solved) and queue:
+        if plateau.update(outcome.accumulated_reward, outcome.reached or learner.solved) and queue:
             added = queue.pop(0)
             learner.add_joint(added, trial, f"J{added + 1} added")
             adaptive.set_active(learner.active)

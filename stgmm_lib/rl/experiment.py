@@ -3,8 +3,8 @@
 :func:`run_experiment` runs the learning procedures in parallel (joblib) and returns one row per procedure;
 :func:`run_procedure` runs one of them and also returns its learning curves. Every procedure draws its random
 numbers from ``numpy.random.SeedSequence([seed, goal, algorithm, run])`` (indices in :data:`GOAL_ORDER` and
-:data:`~stgmm_lib.rl.adaptation.ALGORITHMS`), so results do not depend on ``n_jobs`` or on which other procedures
-are run.
+:data:`~stgmm_lib.rl.adaptation.ALGORITHMS`), read in order through one :class:`~stgmm_lib.rl.kernel.RandomStream`,
+so results do not depend on ``n_jobs``, on the worker or on which other procedures are run.
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ from .adaptation import (
     run_dynamic_as,
     run_static_as,
 )
+from .lattice import rv2f_chain
 
 if TYPE_CHECKING:
     from stgmm_lib.skill.latent import SkillModel
@@ -58,9 +59,9 @@ RESULT_COLUMNS = ["goal", "algorithm", "run", "trials", "converged", "final_erro
                   "added_joints", "pybullet_error_mm", "pybullet_reached"]
 
 
-def flange_position(q: np.ndarray) -> np.ndarray:
-    """Flange positions of the RV-2F, mm, shape (N, 3), for joint angles q (N, 6) in radians."""
-    return RV2F().fk(q)[..., :3, 3]
+flange_position = rv2f_chain()
+"""Flange positions of the RV-2F (Table B2.1), mm: ``flange_position(q)`` with q of shape (N, 6) radians gives (N, 3)
+(a :class:`~stgmm_lib.rl.lattice.DHChain`, the forward kinematics the compiled trials use)."""
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,11 @@ Dynamics, with action ``A in {0, 1, 2}`` (full reverse, zero, full forward throt
 Reward -1 per step; the episode ends when ``position' >= 0.5``. Episodes start at a position uniform in
 [-0.6, -0.4] with zero velocity. The learner is SARSA(λ) with 8 tilings of 8 x 8 tiles over (position in [-1.2, 0.5], velocity),
 γ = 1, ε = 0 (the zero initial weights are optimistic and drive exploration), as in Sutton and Barto's Figure 12.10.
+Every episode runs in one call of the compiled kernel (:mod:`stgmm_lib.rl.kernel`), the dynamics included.
+
+Random numbers: run ``i`` of a seed splits the ``i``-th child of ``SeedSequence(seed)`` into one generator for the
+start positions and one :class:`~stgmm_lib.rl.kernel.RandomStream` for the learner (two numbers per action choice;
+with ε = 0 only the tie-breaking among equal values uses them).
 """
 
 from __future__ import annotations
@@ -19,7 +24,9 @@ import numpy as np
 import pandas as pd
 from joblib import Parallel, delayed
 
-from .sarsa import TRACE_KINDS, SarsaLambda
+from . import kernel
+from .jit import njit, notice_if_plain
+from .kernel import TRACE_KINDS, Learner, TileGrid, Uniforms
 from .tile_coding import TileCoder
 
 __all__ = ["MountainCar", "mountain_car_curve", "mountain_car_sweep", "POSITION_RANGE", "VELOCITY_RANGE"]
@@ -29,6 +36,36 @@ POSITION_RANGE = (-1.2, 0.6)
 VELOCITY_RANGE = (-0.07, 0.07)
 """Velocity bounds (track units per step)."""
 GOAL_POSITION = 0.5
+_ACTIONS = np.arange(3, dtype=np.int64)
+
+
+@njit
+def mountain_car_step(position: float, velocity: float, action: int) -> tuple[float, float]:
+    """The dynamics: ``(position', velocity')`` after throttle ``action`` in {0, 1, 2}."""
+    velocity = velocity + 0.001 * (action - 1) - 0.0025 * math.cos(3.0 * position)
+    velocity = min(max(velocity, VELOCITY_RANGE[0]), VELOCITY_RANGE[1])
+    position = position + velocity
+    if position <= POSITION_RANGE[0]:
+        position = POSITION_RANGE[0]
+        velocity = max(velocity, 0.0)
+    return min(position, POSITION_RANGE[1]), velocity
+
+
+@njit
+def _episode(learner: Learner, grid: TileGrid, position: float, max_steps: int, uniforms: Uniforms) -> int:
+    """One episode from ``(position, 0)`` with ε = 0 and reward -1 per step; returns its number of steps."""
+    state = np.array([position, 0.0])
+    features = np.empty(grid.n_tilings, dtype=np.int64)
+    kernel.active_tiles(grid, state, features)
+    action = kernel.start(learner, features, _ACTIONS, 0.0, uniforms)
+    for n_steps in range(1, max_steps + 1):
+        state[0], state[1] = mountain_car_step(state[0], state[1], action)
+        if state[0] >= GOAL_POSITION:
+            kernel.end(learner, -1.0)
+            return n_steps
+        kernel.active_tiles(grid, state, features)
+        action, _ = kernel.step(learner, -1.0, features, _ACTIONS, 0.0, uniforms)
+    return max_steps
 
 
 class MountainCar:
@@ -55,15 +92,8 @@ class MountainCar:
 
     def step(self, action: int) -> tuple[tuple[float, float], float, bool]:
         """Apply an action; returns ``(next_state, reward, terminal)``."""
-        velocity = self.velocity + 0.001 * (action - 1) - 0.0025 * math.cos(3.0 * self.position)
-        velocity = min(max(velocity, VELOCITY_RANGE[0]), VELOCITY_RANGE[1])
-        position = self.position + velocity
-        if position <= POSITION_RANGE[0]:
-            position = POSITION_RANGE[0]
-            velocity = max(velocity, 0.0)
-        position = min(position, POSITION_RANGE[1])
-        self.position, self.velocity = position, velocity
-        return (position, velocity), -1.0, position >= GOAL_POSITION
+        self.position, self.velocity = mountain_car_step(self.position, self.velocity, int(action))
+        return (self.position, self.velocity), -1.0, self.position >= GOAL_POSITION
 
 
 def _one_run(n_episodes: int, alpha: float, lam: float, trace: str, seed: np.random.SeedSequence, max_steps: int) -> np.ndarray:
@@ -71,20 +101,14 @@ def _one_run(n_episodes: int, alpha: float, lam: float, trace: str, seed: np.ran
     env = MountainCar(np.random.default_rng(env_seed))
     coder = TileCoder(low=[POSITION_RANGE[0], VELOCITY_RANGE[0]], high=[GOAL_POSITION, VELOCITY_RANGE[1]],
                       n_tiles=8, n_tilings=8)
-    agent = SarsaLambda(coder, coder.n_features, MountainCar.n_actions, alpha=alpha / coder.n_tilings, gamma=1.0,
-                        lam=lam, epsilon=0.0, trace=trace, random_state=np.random.default_rng(agent_seed))
+    learner = kernel.new_learner(MountainCar.n_actions, coder.n_features, coder.n_tilings,
+                                 alpha=alpha / coder.n_tilings, gamma=1.0, lam=lam, trace=trace)
+    grid = coder.grid()
+    stream = kernel.RandomStream(agent_seed)
     steps = np.zeros(n_episodes, dtype=np.int64)
     for episode in range(n_episodes):
-        action = agent.start(np.array(env.reset()))
-        n_steps = 0
-        while n_steps < max_steps:
-            n_steps += 1
-            state, reward, terminal = env.step(action)
-            if terminal:
-                agent.end(reward)
-                break
-            action = agent.step(reward, np.array(state))
-        steps[episode] = n_steps
+        position, _ = env.reset()
+        steps[episode] = _episode(learner, grid, position, max_steps, stream.reserve(2 * (max_steps + 1)))
     return steps
 
 
@@ -132,6 +156,7 @@ def mountain_car_curve(
         raise ValueError(f"alpha must be > 0, got {alpha}")
     if trace not in TRACE_KINDS:
         raise ValueError(f"trace must be one of {TRACE_KINDS}, got {trace!r}")
+    notice_if_plain()
     seeds = np.random.SeedSequence(seed).spawn(int(n_runs))
     return np.stack([_one_run(int(n_episodes), float(alpha), float(lam), trace, s, int(max_steps)) for s in seeds])
 

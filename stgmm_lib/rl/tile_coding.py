@@ -21,6 +21,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from .kernel import TileGrid
+
 __all__ = ["TileCoder"]
 
 _HASH_MULTIPLIERS = np.array(
@@ -96,6 +98,21 @@ class TileCoder:
         self._tiling_base = tiling.ravel() * int(np.prod(self._grid))
         self._max_q = tiles * self.n_tilings
         self.n_features = self.hash_size if self.hash_size is not None else int(self.n_tilings * np.prod(self._grid))
+
+    def grid(self) -> TileGrid:
+        """The dense tile coding as the arrays the compiled kernel reads (:func:`stgmm_lib.rl.kernel.active_tiles`).
+
+        Raises
+        ------
+        ValueError
+            If the coder hashes (the kernel codes dense grids only).
+        """
+        if self.hash_size is not None:
+            raise ValueError("the compiled kernel codes dense grids only; create the TileCoder with hash_size=None")
+        return TileGrid(low=self.low.copy(), scale=self._scale.astype(float), top=self._max_q.astype(np.int64),
+                        offsets=np.ascontiguousarray(self._offsets, dtype=np.int64),
+                        strides=self._strides.astype(np.int64), tiling_base=self._tiling_base.astype(np.int64),
+                        n_tilings=self.n_tilings)
 
     def __call__(self, state: np.ndarray) -> np.ndarray:
         """Active feature indices of one state.

@@ -1,0 +1,225 @@
+"""The adaptation task's environment, compiled: the lattice of joint offsets, its forward kinematics and the trials.
+
+The learner changes the end posture of the generalized trajectory by whole steps of one joint at a time, so the
+offsets live on a lattice ``dq = k * step`` (``k``: 6 integers). A lattice point is a state; its observation is the
+flange position ``s = fk(q_end + dq)`` (mm), tile coded, and its reward ``-||s* - s||``. Everything a trial does
+per step — the move, the forward kinematics of the Denavit-Hartenberg chain, the tile features and the SARSA(λ)
+update of :mod:`~stgmm_lib.rl.kernel` — runs in one compiled call per trial (:func:`learning_trial`), and the greedy
+check after it in another (:func:`greedy_rollout`). See ``environment_docs/rl_adaptation_task.md`` for the task.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from . import kernel
+from .jit import njit
+from .kernel import EPSILON_PER_STEP, EPSILON_PER_TRIAL, EpsilonRule, Learner, TileGrid, Uniforms
+
+__all__ = ["DHChain", "Lattice", "rv2f_chain", "flange_position", "observe", "move", "learning_trial",
+           "greedy_rollout", "TrialOutcome"]
+
+
+class DHChain(NamedTuple):
+    """A standard Denavit-Hartenberg chain of 6 revolute joints, as the arrays the compiled loops read.
+
+    ``T_{i-1,i} = Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i)`` with ``theta_i = joint_sign_i * q_i + joint_offset_i``
+    (controller joint angles ``q``, radians). Calling the chain gives flange positions: ``chain(q)`` with ``q`` of
+    shape (6,) or (N, 6) radians returns (3,) or (N, 3) millimetres.
+
+    Attributes
+    ----------
+    cos_alpha, sin_alpha : ndarray, shape (6,)
+        Cosine and sine of the link twists.
+    d_mm, a_mm : ndarray, shape (6,)
+        Link offsets and lengths, mm.
+    joint_sign : ndarray, shape (6,)
+        Sign between controller and DH joint angles.
+    joint_offset_rad : ndarray, shape (6,)
+        Offset between controller and DH joint angles, radians.
+    """
+
+    cos_alpha: np.ndarray
+    sin_alpha: np.ndarray
+    d_mm: np.ndarray
+    a_mm: np.ndarray
+    joint_sign: np.ndarray
+    joint_offset_rad: np.ndarray
+
+    def __call__(self, q: np.ndarray) -> np.ndarray:
+        q_arr = np.asarray(q, dtype=float)
+        rows = np.atleast_2d(q_arr)
+        if rows.ndim != 2 or rows.shape[1] != 6 or not np.all(np.isfinite(rows)):
+            raise ValueError(f"q must be finite joint angles of shape (6,) or (N, 6), got shape {q_arr.shape}")
+        out = np.empty((rows.shape[0], 3))
+        for row, target in zip(rows, out, strict=True):
+            flange_position(self, row, target)
+        return out[0] if q_arr.ndim == 1 else out
+
+
+def rv2f_chain() -> DHChain:
+    """The RV-2F-1D of thesis Table B2.1 with the kit's controller joint-angle mapping
+    (:mod:`stgmm_lib.robot.kinematics`)."""
+    from stgmm_lib.robot.kinematics import DH_TABLE_B2_1, JOINT_OFFSETS_DEG, JOINT_SIGNS
+
+    alpha = np.radians([row.alpha_deg for row in DH_TABLE_B2_1])
+    return DHChain(cos_alpha=np.cos(alpha), sin_alpha=np.sin(alpha), d_mm=np.array([row.d_mm for row in DH_TABLE_B2_1]),
+                   a_mm=np.array([row.a_mm for row in DH_TABLE_B2_1]), joint_sign=np.asarray(JOINT_SIGNS, dtype=float),
+                   joint_offset_rad=np.radians(JOINT_OFFSETS_DEG))
+
+
+class Lattice(NamedTuple):
+    """The lattice of end-posture offsets of one learning goal.
+
+    Attributes
+    ----------
+    chain : DHChain
+        Forward kinematics of the flange.
+    q_end : ndarray, shape (6,)
+        End posture of the unadapted trajectory, radians.
+    step_rad : ndarray, shape (6,)
+        Joint increment of one action, radians.
+    k_low, k_high : ndarray of int64, shape (6,)
+        Range of every lattice coordinate (the joint limits).
+    goal_mm : ndarray, shape (3,)
+        Learning goal ``s*``, mm.
+    tolerance_mm : float
+        Distance at which the goal counts as reached.
+    max_steps : int
+        Actions per trial before a time-out.
+    """
+
+    chain: DHChain
+    q_end: np.ndarray
+    step_rad: np.ndarray
+    k_low: np.ndarray
+    k_high: np.ndarray
+    goal_mm: np.ndarray
+    tolerance_mm: float
+    max_steps: int
+
+
+class TrialOutcome(NamedTuple):
+    """What one learning trial did.
+
+    Attributes
+    ----------
+    accumulated_reward : float
+        Sum of the trial's rewards, mm.
+    reached : bool
+        Whether it ended in the goal.
+    steps : int
+        Actions taken.
+    end_error_mm : float
+        Distance from the goal at the end.
+    epsilon : float
+        ε after the trial (changed only by the per-trial and per-step rules).
+    """
+
+    accumulated_reward: float
+    reached: bool
+    steps: int
+    end_error_mm: float
+    epsilon: float
+
+
+@njit
+def flange_position(chain: DHChain, q: np.ndarray, out: np.ndarray) -> None:
+    """Flange position (mm) of posture ``q`` (radians): the translation of ``T_01 T_12 ... T_56``, into ``out``."""
+    rotation = np.eye(3)  # R_0j, the rotation of frame j in the base frame
+    out[:] = 0.0  # p_0j, the origin of frame j
+    for j in range(6):
+        theta = chain.joint_sign[j] * q[j] + chain.joint_offset_rad[j]
+        ct, st = math.cos(theta), math.sin(theta)
+        ca, sa, a, d = chain.cos_alpha[j], chain.sin_alpha[j], chain.a_mm[j], chain.d_mm[j]
+        for r in range(3):
+            x, y, z = rotation[r, 0], rotation[r, 1], rotation[r, 2]
+            # p <- p + R (a cos θ, a sin θ, d), the translation of T_{j-1,j}
+            out[r] += x * a * ct + y * a * st + z * d
+            # R <- R Rz(θ) Rx(α), whose columns are (cθ, sθ, 0), (-sθ cα, cθ cα, sα), (sθ sα, -cθ sα, cα)
+            rotation[r, 0] = x * ct + y * st
+            rotation[r, 1] = -x * st * ca + y * ct * ca + z * sa
+            rotation[r, 2] = x * st * sa - y * ct * sa + z * ca
+
+
+@njit
+def observe(lattice: Lattice, grid: TileGrid, k: np.ndarray, features: np.ndarray) -> float:
+    """Features of lattice point ``k`` (into ``features``) and its distance from the goal, mm."""
+    q = np.empty(6)
+    for j in range(6):
+        q[j] = lattice.q_end[j] + k[j] * lattice.step_rad[j]
+    position = np.empty(3)
+    flange_position(lattice.chain, q, position)
+    kernel.active_tiles(grid, position, features)
+    squared = 0.0
+    for r in range(3):
+        squared += (lattice.goal_mm[r] - position[r]) ** 2
+    return math.sqrt(squared)
+
+
+@njit
+def move(lattice: Lattice, k: np.ndarray, action: int) -> None:
+    """Action ``2 j`` adds one step to joint ``j``, ``2 j + 1`` subtracts one; a move past a joint limit is void."""
+    joint = action // 2
+    moved = k[joint] + (1 if action % 2 == 0 else -1)
+    if lattice.k_low[joint] <= moved <= lattice.k_high[joint]:
+        k[joint] = moved
+
+
+@njit
+def learning_trial(learner: Learner, grid: TileGrid, lattice: Lattice, allowed: np.ndarray, epsilon: float,
+                   rule: EpsilonRule, uniforms: Uniforms) -> TrialOutcome:
+    """One trial from the unadapted trajectory (``k = 0``) with SARSA(λ) learning.
+
+    Ends in the goal (terminal: no bootstrap) or after ``lattice.max_steps`` actions (the last update bootstraps).
+    With ``rule.kind == EPSILON_PER_STEP`` ε follows eq. 4.1 after every update, with ``EPSILON_PER_TRIAL`` once at
+    the end, from the change the trial made to ``Q(s_0, a_0)``.
+    """
+    k = np.zeros(6, dtype=np.int64)
+    start_features = np.empty(grid.n_tilings, dtype=np.int64)
+    features = np.empty(grid.n_tilings, dtype=np.int64)
+    observe(lattice, grid, k, start_features)
+    first_action = kernel.start(learner, start_features, allowed, epsilon, uniforms)
+    first_value = learner.value[0]
+    action = first_action
+    accumulated, reached, steps, distance = 0.0, False, 0, math.nan
+    while steps < lattice.max_steps and not reached:
+        move(lattice, k, action)
+        steps += 1
+        distance = observe(lattice, grid, k, features)
+        reward = -distance  # R_{t+1} = -||s* - s_{t+1}||
+        accumulated += reward
+        reached = distance <= lattice.tolerance_mm
+        if reached:
+            change = kernel.end(learner, reward)
+        else:
+            action, change = kernel.step(learner, reward, features, allowed, epsilon, uniforms)
+        if rule.kind == EPSILON_PER_STEP:
+            epsilon = kernel.next_epsilon(rule, epsilon, change)
+    if rule.kind == EPSILON_PER_TRIAL:
+        epsilon = kernel.next_epsilon(rule, epsilon, kernel.action_value(learner, first_action, start_features) - first_value)
+    return TrialOutcome(accumulated, reached, steps, distance, epsilon)
+
+
+@njit
+def greedy_rollout(learner: Learner, grid: TileGrid, lattice: Lattice, allowed: np.ndarray, uniforms: Uniforms,
+                   k: np.ndarray) -> tuple[bool, float]:
+    """The greedy policy (ε = 0, ties at random, no learning) from ``k = 0``; returns (reached, distance in mm).
+
+    ``k`` holds the lattice point where the rollout ended.
+    """
+    k[:] = 0
+    features = np.empty(grid.n_tilings, dtype=np.int64)
+    distance = observe(lattice, grid, k, features)
+    reached = distance <= lattice.tolerance_mm
+    for _ in range(lattice.max_steps):
+        if reached:
+            break
+        action, _ = kernel.choose_action(learner, features, allowed, 0.0, uniforms)
+        move(lattice, k, action)
+        distance = observe(lattice, grid, k, features)
+        reached = distance <= lattice.tolerance_mm
+    return reached, distance
