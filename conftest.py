@@ -2,9 +2,7 @@
 
 The notebook checks (``pytest notebooks --nbval-lax``) run the committed notebooks in quick mode and write their
 outputs into a scratch folder, never into the source tree: the kernels inherit ``STGMM_QUICK`` and
-``STGMM_OUT_DIR`` from this process (see ``stgmm_lib.notebook.setup_notebook``). The compiled reinforcement-learning
-kernels are cached in a scratch folder too (``NUMBA_CACHE_DIR``, shared by the notebook kernels and their workers;
-see ``stgmm_lib.rl.jit``).
+``STGMM_OUT_DIR`` from this process (see ``stgmm_lib.notebook.setup_notebook``).
 """
 
 import os
@@ -13,4 +11,3 @@ import tempfile
 os.environ.setdefault("MPLBACKEND", "Agg")
 os.environ["STGMM_QUICK"] = "1"
 os.environ.setdefault("STGMM_OUT_DIR", tempfile.mkdtemp(prefix="stgmm_nbval_"))
-os.environ.setdefault("NUMBA_CACHE_DIR", tempfile.mkdtemp(prefix="stgmm_numba_"))

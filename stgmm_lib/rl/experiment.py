@@ -40,6 +40,7 @@ __all__ = [
     "GOAL_ORDER",
     "ExperimentSetup",
     "ProcedureOutcome",
+    "procedure_seed",
     "run_procedure",
     "run_procedures",
     "outcomes_table",
@@ -129,7 +130,9 @@ class ProcedureOutcome:
                 "pybullet_error_mm": self.pybullet_error_mm, "pybullet_reached": self.pybullet_reached}
 
 
-def _seed(seed: int, goal: str, algorithm: str, run: int) -> np.random.SeedSequence:
+def procedure_seed(seed: int, goal: str, algorithm: str, run: int) -> np.random.SeedSequence:
+    """Seed of one learning procedure: ``SeedSequence([seed, goal, algorithm, run])`` (goal index in Table B3.1,
+    algorithm index in :data:`~stgmm_lib.rl.adaptation.ALGORITHMS`)."""
     return np.random.SeedSequence([int(seed), list(LEARNING_GOALS).index(goal), ALGORITHMS.index(algorithm), int(run)])
 
 
@@ -166,7 +169,7 @@ def run_procedure(
     if int(run) < 1:
         raise ValueError(f"run numbers start at 1, got {run}")
     task = setup.task(goal)
-    rng = np.random.default_rng(_seed(seed, goal, algorithm, run))
+    rng = np.random.default_rng(procedure_seed(seed, goal, algorithm, run))
     p = THESIS_PARAMETERS
     common = dict(initial_joints=setup.non_principal, random_state=rng, alpha=p["alpha"], lam=p["lam"], gamma=p["gamma"])
     if algorithm == "Dynamic_AS":
