@@ -73,6 +73,13 @@ mc_runs = 1 if ctx.quick else 10
 # 50 episodes. In the book the curves are U-shaped in α, intermediate λ (about 0.84-0.96) learn fastest, λ = 0 is
 # clearly slower and λ close to 1 degrades at large α; the levels are a few hundred steps per episode (compare with
 # the printed figure: the book's values are not copied here).
+#
+# The learner is the kernel in `stgmm_lib/rl/kernel.py`, worth reading beside this notebook: plain loops that carry
+# the equation numbers of section 2.4.2.2 in their comments (the ε-greedy choice among the allowed actions, the TD
+# error of eq. 2.14, the traces of eqs. 2.12 and 2.14, the weight update of eq. 2.13). numba compiles them on first
+# use and keeps the machine code, so Mountain Car here and the robot below (the same kernel) run at about a
+# microsecond per step; without numba the same code runs as plain Python. Every action choice takes exactly two
+# numbers from the run's random stream.
 
 # %%
 sweep = mountain_car_sweep(mc_alphas, mc_lams, n_runs=mc_runs, n_episodes=50, seed=ctx.seed, n_jobs=n_jobs)

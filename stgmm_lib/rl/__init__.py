@@ -1,7 +1,10 @@
 """Reinforcement learning for robot skill adaptation (thesis 2.4.2-2.4.3, chapter 4) and its statistics (4.3.5).
 
-* :class:`SarsaLambda` - gradient-descent SARSA(lambda) with linear function approximation over binary features
-  (eqs. 2.11-2.14), accumulating or replacing traces, epsilon-greedy over an allowed subset of the actions;
+* :mod:`~stgmm_lib.rl.kernel` - gradient-descent SARSA(lambda) with linear function approximation over tile-coded
+  binary features (eqs. 2.11-2.14), accumulating or replacing traces, epsilon-greedy over an allowed subset of the
+  actions, the adaptive epsilon of eqs. 4.1-4.2: plain loops compiled with numba (:mod:`~stgmm_lib.rl.jit`), shared
+  by Mountain Car and the robot adaptation (:mod:`~stgmm_lib.rl.lattice`);
+* :class:`SarsaLambda` - the kernel driven one step at a time, for environments written in Python;
 * :class:`TileCoder` - tile coding (asymmetric offsets), dense grids or hashing;
 * :func:`mountain_car_curve` - the learner on Mountain Car (Sutton and Barto's Figure 12.10 setup);
 * :func:`run_static_as`, :func:`run_dynamic_as` - the two action-space strategies of the adaptation task;
