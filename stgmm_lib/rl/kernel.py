@@ -11,6 +11,10 @@ SARSA(λ) step, from the pair ``(S_t, A_t)`` to ``(S_{t+1}, A_{t+1})`` after the
   *replacing* trace (Sutton and Barto 2018, section 12.7) sets them to 1;
 * eq. 2.13, weights: ``θ_{t+1} = θ_t + α δ_t e_t``.
 
+Erratum: eq. 2.11 as printed discounts with λ, and the text after eq. 2.12 calls λ the discount factor and γ the
+trace decay. Eq. 2.14 (and Sutton and Barto, whom the thesis follows) has them the other way round, which is what
+the kernel does: γ discounts, λ decays the traces (thesis 4.3.4: γ = 0.9, λ = 0.9, so the numbers are unaffected).
+
 Traces are kept sparse: the learner stores the list of (action, feature) pairs whose trace is not zero, applies
 eq. 2.12 to every one of them and forgets those that fall below ``trace_threshold`` (Sutton and Barto's advice; the
 threshold may be 0 to keep every trace).
