@@ -27,8 +27,10 @@ import numpy_reference
 from stgmm_lib.rl import (
     GOAL_ORDER,
     THESIS_PARAMETERS,
+    JIT_ENABLED,
+    PLAIN_REASON,
     ExperimentSetup,
-    jit,
+    kernel_cache_dir,
     procedure_seed,
     run_dynamic_as,
     run_experiment,
@@ -46,8 +48,8 @@ def per_step(setup: ExperimentSetup, goal: str, n_runs: int) -> None:
     p = THESIS_PARAMETERS
     start = time.perf_counter()
     run_dynamic_as(task, initial_joints=setup.non_principal, moc=setup.moc, random_state=0, max_trials=1)
-    print(f"kernel compiled: {jit.JIT_ENABLED} ({jit.PLAIN_REASON or 'numba'}); first call "
-          f"(compilation or loading the cache {jit.cache_dir()}): {time.perf_counter() - start:.1f} s")
+    print(f"kernel compiled: {JIT_ENABLED} ({PLAIN_REASON or 'numba'}); first call "
+          f"(compilation or loading the cache {kernel_cache_dir()}): {time.perf_counter() - start:.1f} s")
     old_trials, new_trials, old_steps, new_steps, old_s, new_s = [], [], 0, 0, 0.0, 0.0
     for algorithm in ("Dynamic_AS", "Static_AS"):
         for run in range(1, n_runs + 1):

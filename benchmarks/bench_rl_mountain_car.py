@@ -17,7 +17,7 @@ import time
 import numpy as np
 import numpy_reference
 
-from stgmm_lib.rl import jit, mountain_car_curve
+from stgmm_lib.rl import JIT_ENABLED, PLAIN_REASON, kernel_cache_dir, mountain_car_curve
 
 CELLS = [(0.0, 1.0), (0.9, 0.4), (0.9, 0.8), (0.9, 1.2), (0.99, 0.4)]
 
@@ -28,8 +28,8 @@ def main() -> None:
     args = parser.parse_args()
     start = time.perf_counter()
     mountain_car_curve(1, 1, 0.5, 0.9, seed=0)
-    print(f"kernel compiled: {jit.JIT_ENABLED} ({jit.PLAIN_REASON or 'numba'}); first call "
-          f"(compilation or loading the cache {jit.cache_dir()}): {time.perf_counter() - start:.1f} s")
+    print(f"kernel compiled: {JIT_ENABLED} ({PLAIN_REASON or 'numba'}); first call "
+          f"(compilation or loading the cache {kernel_cache_dir()}): {time.perf_counter() - start:.1f} s")
     print(f"{'lambda':>6} {'alpha*8':>7} | {'us/step old':>11} {'us/step new':>11} {'ratio':>6} | "
           f"{'steps old':>9} {'steps new':>9}   (mean of first 50 episodes, {args.runs} runs)")
     ratios = []

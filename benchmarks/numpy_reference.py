@@ -13,11 +13,20 @@ from typing import Any
 
 import numpy as np
 
-from stgmm_lib.rl.action_space import N_JOINTS, EPSILON_FLOOR, JointActions, PlateauDetector, expansion_order
-from stgmm_lib.rl.adaptation import AdaptationTask
-from stgmm_lib.rl.mountain_car import GOAL_POSITION, POSITION_RANGE, VELOCITY_RANGE
-from stgmm_lib.rl.tile_coding import TileCoder
+from stgmm_lib.rl import (
+    EPSILON_FLOOR,
+    N_JOINTS,
+    POSITION_RANGE,
+    VELOCITY_RANGE,
+    AdaptationTask,
+    JointActions,
+    PlateauDetector,
+    TileCoder,
+    expansion_order,
+)
 from stgmm_lib.robot import RV2F
+
+GOAL_POSITION = 0.5
 
 TRACE_KINDS = ("replacing", "accumulating")
 _PRUNE_EVERY = 16

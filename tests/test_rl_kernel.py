@@ -233,6 +233,6 @@ def test_learner_and_stream_survive_pickling():
 def test_compiled_code_is_cached_outside_the_source_tree():
     package = Path(stgmm_lib.__file__).resolve().parent
     if jit.JIT_ENABLED:
-        assert jit.cache_dir() is not None and package not in jit.cache_dir().resolve().parents
-        assert any(jit.cache_dir().glob("*/*.nbi"))
+        assert jit.kernel_cache_dir() is not None and package not in jit.kernel_cache_dir().resolve().parents
+        assert any(jit.kernel_cache_dir().glob("*/*.nbi"))
     assert not list(package.rglob("*.nbi")) and not list(package.rglob("*.nbc"))

@@ -40,12 +40,26 @@ from .experiment import (
     ProcedureOutcome,
     flange_position,
     outcomes_table,
+    procedure_seed,
     run_experiment,
     run_procedure,
     run_procedures,
     table_b4_1,
     trials_long_format,
 )
+from .jit import JIT_ENABLED, PLAIN_REASON, kernel_cache_dir
+from .kernel import (
+    EPSILON_FIXED,
+    EPSILON_PER_STEP,
+    EPSILON_PER_TRIAL,
+    EpsilonRule,
+    Learner,
+    RandomStream,
+    TileGrid,
+    fixed_epsilon,
+    new_learner,
+)
+from .lattice import DHChain, Lattice, TrialOutcome, rv2f_chain
 from .mountain_car import POSITION_RANGE, VELOCITY_RANGE, MountainCar, mountain_car_curve, mountain_car_sweep
 from .procedure import (
     ALGORITHM,
@@ -64,6 +78,22 @@ from .tile_coding import TileCoder
 from .trials_table import TRIALS_COLUMNS, read_trials_table, validate_trials_table
 
 __all__ = [
+    "JIT_ENABLED",
+    "PLAIN_REASON",
+    "kernel_cache_dir",
+    "Learner",
+    "new_learner",
+    "RandomStream",
+    "EpsilonRule",
+    "fixed_epsilon",
+    "EPSILON_FIXED",
+    "EPSILON_PER_TRIAL",
+    "EPSILON_PER_STEP",
+    "TileGrid",
+    "DHChain",
+    "rv2f_chain",
+    "Lattice",
+    "TrialOutcome",
     "SarsaLambda",
     "TRACE_KINDS",
     "TileCoder",
@@ -90,6 +120,7 @@ __all__ = [
     "GOAL_ORDER",
     "ExperimentSetup",
     "ProcedureOutcome",
+    "procedure_seed",
     "run_procedure",
     "run_procedures",
     "outcomes_table",

@@ -27,7 +27,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
 
-__all__ = ["JIT_ENABLED", "PLAIN_REASON", "njit", "cache_dir", "notice_if_plain"]
+__all__ = ["JIT_ENABLED", "PLAIN_REASON", "njit", "kernel_cache_dir", "notice_if_plain"]
 
 _F = TypeVar("_F", bound=Callable)
 _OFF = {"0", "false", "no", "off"}
@@ -66,7 +66,7 @@ def _writable(folder: Path) -> bool:
 
 
 def _choose_cache_dir() -> Path | None:
-    from stgmm_lib.robot.urdf import default_cache_dir
+    from stgmm_lib.robot import default_cache_dir
 
     key = _source_key()
     user = os.environ.get("NUMBA_CACHE_DIR")
@@ -78,13 +78,13 @@ def _choose_cache_dir() -> Path | None:
 _CACHE_DIR = _choose_cache_dir() if JIT_ENABLED else None
 
 
-def cache_dir() -> Path | None:
+def kernel_cache_dir() -> Path | None:
     """Folder holding the compiled kernels (None on the plain path or when no folder is writable)."""
     return _CACHE_DIR
 
 
 def njit(function: _F) -> _F:
-    """Compile ``function`` with numba (nopython mode, machine code cached in :func:`cache_dir`), or return it as is.
+    """Compile ``function`` with numba (nopython mode, machine code cached in :func:`kernel_cache_dir`), or return it as is.
 
     The cache folder is handed to numba only while the function is registered, so the kit does not change where
     other numba users' functions are cached.
