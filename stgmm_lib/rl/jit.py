@@ -66,7 +66,7 @@ def _writable(folder: Path) -> bool:
 
 
 def _choose_cache_dir() -> Path | None:
-    from stgmm_lib.robot import default_cache_dir
+    from stgmm_lib.robot.urdf import default_cache_dir
 
     key = _source_key()
     user = os.environ.get("NUMBA_CACHE_DIR")
