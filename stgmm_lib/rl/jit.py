@@ -107,5 +107,5 @@ def notice_if_plain() -> None:
     if JIT_ENABLED or _noticed:
         return
     _noticed = True
-    _logger.warning("stgmm_lib.rl: %s, so SARSA(lambda) runs as plain Python (same results, about 100x slower); "
+    _logger.warning("stgmm_lib.rl: %s, so SARSA(lambda) runs as plain Python (same results, hundreds of times slower); "
                     "install numba for compiled speed", PLAIN_REASON)
