@@ -32,7 +32,8 @@ def tasks() -> dict[str, AdaptationTask]:
     """The adaptation task of every goal of the case."""
     robot = RV2F()
     trajectory = np.linspace(robot.home, robot.ik(LEARNING_GOALS["A1"], orientation="down"), 60)
-    return {g: AdaptationTask(trajectory, LEARNING_GOALS[g], flange_position, robot.joint_limits, name=g) for g in GOALS}
+    return {goal: AdaptationTask(trajectory, LEARNING_GOALS[goal], flange_position, robot.joint_limits, name=goal)
+            for goal in GOALS}
 
 
 def seed(goal: str, algorithm: str, run: int) -> np.random.SeedSequence:

@@ -84,7 +84,7 @@ def kernel_cache_dir() -> Path | None:
 
 
 def njit(function: _F) -> _F:
-    """Compile ``function`` with numba (nopython mode, machine code cached in :func:`kernel_cache_dir`), or return it as is.
+    """Compile ``function`` with numba (nopython mode, machine code cached in :func:`kernel_cache_dir`), or return it.
 
     The cache folder is handed to numba only while the function is registered, so the kit does not change where
     other numba users' functions are cached.

@@ -200,7 +200,8 @@ def learning_trial(learner: Learner, grid: TileGrid, lattice: Lattice, allowed: 
         if rule.kind == EPSILON_PER_STEP:
             epsilon = kernel.next_epsilon(rule, epsilon, change)
     if rule.kind == EPSILON_PER_TRIAL:
-        epsilon = kernel.next_epsilon(rule, epsilon, kernel.action_value(learner, first_action, start_features) - first_value)
+        change = kernel.action_value(learner, first_action, start_features) - first_value  # Q_{t+1}(s_0, a_0) - Q_t
+        epsilon = kernel.next_epsilon(rule, epsilon, change)
     return TrialOutcome(accumulated, reached, steps, distance, epsilon)
 
 

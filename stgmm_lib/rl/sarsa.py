@@ -97,7 +97,8 @@ class SarsaLambda:
     def _features(self, state: Any) -> np.ndarray:
         phi = np.ascontiguousarray(self.features(state), dtype=np.int64).ravel()
         if phi.size == 0 or phi.min() < 0 or phi.max() >= self.n_features:
-            raise ValueError(f"features(state) must be a non-empty array of indices in [0, {self.n_features}), got {phi}")
+            raise ValueError(f"features(state) must be a non-empty array of indices in [0, {self.n_features}), "
+                             f"got {phi}")
         if phi.size != self._learner.features.size:
             if self._started:
                 raise ValueError(f"every state must have {self._learner.features.size} active features, got {phi.size}")
