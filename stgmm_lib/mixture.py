@@ -10,7 +10,9 @@ normaliser as ``(2 pi)^(N + 1/2)``; with ``D = N + 1`` dimensions the correct
 exponent is ``(N + 1) / 2``.)
 
 :func:`fit_gmm` fits full-covariance mixtures by EM initialised with K-means
-for every K of a range and selects K by BIC (thesis eq. 2.4, section 3.5).
+for every K of a range and selects K by BIC (thesis eq. 2.4, section 3.5),
+with every covariance held above a floor at the data's resolution
+(:func:`covariance_floor`).
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ __all__ = [
     "n_parameters",
     "information_criterion",
     "find_degenerate",
+    "covariance_floor",
 ]
 
 _LOG_2PI = math.log(2.0 * math.pi)
@@ -364,18 +367,46 @@ def _features(X: np.ndarray) -> np.ndarray:
     return np.hstack([(X[:, :, None] * X[:, None, :]).reshape(n, -1), X, np.ones((n, 1))])
 
 
-def _params_from_stats(stats: np.ndarray, n: int, d: int, reg_covar: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _params_from_stats(
+    stats: np.ndarray, n: int, d: int, reg_covar: float, floor: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Weights, means and covariances from summed features ``sum_n r_nk F_n`` (K, D*D + D + 1).
 
     Covariances come from second moments, ``E[x x^T] - mu mu^T``; the caller
     centres X, which keeps the cancellation negligible for data of unit range.
+    ``reg_covar`` is added to the diagonals, then the covariances are raised to
+    the ``floor`` (shape (D,), see :func:`_apply_floor`) if one is given.
     """
     nk = stats[:, -1] + 10.0 * np.finfo(float).eps
     means = stats[:, d * d : d * d + d] / nk[:, None]
     cov = (stats[:, : d * d] / nk[:, None]).reshape(-1, d, d) - means[:, :, None] * means[:, None, :]
     cov = 0.5 * (cov + np.swapaxes(cov, 1, 2))
     cov += reg_covar * np.eye(d)[None]
+    if floor is not None:
+        cov = _apply_floor(cov, floor)
     return nk / n, means, cov
+
+
+def _apply_floor(cov: np.ndarray, floor: np.ndarray) -> np.ndarray:
+    """Raise covariances (K, D, D) to at least ``diag(floor)`` in the Loewner order, changing them least.
+
+    In coordinates scaled by ``1 / sqrt(floor)`` the eigenvalues below 1 are
+    raised to 1; covariances already above the floor are returned unchanged.
+    For one Gaussian this is the maximum-likelihood covariance under the
+    constraint ``Sigma >= diag(floor)`` (write ``Sigma = F^1/2 Omega F^1/2``:
+    the constrained optimum of ``log|Omega| + tr(Omega^-1 W)`` keeps the
+    eigenvectors of W and clips its eigenvalues at 1), so EM with this M-step
+    still increases the likelihood at every step.
+    """
+    scale = np.sqrt(floor)
+    outer = scale[:, None] * scale[None, :]
+    lam, vec = np.linalg.eigh(cov / outer)
+    low = lam.min(axis=1) < 1.0
+    if not low.any():
+        return cov
+    out = cov.copy()
+    out[low] = np.einsum("kij,kj,klj->kil", vec[low], np.maximum(lam[low], 1.0), vec[low]) * outer
+    return out
 
 
 def _log_density_coefficients(weights: np.ndarray, means: np.ndarray, cov: np.ndarray) -> np.ndarray:
@@ -404,6 +435,7 @@ def em_full(
     tol: float = 1e-3,
     max_iter: int = 100,
     reg_covar: float = 1e-6,
+    floor: np.ndarray | None = None,
 ) -> EMResult:
     """Vectorised EM for a full-covariance Gaussian mixture from given starting parameters.
 
@@ -425,6 +457,10 @@ def em_full(
     max_iter : int, default 100
     reg_covar : float, default 1e-6
         Added to the covariance diagonals (units of the data squared).
+    floor : ndarray of shape (D,), optional
+        Covariance floor (units of the data squared, see :func:`covariance_floor`):
+        every M-step returns the maximum-likelihood covariances subject to
+        ``Sigma_k >= diag(floor)``.
 
     Returns
     -------
@@ -457,7 +493,7 @@ def em_full(
         np.exp(lp, out=lp)  # unnormalised responsibilities
         s = lp.sum(axis=1, keepdims=True)
         mean_ll = float(np.mean(np.log(s) + top))
-        w, mu, cov = _params_from_stats(lp.T @ (F / s), n, d, reg_covar)  # M-step
+        w, mu, cov = _params_from_stats(lp.T @ (F / s), n, d, reg_covar, floor)  # M-step
         if abs(mean_ll - prev) < tol:
             converged = True
             break
@@ -470,15 +506,78 @@ def em_full(
     return EMResult(gmm=gmm, log_likelihood=log_likelihood, n_iter=n_iter, converged=converged)
 
 
+# ------------------------------------------------------------ covariance floor
+def covariance_floor(
+    X: Any,
+    *,
+    resolution: float | Sequence[float] | None = None,
+    collapse_tol: float = 1e-4,
+) -> np.ndarray:
+    """Smallest variance a fitted component may have along each data axis.
+
+    ``floor_d = max(resolution_d ** 2, collapse_tol * var(X[:, d]))`` in units
+    of dimension ``d`` squared.  The EM of :func:`fit_gmm` maximises the
+    likelihood subject to ``Sigma_k >= diag(floor)`` for every component
+    (:func:`em_full`, ``floor``): no component is thinner than ``floor_d``
+    along axis ``d``, nor thinner than ``min(floor)`` in any direction, and
+    components wider than the floor are fitted exactly as without it.
+
+    Why a floor: the likelihood of a Gaussian mixture is unbounded -- a
+    component placed on a few coinciding samples, a line of samples at one time
+    stamp, or any set of points thinner than the data can resolve, gains density
+    without limit.  Time + angle data are full of such near point masses that
+    carry no information about the movement: eq. 3.3 scales every trial to its
+    own range, which pins every trial's extreme samples to exactly -1 and +1,
+    and resampling onto one time grid puts all trials on the same time stamps.
+    Structure thinner than the measurement resolution is not measured
+    structure, so no component may resolve it; with the floor, each component's
+    density is bounded by ``(2 pi)^(-D/2) prod(floor)^(-1/2)``, every fit of the
+    sweep is a proper maximum of a bounded likelihood, and BIC compares fits,
+    not singularities.
+
+    Parameters
+    ----------
+    X : array_like, shape (N, D)
+        The data the mixture is fitted to.
+    resolution : float or sequence of D floats, optional
+        Standard deviation of what a sample cannot resolve, per dimension, in
+        data units: for a time axis sampled every ``dt`` it is ``dt / sqrt(12)``
+        (a time stamp stands for an interval ``dt`` wide); for a measured
+        quantity, the instrument's error in the units of X (e.g. tracker noise
+        divided by the half-range used to scale an angle to [-1, 1]).
+    collapse_tol : float, default 1e-4
+        Relative floor: a component's variance along an axis is at least this
+        fraction of the data's variance along it (1e-4: a standard deviation of
+        1 % of the data's).
+
+    Returns
+    -------
+    ndarray, shape (D,)
+    """
+    X = _check_data(X)
+    d = X.shape[1]
+    if not collapse_tol >= 0:
+        raise ValueError(f"collapse_tol must be >= 0, got {collapse_tol}")
+    floor = collapse_tol * X.var(axis=0)
+    if resolution is not None:
+        res = np.broadcast_to(np.asarray(resolution, dtype=float), (d,)) if np.ndim(resolution) == 0 else np.asarray(resolution, dtype=float)
+        if res.shape != (d,) or not np.all(np.isfinite(res)) or np.any(res < 0):
+            raise ValueError(f"resolution must be one non-negative value or {d} of them (one per column), got {resolution!r}")
+        floor = np.maximum(floor, res**2)
+    return floor
+
+
 # ---------------------------------------------------------- degeneracy check
 def find_degenerate(gmm: GMM, X: np.ndarray, *, min_weight: float | None = None, collapse_tol: float = 1e-4) -> pd.DataFrame:
-    """Components of a fitted mixture that are degenerate.
+    """Components of a fitted mixture that the data cannot support.
 
     A component is degenerate when its weight is tiny (``w_i < min_weight``;
     default ``(D + 1) / N``, i.e. fewer effective points than a full D x D
     covariance needs) or its covariance has collapsed (smallest eigenvalue
-    below ``collapse_tol`` times the mean per-dimension variance of X, i.e.
-    the component sits on a line or a single time stamp).
+    below ``collapse_tol`` times the smallest per-dimension variance of X, i.e.
+    the component sits on a line or a single time stamp).  Fits of
+    :func:`fit_gmm` cannot collapse (their covariances are floored, see
+    :func:`covariance_floor`); the check applies to mixtures from elsewhere.
 
     Returns
     -------
@@ -486,16 +585,17 @@ def find_degenerate(gmm: GMM, X: np.ndarray, *, min_weight: float | None = None,
         One row per degenerate component with columns ``component``,
         ``weight``, ``min_eigenvalue`` and ``reason``; empty if none.
     """
+    X = _check_data(X, dim=gmm.dim)
     n, d = X.shape
     wmin = (d + 1) / n if min_weight is None else float(min_weight)
-    ref = float(np.mean(np.var(X, axis=0)))
+    ref = float(np.min(np.var(X, axis=0)))
     eig = np.linalg.eigvalsh(gmm.covariances).min(axis=1)
     rows = []
     for i in range(gmm.n_components):
         reasons = []
         if gmm.weights[i] < wmin:
             reasons.append(f"tiny weight ({gmm.weights[i]:.2g} < {wmin:.2g})")
-        if eig[i] < collapse_tol * ref:
+        if eig[i] < (1.0 - 1e-9) * collapse_tol * ref:
             reasons.append(f"collapsed covariance (eigenvalue {eig[i]:.2g} < {collapse_tol * ref:.2g})")
         if reasons:
             rows.append({"component": i, "weight": float(gmm.weights[i]), "min_eigenvalue": float(eig[i]), "reason": "; ".join(reasons)})
@@ -512,10 +612,10 @@ class GMMFitResult:
     gmm : GMM
         The selected model.
     k : int
-        Its number of components.
+        Its number of components: the lowest criterion among the valid fits.
     scores : pandas.Series
         Criterion value per evaluated K (index ``k``); K values skipped by the
-        early stop are absent.
+        early stop or by the capacity rule are absent.
     criterion : str
         ``"bic"`` or ``"aic"``.
     log_likelihood : pandas.Series
@@ -523,12 +623,33 @@ class GMMFitResult:
     models : dict[int, GMM]
         The fitted model for every evaluated K.
     degenerate : pandas.DataFrame
-        Degenerate components of every evaluated K (columns ``k``,
-        ``component``, ``weight``, ``min_eigenvalue``, ``reason``).  Fits with
-        degenerate components are not selected when a clean fit exists.
+        Light components of the evaluated fits, with fewer effective points
+        than a full covariance needs (columns ``k``, ``component``, ``weight``,
+        ``min_eigenvalue``, ``reason``).  They make a fit invalid only under the
+        support rule (``min_weight`` given); otherwise BIC charges their
+        parameters like any other.
     warnings : list of str
-        Human-readable report of degenerate fits, non-converged EM runs and
-        early stopping.
+        Human-readable report: light components, skipped K, non-converged EM
+        runs, the early stop and the selection.
+    k_lowest : int
+        K with the lowest criterion over every evaluated fit, valid or not.
+    selected_by : str
+        ``"criterion"`` when ``k == k_lowest``; ``"validity"`` when the
+        lowest-criterion fit is invalid and the best valid one is selected;
+        ``"fallback"`` when no fit is valid and the lowest-criterion fit is
+        returned anyway.
+    selection_reason : str
+        Why ``k`` differs from ``k_lowest`` (empty when they agree).
+    at_edge : str
+        ``"lower"`` or ``"upper"`` when ``k`` is the smallest or the largest K
+        the sweep could fit (the ends of ``k_range``, or the capacity cap), where
+        the criterion might fall further outside the range; otherwise ``""``.
+    valid : pandas.Series
+        Per evaluated K, whether the fit is valid.
+    floor : numpy.ndarray, shape (D,)
+        Covariance floor of the fits (data units squared, see :func:`covariance_floor`).
+    n_effective : float
+        Sample size of the criterion (N unless given).
     """
 
     gmm: GMM
@@ -539,80 +660,38 @@ class GMMFitResult:
     models: dict[int, GMM]
     degenerate: pd.DataFrame
     warnings: list[str]
+    k_lowest: int = 0
+    selected_by: str = "criterion"
+    selection_reason: str = ""
+    at_edge: str = ""
+    valid: pd.Series = field(default_factory=lambda: pd.Series(dtype=bool))
+    floor: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    n_effective: float = 0.0
 
 
-def fit_gmm(
-    X: Any,
-    k_range: Iterable[int] = range(2, 31),
-    criterion: str = "bic",
-    random_state: int | None = 0,
-    *,
-    n_init: int = 1,
-    tol: float = 1e-3,
-    max_iter: int = 100,
-    reg_covar: float = 1e-6,
-    patience: int | None = 6,
-    min_weight: float | None = None,
-    collapse_tol: float = 1e-4,
-) -> GMMFitResult:
-    """Fit full-covariance GMMs by EM for each K and select K by BIC (thesis 2.2.2, 3.5).
+@dataclass(frozen=True)
+class _SweepSettings:
+    """Validated arguments of :func:`fit_gmm`."""
 
-    For every K (in increasing order) the data are clustered with K-means
-    (k-means++ seeding), the clusters give the initial weights, means and
-    covariances, and :func:`em_full` runs EM to convergence.  The model with
-    the lowest criterion (eq. 2.4: ``BIC = -2 L + T ln N`` with
-    ``T = K - 1 + K D + K D (D + 1) / 2``) among the fits without degenerate
-    components is selected.
+    ks: list[int]
+    k_range: tuple[int, int]
+    criterion: str
+    seed: int
+    n_init: int
+    tol: float
+    max_iter: int
+    reg_covar: float
+    floor: np.ndarray | None
+    patience: int | None
+    light_weight: float
+    support_rule: bool
+    n_effective: float
 
-    How the sweep is made fast (about 5-10x faster than a loop of
-    ``sklearn.mixture.GaussianMixture(k).fit``, see ``benchmarks/bench_core.py``):
 
-    * **vectorised EM** -- all components are updated at once with batched
-      Cholesky factorisations and matrix products instead of a Python loop over
-      components, and the K-means initialisation is a short numpy Lloyd loop
-      (after ``sklearn.cluster.kmeans_plusplus`` seeding) instead of a full
-      ``KMeans`` estimator;
-    * **early stop of the sweep** -- once the criterion has not improved on
-      its best value for ``patience`` consecutive K, larger K are not fitted
-      (BIC grows roughly linearly in K past the optimum).  ``patience=None``
-      evaluates every K.
-
-    The same convergence rule as scikit-learn is used (``tol`` on the mean
-    log-likelihood per sample, ``max_iter``, ``reg_covar``).  Each K gets its
-    own random stream derived from ``(random_state, K)``, so the fit for a K
-    does not depend on which other K were evaluated: results are deterministic.
-
-    Parameters
-    ----------
-    X : array_like, shape (N, D)
-        Data, e.g. columns (normalised time, scaled angle).
-    k_range : iterable of int, default range(2, 31)
-        Candidate numbers of components (thesis: 2 to 30).
-    criterion : {"bic", "aic"}, default "bic"
-    random_state : int or None, default 0
-        Seed of the K-means seeding (None is treated as 0: the sweep is always deterministic).
-    n_init : int, default 1
-        K-means/EM restarts per K; the best log-likelihood is kept.
-    tol, max_iter, reg_covar
-        EM settings as in scikit-learn (defaults identical).
-    patience : int or None, default 6
-        Early-stop patience of the sweep (number of consecutive K without
-        improvement of the criterion).
-    min_weight, collapse_tol
-        Degeneracy thresholds passed to :func:`find_degenerate`.
-
-    Returns
-    -------
-    GMMFitResult
-
-    Raises
-    ------
-    ValueError
-        If X is not a finite 2-D array, ``k_range`` is empty or contains K < 1,
-        there are fewer samples than the smallest K, an option is invalid, or EM
-        fails for every K.  A K whose EM fails (singular covariance, only with a
-        tiny ``reg_covar``) is skipped and reported in ``warnings``.
-    """
+def _check_sweep_arguments(X: Any, k_range: Iterable[int], criterion: str, random_state: int | None, *, n_init: int,
+                           tol: float, max_iter: int, reg_covar: float, patience: int | None, min_weight: float | None,
+                           collapse_tol: float, resolution: Any, n_effective: float | None) -> tuple[np.ndarray, _SweepSettings, list[str]]:
+    """Check the arguments of :func:`fit_gmm`; return the data, the settings and notes on skipped K."""
     X = _check_data(X)
     n, d = X.shape
     if criterion not in ("bic", "aic"):
@@ -630,84 +709,258 @@ def fit_gmm(
         raise ValueError(f"patience must be >= 1 or None, got {patience}")
     if tol <= 0 or max_iter < 1 or reg_covar < 0:
         raise ValueError("tol must be > 0, max_iter >= 1 and reg_covar >= 0")
-
-    notes: list[str] = []
-    skipped = [k for k in ks if k > n]
+    n_eff = float(n) if n_effective is None else float(n_effective)
+    if not 1.0 < n_eff <= n:
+        raise ValueError(f"n_effective must be in (1, N = {n}], got {n_effective}")
+    # reg_covar already bounds every eigenvalue from below, so the floor is at least reg_covar; a zero floor
+    # (a constant column and reg_covar = 0) cannot be applied, and EM reports the singular covariance instead
+    floor = np.maximum(covariance_floor(X, resolution=resolution, collapse_tol=collapse_tol), reg_covar)
+    # capacity: K components with D + 1 distinct points each need K (D + 1) distinct points; a K that fails
+    # this fails it for every larger K, so these K are skipped rather than fitted
+    n_distinct = len(np.unique(X, axis=0))
+    k_cap = n_distinct // (d + 1)
+    notes = []
+    skipped = [k for k in ks if k > max(k_cap, 1)]
     if skipped:
-        notes.append(f"K > N skipped ({n} samples): K = {skipped}")
-    ks = [k for k in ks if k <= n]
+        notes.append(f"K > {max(k_cap, 1)} skipped: {n_distinct} distinct samples support at most {max(k_cap, 1)} "
+                     f"components of {d + 1} points each (K = {skipped})")
+    kept = [k for k in ks if k <= max(k_cap, 1)]
+    if not kept:
+        raise ValueError(f"too few points for K: {n_distinct} distinct samples cannot support K={ks[0]} components")
+    settings = _SweepSettings(kept, (ks[0], ks[-1]), criterion, 0 if random_state is None else int(random_state),
+                              int(n_init), float(tol), int(max_iter), float(reg_covar),
+                              floor if np.all(floor > 0) else None, None if patience is None else int(patience),
+                              (d + 1) / n if min_weight is None else float(min_weight), min_weight is not None, n_eff)
+    return X, settings, notes
 
+
+def _fit_one_k(Xc: np.ndarray, Fc: np.ndarray, k: int, s: _SweepSettings) -> EMResult | str:
+    """Best of ``n_init`` K-means-initialised EM runs for one K (highest log-likelihood), or the failure message."""
+    n, d = Xc.shape
+    best: EMResult | None = None
+    failure = ""
+    for run in range(s.n_init):
+        rng = np.random.default_rng([s.seed, k, run])
+        labels = kmeans_init(Xc, k, rng)
+        resp = np.zeros((n, k))
+        resp[np.arange(n), labels] = 1.0
+        w0, mu0, cov0 = _params_from_stats(resp.T @ Fc, n, d, s.reg_covar, s.floor)
+        try:
+            res = em_full(Xc, w0, mu0, cov0, tol=s.tol, max_iter=s.max_iter, reg_covar=s.reg_covar, floor=s.floor)
+        except ValueError as exc:
+            failure = str(exc)
+            continue
+        if best is None or res.log_likelihood > best.log_likelihood:
+            best = res
+    return best if best is not None else failure
+
+
+def _light_components(gmm: GMM, threshold: float, n: int) -> pd.DataFrame:
+    """Components lighter than ``threshold`` (fewer effective points than a full covariance needs)."""
+    idx = np.flatnonzero(gmm.weights < threshold)
+    eig = np.linalg.eigvalsh(gmm.covariances[idx]).min(axis=1) if len(idx) else np.zeros(0)
+    reasons = [f"light component (weight {gmm.weights[i]:.2g} < {threshold:.2g}, {gmm.weights[i] * n:.1f} "
+               "effective points)" for i in idx]
+    return pd.DataFrame({"component": idx, "weight": gmm.weights[idx], "min_eigenvalue": eig, "reason": reasons},
+                        columns=["component", "weight", "min_eigenvalue", "reason"])
+
+
+def _sweep(X: np.ndarray, s: _SweepSettings, notes: list[str]) -> dict[int, dict]:
+    """Fit every K of the settings in increasing order, with the early stop; returns ``K -> fit record``."""
+    n, d = X.shape
     shift = X.mean(axis=0)
     Xc = X - shift  # EM on centred data; means shifted back afterwards
     Fc = _features(Xc)
-    seed = 0 if random_state is None else int(random_state)
-    scores, lls, models, degenerate = {}, {}, {}, []
+    fits: dict[int, dict] = {}
     best, since_best = np.inf, 0
-    for k in ks:
-        best_run: EMResult | None = None
-        failure = ""
-        for run in range(int(n_init)):
-            rng = np.random.default_rng([seed, k, run])
-            labels = kmeans_init(Xc, k, rng)
-            resp = np.zeros((n, k))
-            resp[np.arange(n), labels] = 1.0
-            w0, mu0, cov0 = _params_from_stats(resp.T @ Fc, n, d, reg_covar)
-            try:
-                res = em_full(Xc, w0, mu0, cov0, tol=tol, max_iter=max_iter, reg_covar=reg_covar)
-            except ValueError as exc:
-                failure = str(exc)
-                continue
-            if best_run is None or res.log_likelihood > best_run.log_likelihood:
-                best_run = res
-        improved = False
-        if best_run is None:
-            notes.append(f"K={k}: {failure}")
+    for k in s.ks:
+        res = _fit_one_k(Xc, Fc, k, s)
+        if isinstance(res, str):
+            notes.append(f"K={k}: {res}")
         else:
-            if not best_run.converged:
-                notes.append(f"K={k}: EM did not converge within max_iter={max_iter}")
-            g = best_run.gmm
-            model = GMM(g.weights, g.means + shift, g.covariances)
-            models[k] = model
-            lls[k] = best_run.log_likelihood
-            scores[k] = information_criterion(best_run.log_likelihood, k, d, n, criterion)
-            bad = find_degenerate(model, X, min_weight=min_weight, collapse_tol=collapse_tol)
-            if len(bad):
-                degenerate.append(bad.assign(k=k))
-                notes.append(f"K={k}: {len(bad)} degenerate component(s): " + "; ".join(bad["reason"]))
-            improved = not len(bad) and scores[k] < best
-            if improved:
-                best = scores[k]
-        since_best = 0 if improved else since_best + 1
-        if patience is not None and since_best >= patience and k != ks[-1]:
-            notes.append(f"sweep stopped early after K={k}: {criterion} did not improve for {patience} consecutive K")
+            if not res.converged:
+                notes.append(f"K={k}: EM did not converge within max_iter={s.max_iter}")
+            model = GMM(res.gmm.weights, res.gmm.means + shift, res.gmm.covariances)
+            light = _light_components(model, s.light_weight, n)
+            valid = not (s.support_rule and len(light))
+            if len(light):
+                notes.append(f"K={k}: {'invalid, ' if not valid else ''}" + "; ".join(light["reason"]))
+            score = information_criterion(res.log_likelihood * s.n_effective / n, k, d, s.n_effective, s.criterion)
+            fits[k] = {"model": model, "log_likelihood": res.log_likelihood, "score": score, "light": light,
+                       "valid": valid}
+            if valid:
+                since_best = 0 if score < best else since_best + 1
+                best = min(best, score)
+        # only valid fits count towards the early stop: a run of invalid fits never ends the sweep
+        if s.patience is not None and since_best >= s.patience and k != s.ks[-1]:
+            notes.append(f"sweep stopped early after K={k}: {s.criterion} of the valid fits did not improve "
+                         f"for {s.patience} consecutive K")
             break
-
-    if not scores:
+    if not fits:
         raise ValueError("EM failed for every K: " + "; ".join(notes))
-    score_s = pd.Series(scores, name=criterion, dtype=float)
-    score_s.index.name = "k"
-    ll_s = pd.Series(lls, name="log_likelihood", dtype=float)
-    ll_s.index.name = "k"
-    deg = (
-        pd.concat(degenerate, ignore_index=True)[["k", "component", "weight", "min_eigenvalue", "reason"]]
-        if degenerate
-        else pd.DataFrame(columns=["k", "component", "weight", "min_eigenvalue", "reason"])
-    )
-    clean = [k for k in scores if k not in set(deg["k"])]
-    if clean:
-        k_best = min(clean, key=scores.__getitem__)
+    return fits
+
+
+def _select(fits: dict[int, dict], s: _SweepSettings, notes: list[str]) -> tuple[int, int, str, str, str]:
+    """Selected K, lowest-criterion K, how and why it was selected, and the edge of the range it lies on."""
+    k_lowest = min(fits, key=lambda k: fits[k]["score"])
+    valid = [k for k in fits if fits[k]["valid"]]
+    if valid:
+        k_best = min(valid, key=lambda k: fits[k]["score"])
+        how = "criterion" if k_best == k_lowest else "validity"
     else:
-        k_best = min(scores, key=scores.__getitem__)
-        msg = "every evaluated K has degenerate components; the lowest-criterion fit is returned anyway"
+        k_best, how = k_lowest, "fallback"
+    reason = ""
+    if how == "validity":
+        reason = (f"K={k_lowest} has the lowest {s.criterion} but is invalid "
+                  f"({'; '.join(fits[k_lowest]['light']['reason'])}); K={k_best} is the best valid fit")
+    elif how == "fallback":
+        reason = "every evaluated K is invalid; the lowest-criterion fit is returned anyway"
+        warnings.warn(reason, RuntimeWarning, stacklevel=3)
+    if reason:
+        notes.append(reason)
+    edge = "upper" if k_best == s.ks[-1] else "lower" if k_best == s.ks[0] else ""
+    if edge == "upper" and len(s.ks) > 1:
+        end = (f"the upper end of k_range ({s.k_range[0]}..{s.k_range[1]})" if k_best == s.k_range[1]
+               else "the largest K the data support")
+        msg = (f"{s.criterion} selects K={k_best}, {end}: the criterion may fall further at larger K; "
+               "widen k_range, or check the sample size of the criterion (autocorrelated samples, n_effective)")
         notes.append(msg)
-        warnings.warn(msg, RuntimeWarning, stacklevel=2)
+        warnings.warn(msg, RuntimeWarning, stacklevel=3)
+    return k_best, k_lowest, how, reason, edge
+
+
+def _package(fits: dict[int, dict], s: _SweepSettings, selection: tuple, notes: list[str]) -> GMMFitResult:
+    """Collect the fit records of the sweep into a :class:`GMMFitResult`."""
+    k_best, k_lowest, how, reason, edge = selection
+    ks = list(fits)
+    index = pd.Index(ks, name="k")
+    deg = [fits[k]["light"].assign(k=k) for k in ks if len(fits[k]["light"])]
+    columns = ["k", "component", "weight", "min_eigenvalue", "reason"]
     return GMMFitResult(
-        gmm=models[k_best],
+        gmm=fits[k_best]["model"],
         k=int(k_best),
-        scores=score_s,
-        criterion=criterion,
-        log_likelihood=ll_s,
-        models=models,
-        degenerate=deg,
+        scores=pd.Series([fits[k]["score"] for k in ks], index=index, name=s.criterion, dtype=float),
+        criterion=s.criterion,
+        log_likelihood=pd.Series([fits[k]["log_likelihood"] for k in ks], index=index, name="log_likelihood", dtype=float),
+        models={k: fits[k]["model"] for k in ks},
+        degenerate=pd.concat(deg, ignore_index=True)[columns] if deg else pd.DataFrame(columns=columns),
         warnings=notes,
+        k_lowest=int(k_lowest),
+        selected_by=how,
+        selection_reason=reason,
+        at_edge=edge,
+        valid=pd.Series([fits[k]["valid"] for k in ks], index=index, name="valid", dtype=bool),
+        floor=_readonly(np.zeros(0) if s.floor is None else s.floor),
+        n_effective=s.n_effective,
     )
+
+
+def fit_gmm(
+    X: Any,
+    k_range: Iterable[int] = range(2, 31),
+    criterion: str = "bic",
+    random_state: int | None = 0,
+    *,
+    n_init: int = 3,
+    tol: float = 1e-3,
+    max_iter: int = 100,
+    reg_covar: float = 1e-6,
+    patience: int | None = 6,
+    min_weight: float | None = None,
+    collapse_tol: float = 1e-4,
+    resolution: float | Sequence[float] | None = None,
+    n_effective: float | None = None,
+) -> GMMFitResult:
+    """Fit full-covariance GMMs by EM for each K and select K by BIC (thesis 2.2.2, 3.5).
+
+    For every K (in increasing order) the data are clustered with K-means
+    (k-means++ seeding), the clusters give the initial weights, means and
+    covariances, and :func:`em_full` runs EM to convergence with every
+    covariance floored (:func:`covariance_floor`).  The model with the lowest
+    criterion (eq. 2.4: ``BIC = -2 L + T ln N`` with
+    ``T = K - 1 + K D + K D (D + 1) / 2``) among the valid fits is selected.
+
+    What makes a fit valid.  The floor bounds every component's density, so no
+    fit can collapse onto a point mass, a line or a single time stamp (see
+    :func:`covariance_floor` for the argument): every fit is a maximum of a
+    bounded likelihood, and BIC, which charges every component its
+    parameters, compares them as they are.  One rule remains, *capacity*:
+    K components need ``K (D + 1)`` distinct samples (D + 1 per full
+    covariance); larger K are not fitted, since a K that fails this fails it
+    for every larger K.  Light components (fewer than D + 1 effective points,
+    usually a component EM emptied) are reported; with ``min_weight`` given
+    they also make the fit invalid (an opt-in *support* rule), and invalid
+    fits are not selected.
+
+    The result records the K with the lowest criterion, the K selected, why
+    they differ, and whether the selected K is at an edge of ``k_range``; a
+    selection at the upper end warns (the criterion may fall further).
+
+    How the sweep is made fast (see ``benchmarks/bench_core.py``):
+
+    * **vectorised EM** -- all components are updated at once with batched
+      matrix products instead of a Python loop over components, and the
+      K-means initialisation is a numpy Lloyd loop after
+      ``sklearn.cluster.kmeans_plusplus`` seeding;
+    * **early stop of the sweep** -- once the criterion of the valid fits has
+      not improved on its best value for ``patience`` consecutive K, larger K
+      are not fitted (BIC grows roughly linearly in K past the optimum).
+      Invalid fits do not count, so they never end the sweep.
+      ``patience=None`` evaluates every K.
+
+    The same convergence rule as scikit-learn is used (``tol`` on the mean
+    log-likelihood per sample, ``max_iter``).  Each K gets its own random stream
+    derived from ``(random_state, K)``, so the fit for a K does not depend on
+    which other K were evaluated: results are deterministic.
+
+    Parameters
+    ----------
+    X : array_like, shape (N, D)
+        Data, e.g. columns (normalised time, scaled angle).
+    k_range : iterable of int, default range(2, 31)
+        Candidate numbers of components (thesis: 2 to 30).
+    criterion : {"bic", "aic"}, default "bic"
+    random_state : int or None, default 0
+        Seed of the K-means seeding (None is treated as 0: the sweep is always deterministic).
+    n_init : int, default 3
+        K-means/EM restarts per K; the best log-likelihood is kept (three
+        restarts keep the sweep's BIC at or below a plain loop of single
+        scikit-learn fits, see ``benchmarks/bench_core.py``).
+    tol, max_iter
+        EM settings as in scikit-learn (defaults identical).
+    reg_covar : float, default 1e-6
+        Added to the covariance diagonals, as scikit-learn's (data units squared).
+    collapse_tol, resolution
+        The covariance floor (:func:`covariance_floor`): relative to the data's
+        variance per dimension, and the data's resolution per dimension (data
+        units).  ``collapse_tol=0`` and no resolution leave only ``reg_covar``.
+    patience : int or None, default 6
+        Early-stop patience of the sweep (consecutive valid K without
+        improvement of the criterion).
+    min_weight : float, optional
+        Support rule: fits with a component lighter than this are invalid.
+        Off by default; light components are reported below ``(D + 1) / N``.
+    n_effective : float, optional
+        Number of effectively independent samples behind the criterion, for
+        autocorrelated data (e.g. densely sampled smooth trajectories): the
+        criterion uses ``L * n_effective / N`` and ``ln n_effective``
+        (default N, thesis eq. 2.4).
+
+    Returns
+    -------
+    GMMFitResult
+
+    Raises
+    ------
+    ValueError
+        If X is not a finite 2-D array, ``k_range`` is empty or contains K < 1,
+        there are fewer samples than the smallest K, an option is invalid, or EM
+        fails for every K.  A K whose EM fails is skipped and reported in ``warnings``.
+    """
+    X, settings, notes = _check_sweep_arguments(
+        X, k_range, criterion, random_state, n_init=n_init, tol=tol, max_iter=max_iter, reg_covar=reg_covar,
+        patience=patience, min_weight=min_weight, collapse_tol=collapse_tol, resolution=resolution,
+        n_effective=n_effective)
+    fits = _sweep(X, settings, notes)
+    return _package(fits, settings, _select(fits, settings, notes), notes)
