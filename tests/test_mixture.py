@@ -149,7 +149,8 @@ def test_own_em_agrees_with_sklearn_from_the_same_start():
 def test_sweep_bic_comparable_to_sklearn_loop():
     X = reach_like_trials(n_trials=10, n_samples=100, random_state=3)
     ks = range(2, 13)
-    ours = fit_gmm(X, k_range=ks, random_state=0, patience=None)
+    with pytest.warns(RuntimeWarning, match="upper end"):  # BIC still falls at K = 12
+        ours = fit_gmm(X, k_range=ks, random_state=0, patience=None)
     plain = {k: GaussianMixture(k, random_state=0).fit(X).bic(X) for k in ks}
     # same model class and criterion; EM local optima differ between the two
     # initialisations, so the best BICs agree to within 1 % rather than exactly
@@ -160,18 +161,27 @@ def test_sweep_bic_comparable_to_sklearn_loop():
     assert ours.scores[ours.k] == pytest.approx(ours.gmm.bic(X), rel=1e-10)
 
 
-def test_degenerate_components_are_reported_and_not_selected():
+def test_find_degenerate_flags_collapsed_and_light_components():
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(300, 2))
+    g = GMM([0.995, 0.005], [[0.0, 0.0], [6.0, 0.0]], [np.eye(2), [[1e-9, 0.0], [0.0, 1.0]]])
+    deg = find_degenerate(g, X)
+    assert list(deg["component"]) == [1]
+    assert "collapsed" in deg["reason"].iloc[0] and "weight" in deg["reason"].iloc[0]
+    assert len(find_degenerate(GMM([0.5, 0.5], [[0.0, 0.0], [1.0, 1.0]], [np.eye(2)] * 2), X)) == 0
+
+
+def test_line_of_samples_is_fitted_at_the_floor_not_rejected():
     rng = np.random.default_rng(0)
     blob = rng.normal(size=(300, 2))
     line = np.column_stack([np.full(30, 6.0), np.linspace(-1, 1, 30)])  # zero variance in x
     X = np.vstack([blob, line])
     res = fit_gmm(X, k_range=range(1, 5), patience=None)
-    deg = res.degenerate
-    assert len(deg) > 0 and deg["reason"].str.contains("collapsed").any()
-    assert res.k not in set(deg["k"])
-    assert any("degenerate" in w for w in res.warnings)
-    g = res.models[int(deg["k"].iloc[0])]
-    assert len(find_degenerate(g, X)) > 0
+    assert res.valid.all() and res.selected_by == "criterion" and res.k == res.k_lowest == 2
+    line_component = int(np.argmin(np.abs(res.gmm.means[:, 0] - 6.0)))
+    # the line's component is as thin as the floor allows in x, and no thinner
+    assert res.gmm.covariances[line_component, 0, 0] == pytest.approx(res.floor[0], rel=1e-6)
+    assert len(find_degenerate(res.gmm, X)) == 0
 
 
 def test_fit_gmm_bad_input():
@@ -199,12 +209,18 @@ def test_reach_like_trials_shape_and_range():
     assert np.corrcoef(X[:, 0], X[:, 1])[0, 1] > 0.8
 
 
-def test_failed_em_is_reported_and_skipped():
+def test_capacity_rule_and_failed_em_are_reported_and_skipped():
     rng = np.random.default_rng(0)
     points = rng.normal(size=(20, 2))
-    X = np.repeat(points, 30, axis=0)  # 20 distinct points: K = 25 collapses without regularisation
-    res = fit_gmm(X, k_range=[2, 25], reg_covar=0.0, patience=None)
-    assert list(res.scores.index) == [2]
-    assert any(w.startswith("K=25") and "singular" in w for w in res.warnings)
+    X = np.repeat(points, 30, axis=0)  # 20 distinct points support at most 20 // 3 = 6 full-covariance components
+    with pytest.warns(RuntimeWarning, match="largest K the data support"):
+        res = fit_gmm(X, k_range=[2, 6, 25], patience=None)
+    assert list(res.scores.index) == [2, 6]
+    assert any("K = [25]" in w and "20 distinct samples" in w for w in res.warnings)
+    with pytest.raises(ValueError, match="too few points"):
+        fit_gmm(X, k_range=[25])
+    # without any floor a component on one repeated point is singular: that K is skipped with the reason
+    res = fit_gmm(X, k_range=[2, 6], reg_covar=0.0, collapse_tol=0.0, patience=None)
+    assert list(res.scores.index) == [2] and any(w.startswith("K=6") and "singular" in w for w in res.warnings)
     with pytest.raises(ValueError, match="every K"):
-        fit_gmm(X, k_range=[25], reg_covar=0.0)
+        fit_gmm(X, k_range=[6], reg_covar=0.0, collapse_tol=0.0)
