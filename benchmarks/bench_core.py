@@ -1,18 +1,26 @@
 #!/usr/bin/env python3
-"""Speed of the ST-GMM core against the plain approach (run by hand, not a test).
+"""Speed and quality of the ST-GMM core against the plain approach (run by hand, not a test).
 
-    .venv/bin/python benchmarks/bench_core.py [--datasets 8] [--repeats 3] [--threads 1]
+    .venv/bin/python benchmarks/bench_core.py [--datasets 20] [--repeats 1] [--threads 1]
+                                              [--ch3 results/data/ch3_trajectories.csv.gz --ch3-models 20]
 
 All timings run with BLAS/OpenMP limited to ``--threads`` threads (default 1, via
-threadpoolctl) so that the plain and the kit code get the same resources on a shared machine.
+threadpoolctl) so that the plain and the kit code get the same resources on a shared machine;
+both run side by side in the same process, one data set after the other.
 
-(a) BIC sweep K = 2..30 on thesis-sized (t, angle) data (20 trials x 100 samples):
-    ``stgmm_lib.mixture.fit_gmm`` against a loop of ``GaussianMixture(k).fit`` with
-    default settings; the time ratio and the best BIC of both.
-(b) GMR mean + covariance of a K = 10 model at 1000 queries: ``stgmm_lib.gmr.regress``
+(a) BIC sweep K = 2..30 on thesis-like (t, angle) data (``data_synth.toy_trials.reach_like_trials``,
+    20 trials x 100 samples): ``stgmm_lib.fit_gmm(X)`` against a plain loop of
+    ``GaussianMixture(k, random_state=0).fit`` over every K; both BICs (the plain loop's best and the
+    selected model's), both times, and the selected BIC of a single K-means start per K
+    (``n_init=1``, the sweep before the restarts) for comparison.
+(b) GMR mean + covariance of a K = 10 model at 1000 queries: ``stgmm_lib.regress``
     against the ``gmr`` package's ``GMM.predict`` (means only); ratio and the largest
     difference of the means.
 (c) Variational KL between two K = 30 mixtures: median time of many repeats.
+(d) with ``--ch3``: the same comparison as (a) on the chapter-3 models of a trajectories table (EE, first
+    ``--ch3-models`` subject x target cells); the kit without its covariance floor (``collapse_tol=0``: the
+    model class of the plain loop, ``reg_covar`` only) and with it (the kit's fits: BIC higher by design where
+    the floor binds, since scikit-learn's fits may resolve eq. 3.3's point masses).
 """
 
 from __future__ import annotations
@@ -20,12 +28,17 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+import warnings
 
 import numpy as np
+import pandas as pd
 from sklearn.mixture import GaussianMixture
 
 from data_synth.toy_trials import reach_like_trials
 from stgmm_lib import fit_gmm, kl, regress
+
+TOL = 1e-3
+"""EM tolerance of both sides (mean log-likelihood per sample)."""
 
 
 def timed(fn, repeats: int) -> tuple[float, object]:
@@ -38,20 +51,74 @@ def timed(fn, repeats: int) -> tuple[float, object]:
     return statistics.median(times), out
 
 
-def plain_sweep(X: np.ndarray) -> float:
-    """Best BIC of a plain loop of scikit-learn fits over K = 2..30 (default settings, fixed seed)."""
-    return min(GaussianMixture(k, random_state=0).fit(X).bic(X) for k in range(2, 31))
+def plain_sweep(X: np.ndarray) -> tuple[float, int]:
+    """Best BIC of a plain loop of scikit-learn fits over K = 2..30 (default settings, fixed seed) and its K."""
+    bics = [GaussianMixture(k, random_state=0, tol=TOL).fit(X).bic(X) for k in range(2, 31)]
+    return float(min(bics)), int(np.argmin(bics)) + 2
 
 
-def bench_sweep(n_datasets: int, repeats: int) -> list[tuple]:
-    rows = []
+def kit_sweep(X: np.ndarray, **options) -> tuple[float, int, int]:
+    """BIC and K of the model ``fit_gmm`` selects over K = 2..30, and the number of K it fitted."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        res = fit_gmm(X, range(2, 31), tol=TOL, **options)
+    return float(res.scores[res.k]), res.k, len(res.scores)
+
+
+def compare(X: np.ndarray, repeats: int, **options) -> dict:
+    """One data set: the plain loop and the kit side by side (times in s, BICs)."""
+    t_plain, (bic_plain, k_plain) = timed(lambda: plain_sweep(X), repeats)
+    t_kit, (bic_kit, k_kit, n_fitted) = timed(lambda: kit_sweep(X, **options), max(repeats, 3))
+    bic_single = kit_sweep(X, n_init=1, **options)[0]
+    return {"t_plain": t_plain, "t_kit": t_kit, "bic_plain": bic_plain, "bic_kit": bic_kit, "k_plain": k_plain,
+            "k_kit": k_kit, "n_fitted": n_fitted, "bic_single": bic_single, "slack": 2 * len(X) * TOL}
+
+
+def print_comparison(rows: pd.DataFrame, label: str) -> str:
+    """Print the side-by-side table and its summary; returns the summary line."""
+    rows = rows.assign(ratio=rows["t_plain"] / rows["t_kit"], diff=rows["bic_kit"] - rows["bic_plain"],
+                       diff_single=rows["bic_single"] - rows["bic_plain"])
+    print(f"{label:>8} {'BIC plain':>10} {'BIC kit':>10} {'kit-plain':>9} {'1 start':>8} {'K plain':>7} {'K kit':>6}"
+          f" {'K fitted':>8} {'plain [s]':>9} {'kit [s]':>8} {'ratio':>6}")
+    for name, r in rows.iterrows():
+        print(f"{name!s:>8} {r.bic_plain:>10.1f} {r.bic_kit:>10.1f} {r['diff']:>9.1f} {r.diff_single:>8.1f}"
+              f" {r.k_plain:>7.0f} {r.k_kit:>6.0f} {r.n_fitted:>8.0f} {r.t_plain:>9.2f} {r.t_kit:>8.3f} {r.ratio:>6.1f}")
+    # two EM runs that reach the same optimum stop within tol nats per sample of it: their BICs agree to 2 N tol
+    no_worse = int((rows["diff"] <= rows["slack"]).sum())
+    single = int((rows["diff_single"] <= rows["slack"]).sum())
+    total = rows["t_plain"].sum() / rows["t_kit"].sum()
+    line = (f"kit BIC no worse than the plain loop's best on {no_worse}/{len(rows)} data sets within the EM tolerance "
+            f"(2 N tol = {rows['slack'].iloc[0]:.0f} BIC units; one start per K: {single}/{len(rows)}), "
+            f"mean kit - plain {rows['diff'].mean():+.1f} BIC units (one start: {rows['diff_single'].mean():+.1f}), "
+            f"worst {rows['diff'].max():+.1f}; speed-up {total:.1f}x in total time, "
+            f"median {rows['ratio'].median():.1f}x per data set")
+    print(line)
+    return line
+
+
+def bench_sweep(n_datasets: int, repeats: int) -> pd.DataFrame:
+    rows = {}
     for seed in range(n_datasets):
-        X = reach_like_trials(n_trials=20, n_samples=100, random_state=seed)
-        t_plain, best_plain = timed(lambda X=X: plain_sweep(X), repeats)
-        t_kit, res = timed(lambda X=X: fit_gmm(X), max(repeats, 5))
-        t_full, _ = timed(lambda X=X: fit_gmm(X, patience=None), repeats)
-        rows.append((seed, t_plain, t_kit, best_plain, res.scores[res.k], res.k, len(res.scores), t_full))
-    return rows
+        rows[seed] = compare(reach_like_trials(n_trials=20, n_samples=100, random_state=seed), repeats)
+        print(f"  data set {seed} done", flush=True)
+    return pd.DataFrame.from_dict(rows, orient="index")
+
+
+def bench_ch3(path: str, n_models: int, repeats: int) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The comparison of (a) on EE models of a trajectories table, without and with the kit's floor."""
+    from stgmm_lib.stroke import model_points
+
+    table = pd.read_csv(path)
+    table = table[table["joint"] == "EE"]
+    cells = list(table.groupby(["subject", "target"], sort=True))[:n_models]
+    bare, floored = {}, {}
+    for (subject, target), cell in cells:
+        X, _ = model_points(cell)
+        bare[f"{subject}/{target}"] = compare(X, repeats, collapse_tol=0.0)
+        floored[f"{subject}/{target}"] = {**bare[f"{subject}/{target}"], **dict(zip(
+            ("bic_kit", "k_kit", "n_fitted"), kit_sweep(X)))}
+        print(f"  {subject}/{target} done", flush=True)
+    return pd.DataFrame.from_dict(bare, orient="index"), pd.DataFrame.from_dict(floored, orient="index")
 
 
 def bench_gmr(repeats: int) -> tuple[float, float, float]:
@@ -77,9 +144,12 @@ def bench_kl(repeats: int) -> tuple[float, float]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--datasets", type=int, default=8, help="synthetic subjects for the BIC sweep (default 8)")
-    ap.add_argument("--repeats", type=int, default=3, help="repeats of the plain sweep per subject (default 3)")
+    ap.add_argument("--datasets", type=int, default=20, help="synthetic data sets for the BIC sweep (default 20)")
+    ap.add_argument("--repeats", type=int, default=1, help="timed repeats of the plain loop per data set (default 1; "
+                                                           "the kit's sweep is timed max(repeats, 3) times)")
     ap.add_argument("--threads", type=int, default=1, help="BLAS/OpenMP threads for every timing (default 1)")
+    ap.add_argument("--ch3", default=None, help="trajectories table (ch3_trajectories.csv.gz) for the check (d)")
+    ap.add_argument("--ch3-models", type=int, default=20, help="EE models of the check (d) (default 20)")
     args = ap.parse_args()
     from threadpoolctl import threadpool_limits
 
@@ -91,32 +161,10 @@ def run(args: argparse.Namespace) -> None:
     print(f"threads: {args.threads}")
 
     print("(a) BIC sweep K=2..30, 20 trials x 100 samples of (t, angle)")
-    print("    plain: GaussianMixture(k, random_state=0).fit for every K (default settings)")
-    print("    kit:   fit_gmm(X) (vectorised EM + K-means init, early stop of the sweep after 6 K without improvement)")
-    rows = bench_sweep(args.datasets, args.repeats)
-    print("    kit, all K: fit_gmm(X, patience=None) (vectorisation alone, every K fitted)")
-    print(
-        f"{'data':>5} {'plain [s]':>10} {'kit [s]':>8} {'ratio':>6} {'all K [s]':>10} {'ratio':>6}"
-        f" {'BIC plain':>11} {'BIC kit':>11} {'kit-plain':>10} {'K kit':>6} {'K fitted':>8}"
-    )
-    for seed, tp, tk, bp, bk, k, nk, tf in rows:
-        print(
-            f"{seed:>5} {tp:>10.3f} {tk:>8.3f} {tp / tk:>6.1f} {tf:>10.3f} {tp / tf:>6.1f}"
-            f" {bp:>11.1f} {bk:>11.1f} {bk - bp:>10.1f} {k:>6} {nk:>8}"
-        )
-    tp_all = sum(r[1] for r in rows)
-    tk_all = sum(r[2] for r in rows)
-    tf_all = sum(r[7] for r in rows)
-    # two EM runs that reach the same optimum stop within tol = 1e-3 nats per sample of it:
-    # their BICs agree only to about 2 N tol
-    slack = 2 * 20 * 100 * 1e-3
-    no_worse = sum(r[4] <= r[3] + slack for r in rows)
-    strictly = sum(r[4] <= r[3] for r in rows)
-    print(
-        f"{'all':>5} {tp_all:>10.3f} {tk_all:>8.3f} {tp_all / tk_all:>6.1f} {tf_all:>10.3f} {tp_all / tf_all:>6.1f}"
-        f"   kit BIC no worse than plain on {no_worse}/{len(rows)} data sets within the EM tolerance"
-        f" (2 N tol = {slack:.0f} BIC units), strictly lower or equal on {strictly}/{len(rows)}"
-    )
+    print("    plain: GaussianMixture(k, random_state=0).fit for every K, best BIC (default settings)")
+    print("    kit:   fit_gmm(X): vectorised EM, 3 K-means starts per K, covariance floor, early stop after 6 K")
+    print("           without improvement; '1 start': the same with n_init=1 (kit - plain)")
+    summary_a = print_comparison(bench_sweep(args.datasets, args.repeats), "data")
 
     print("\n(b) GMR K=10, 1000 queries")
     t_gmr, t_kit, diff = bench_gmr(repeats=50)
@@ -128,13 +176,21 @@ def run(args: argparse.Namespace) -> None:
     print(f"{'time [ms]':>10} {'target [ms]':>12} {'KL [nats]':>10}")
     print(f"{t_kl * 1e3:>10.3f} {5.0:>12.1f} {value:>10.4f}")
 
+    summary_d = None
+    if args.ch3:
+        print(f"\n(d) chapter-3 EE models of {args.ch3}")
+        bare, floored = bench_ch3(args.ch3, args.ch3_models, args.repeats)
+        print("    kit without the floor (collapse_tol=0: reg_covar only, the plain loop's model class)")
+        summary_d = print_comparison(bare, "model")
+        print("    kit as used (with the floor; BIC higher where the floor binds, by design)")
+        print_comparison(floored, "model")
+
     print("\nsummary")
-    print(
-        f"  (a) sweep speed-up {tp_all / tk_all:.1f}x (target >= 5x; {tp_all / tf_all:.1f}x without early stop),"
-        f" BIC no worse on {no_worse}/{len(rows)} data sets (strictly on {strictly})"
-    )
+    print(f"  (a) {summary_a} (targets: >= 19/20, mean <= 0, >= 5x)")
     print(f"  (b) GMR speed-up {t_gmr / t_kit:.1f}x (target >= 2x), means differ by at most {diff:.1e} (target <= 1e-10)")
     print(f"  (c) variational KL {t_kl * 1e3:.2f} ms (target < 5 ms)")
+    if summary_d:
+        print(f"  (d) chapter 3, without the floor: {summary_d}")
 
 
 if __name__ == "__main__":

@@ -103,9 +103,16 @@ def test_gmm_example_figure_draws_one_ellipse_per_component():
     points, trials = reach_like_trials(4, 30, random_state=0, return_trials=True)
     tidy = pd.DataFrame({"subject": "S01", "group": "stroke", "joint": "EE", "target": "NC", "trial": trials,
                          "t_s": points[:, 0], "value": points[:, 1]})
-    fit = fit_gmm(points, k_range=range(2, 4), random_state=0)
-    model = SubjectModel("S01", "stroke", "EE", "NC", fit.gmm, fit.k, pd.Series(dtype=float), 4, len(points))
+    fit = fit_gmm(points, k_range=range(2, 9), random_state=0)
+    assert fit.at_edge == ""
+    model = SubjectModel("S01", "stroke", "EE", "NC", fit.gmm, fit.k, fit.scores, 4, len(points), fit.k_lowest,
+                         fit.selected_by, fit.at_edge)
     fig = plot_gmm_example(model, tidy)
+    assert f"K = {fit.k} (lowest BIC)" in fig.axes[0].get_title()
+    filtered = SubjectModel("S01", "stroke", "EE", "NC", fit.gmm, fit.k, fit.scores, 4, len(points), fit.k + 1,
+                            "validity", "upper")
+    title = plot_gmm_example(filtered, tidy).axes[0].get_title()
+    assert f"K = {fit.k + 1} lower but invalid" in title and "upper end of the K range" in title
     ellipses = [p for p in fig.axes[0].patches if isinstance(p, Ellipse)]
     assert len(ellipses) == fit.gmm.n_components
     widths = sorted(e.get_linewidth() for e in ellipses)

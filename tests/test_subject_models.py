@@ -35,7 +35,19 @@ def test_one_model_per_cell_selected_by_bic():
     assert m.k == int(m.bic.idxmin()) and 2 <= m.k <= 6
     assert m.gmm.dim == 2
     summary = res.summary()
-    assert set(summary.columns) >= {"subject", "joint", "target", "k", "bic"}
+    assert set(summary.columns) >= {"subject", "joint", "target", "k", "bic", "k_lowest", "selected_by", "at_edge"}
+    assert (summary["k"] == summary["k_lowest"]).all() and (summary["selected_by"] == "criterion").all()
+    table = res.selection_summary()
+    assert list(table.index) == ["control", "stroke"] and table.loc["control", "models"] == 8
+    assert table["by_criterion"].eq(1.0).all() and table["mean_k_invalid"].eq(0.0).all()
+    np.testing.assert_allclose(table.loc["stroke", "mean_k"], summary[summary["group"] == "stroke"]["k"].mean())
+    np.testing.assert_allclose(table.loc["stroke", "at_cap"], (summary[summary["group"] == "stroke"]["k"] == 6).mean())
+
+
+def test_time_resolution_is_the_grid_step():
+    t = np.tile(np.linspace(0.0, 0.99, 100), 3)
+    assert sm.time_resolution(t) == pytest.approx(0.01 / np.sqrt(12))
+    assert sm.time_resolution(np.zeros(5)) == 0.0
 
 
 def test_cache_hit_refits_nothing(tmp_path, monkeypatch):

@@ -53,6 +53,7 @@ from .figures import (
     plot_measures,
     plot_sensor_frames,
     plot_trajectories,
+    selection_label,
 )
 from .joint_centers import (
     CALIBRATION_FOR_JOINT,
@@ -122,6 +123,7 @@ from .subject_models import (
     SubjectModelSet,
     fit_subject_models,
     model_points,
+    time_resolution,
 )
 from .validation import name_repair_check, read_name_truth, segmentation_accuracy, segmentation_errors
 from .verdicts import FINDINGS, Finding, Verdict, evaluate_findings, findings
@@ -190,6 +192,7 @@ __all__ = [
     "SubjectModelSet",
     "model_points",
     "fit_subject_models",
+    "time_resolution",
     "kl_matrix",
     "nearest_neighbour_scores",
     "kld_scores",
@@ -239,6 +242,7 @@ __all__ = [
     "plot_sensor_frames",
     "plot_kld_by_target",
     "plot_trajectories",
+    "selection_label",
     "plot_gmm_example",
     "plot_mas_fma",
     "plot_measures",

@@ -16,7 +16,8 @@ from stgmm_lib.stroke.kinematics import rotation_zyx
 from stgmm_lib.stroke.subject_models import SubjectModel, SubjectModelSet, model_points
 
 __all__ = ["SENSOR_LABELS", "plot_sensor_frames", "plot_kld_by_target", "plot_trajectories", "plot_gmm_example",
-           "plot_mas_fma", "plot_measures", "figure_10_caption", "plot_bic_curves", "plot_kl_matrix", "plot_approximation"]
+           "plot_mas_fma", "plot_measures", "figure_10_caption", "plot_bic_curves", "selection_label", "plot_kl_matrix",
+           "plot_approximation"]
 
 GROUP_COLOURS = {"control": "tab:blue", "stroke": "tab:red"}
 JOINT_NAMES = {"EE": "elbow extension", "SA": "shoulder abduction", "SE": "shoulder extension"}
@@ -157,7 +158,7 @@ def plot_gmm_example(model: SubjectModel, trajectories: pd.DataFrame, *, time_co
     ax.set_xlabel("time, adapted duration (s)" if time_column == "t_s" else "normalised time")
     ax.set_ylabel(f"{model.joint} angle, scaled to [-1, 1]")
     ax.set_title(f"{model.group} subject {model.subject}, {model.joint}, target {model.target}: "
-                 f"K = {model.k} (BIC), {model.n_trials} trials")
+                 f"{selection_label(model)}, {model.n_trials} trials", fontsize=10)
     ax.legend(loc="lower right", fontsize=8)
     fig.tight_layout()
     return fig
@@ -236,27 +237,52 @@ def figure_10_caption(models: Ch3Models) -> str:
     return f"Mean estimates (95 % CI) for the final angle and time per target for each group; intervals from {source}"
 
 
+def selection_label(model: SubjectModel) -> str:
+    """How a model's K was chosen, for figure titles: e.g. ``"K = 12 (lowest BIC)"``."""
+    if model.selected_by == "validity":
+        label = f"K = {model.k} (lowest BIC of the valid fits; K = {model.k_lowest} lower but invalid)"
+    elif model.selected_by == "fallback":
+        label = f"K = {model.k} (lowest BIC; no fit valid)"
+    else:
+        label = f"K = {model.k} (lowest BIC)"
+    if model.at_edge == "upper":
+        label += ", at the upper end of the K range"
+    return label
+
+
 def plot_bic_curves(models: SubjectModelSet, *, joint: str = "EE") -> plt.Figure:
-    """BIC (relative to each model's minimum) against K for every subject and target of one joint."""
-    curves = models.bic_curves()
-    curves = curves[curves["joint"] == joint]
+    """BIC relative to the selected model's against K for every subject and target of one joint, and the selected K.
+
+    Each curve is ``BIC(K) - BIC(selected K)``: zero at the selected K (marked), negative only where a fit with a
+    lower BIC was not selected (invalid). The right panel histograms the selected K of all models per group, with
+    the group means.
+    """
     fig, (ax, ax_k) = plt.subplots(1, 2, figsize=(12, 4))
-    for (_, group, _), c in curves.groupby(["subject", "group", "target"]):
-        ax.plot(c["k"], c["bic"] - c["bic"].min(), color=GROUP_COLOURS.get(group, "k"), lw=0.7, alpha=0.5)
+    for m in models.models.values():
+        if m.joint != joint:
+            continue
+        colour = GROUP_COLOURS.get(m.group, "k")
+        rel = m.bic - m.bic.loc[m.k]
+        ax.plot(rel.index, rel.to_numpy(), color=colour, lw=0.7, alpha=0.5)
+        ax.plot([m.k], [0.0], "o", ms=3, color=colour, alpha=0.7)
     for group, colour in GROUP_COLOURS.items():
-        ax.plot([], [], color=colour, label=group)
+        ax.plot([], [], color=colour, marker="o", ms=3, label=f"{group} (dot: selected K)")
     ax.set_yscale("symlog", linthresh=10)
     ax.set_xlabel("number of components K")
-    ax.set_ylabel("BIC - min BIC")
+    ax.set_ylabel("BIC - BIC of the selected K")
     ax.set_title(f"{joint}: BIC sweep per subject and target")
-    ax.legend()
+    ax.legend(fontsize=8)
     summary = models.summary()
     bins = np.arange(summary["k"].min() - 0.5, summary["k"].max() + 1.5)
     for group, colour in GROUP_COLOURS.items():
-        ax_k.hist(summary[summary["group"] == group]["k"], bins=bins, alpha=0.6, color=colour, label=group)
+        ks = summary[summary["group"] == group]["k"]
+        if len(ks):
+            ax_k.hist(ks, bins=bins, alpha=0.6, color=colour, label=f"{group} (mean {ks.mean():.1f})")
+            ax_k.axvline(ks.mean(), color=colour, ls="--", lw=1.2)
     ax_k.set_xlabel("selected K (all joints and targets)")
     ax_k.set_ylabel("number of models")
-    ax_k.legend()
+    ax_k.set_title("selected K per group (dashed: mean)")
+    ax_k.legend(fontsize=8)
     fig.tight_layout()
     return fig
 

@@ -3,6 +3,18 @@
 Each model is fitted to all of the subject's valid trials for that joint and target with
 :func:`stgmm_lib.mixture.fit_gmm` (EM initialised by K-means, K = 2..30 selected by minimum BIC).
 
+Covariance floor
+----------------
+Eq. 3.3 scales every trial to its own range, so every trial's extreme samples are exactly -1 and +1, and the
+GRNN resampling puts every trial on the same time stamps: the trials of a cell coincide at their pinned ends to
+about 1e-3 of the range, and without a floor EM spends components on these point masses (the likelihood of a
+mixture is unbounded) and rejected fits decide K. Every fit is therefore floored (:func:`stgmm_lib.mixture.covariance_floor`):
+in time at the sampling interval of the cell's time grid (a time stamp stands for an interval ``dt`` wide, a
+standard deviation of ``dt / sqrt(12)``), and in both dimensions at 1 % of the cell's standard deviation (the
+default of ``fit_gmm``; for the scaled angle about 0.006, i.e. 0.2 deg of a 60 deg reach, below the G4's 0.5 deg
+static accuracy, so the floor removes no structure the tracker can measure). Every fit is then valid, and K is the
+lowest BIC; :meth:`SubjectModelSet.selection_summary` reports how each K was chosen.
+
 Parallelism and caching
 -----------------------
 Fits run in parallel with :mod:`joblib` (``n_jobs=-1``: all cores) behind a progress bar. Every fitted
@@ -25,6 +37,7 @@ Because joblib is the parallel layer, the same code runs on a Dask cluster::
 from __future__ import annotations
 
 import os
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable
@@ -37,7 +50,8 @@ from tqdm.auto import tqdm
 from stgmm_lib.cache import content_key, read_entry, write_entry
 from stgmm_lib.mixture import GMM, fit_gmm
 
-__all__ = ["JOINTS", "TRAJECTORY_COLUMNS", "SubjectModel", "SubjectModelSet", "model_points", "fit_subject_models"]
+__all__ = ["JOINTS", "TRAJECTORY_COLUMNS", "SubjectModel", "SubjectModelSet", "model_points", "fit_subject_models",
+           "time_resolution"]
 
 JOINTS = ("EE", "SA", "SE")
 """Joints modelled in the thesis: elbow extension, shoulder abduction, shoulder extension."""
@@ -46,7 +60,7 @@ TRAJECTORY_COLUMNS = ("subject", "group", "target", "trial", "joint", "value")
 """Columns the tidy trajectories table must have besides the time column (``set`` and ``session`` are used
 when present)."""
 
-_CACHE_VERSION = 2
+_CACHE_VERSION = 3
 
 
 @dataclass(frozen=True)
@@ -64,6 +78,14 @@ class SubjectModel:
         BIC per evaluated K (index ``k``).
     n_trials, n_points : int
         Trials and (time, angle) points the model was fitted to.
+    k_lowest : int
+        K with the lowest BIC over every evaluated fit (equal to ``k`` unless the lowest was invalid).
+    selected_by : str
+        ``"criterion"``, ``"validity"`` or ``"fallback"`` (see :class:`stgmm_lib.mixture.GMMFitResult`).
+    at_edge : str
+        ``"upper"`` / ``"lower"`` when ``k`` is at an end of the K range, else ``""``.
+    n_invalid, n_light : int
+        Evaluated K whose fit was invalid, and evaluated K with light components (reported only).
     """
 
     subject: str
@@ -75,6 +97,11 @@ class SubjectModel:
     bic: pd.Series
     n_trials: int
     n_points: int
+    k_lowest: int = 0
+    selected_by: str = "criterion"
+    at_edge: str = ""
+    n_invalid: int = 0
+    n_light: int = 0
 
 
 @dataclass
@@ -110,11 +137,37 @@ class SubjectModelSet:
             raise KeyError(f"no model for subject {subject!r}, joint {joint!r}, target {target!r}") from None
 
     def summary(self) -> pd.DataFrame:
-        """One row per model: ``subject, group, joint, target, k, n_trials, n_points, bic``."""
+        """One row per model: ``subject, group, joint, target, k, n_trials, n_points, bic`` and how K was chosen
+        (``k_lowest, selected_by, at_edge, n_evaluated, n_invalid, n_light``)."""
+        columns = ["subject", "group", "joint", "target", "k", "n_trials", "n_points", "bic", "k_lowest",
+                   "selected_by", "at_edge", "n_evaluated", "n_invalid", "n_light"]
         rows = [{"subject": m.subject, "group": m.group, "joint": m.joint, "target": m.target, "k": m.k,
-                 "n_trials": m.n_trials, "n_points": m.n_points, "bic": float(m.bic.loc[m.k])}
+                 "n_trials": m.n_trials, "n_points": m.n_points, "bic": float(m.bic.loc[m.k]), "k_lowest": m.k_lowest,
+                 "selected_by": m.selected_by, "at_edge": m.at_edge, "n_evaluated": len(m.bic),
+                 "n_invalid": m.n_invalid, "n_light": m.n_light}
                 for m in self.models.values()]
-        return pd.DataFrame(rows, columns=["subject", "group", "joint", "target", "k", "n_trials", "n_points", "bic"])
+        return pd.DataFrame(rows, columns=columns)
+
+    def selection_summary(self) -> pd.DataFrame:
+        """How K was chosen, per group (rows) over all models.
+
+        Columns: ``models``; the means of the selected K (``mean_k``), of the lowest-BIC K (``mean_k_lowest``), of
+        the number of K evaluated before the early stop (``mean_k_evaluated``), of the number of evaluated K whose
+        fit was invalid (``mean_k_invalid``) or had light components (``mean_k_light``); and the shares of models
+        whose K was chosen by the criterion (``by_criterion``: the lowest BIC), by the validity filter
+        (``by_filter``: the lowest-BIC fit was invalid), by fallback (no valid fit), and selected at the upper end
+        of the K range (``at_cap``) or at its lower end (``at_lower_edge``).
+        """
+        s = self.summary()
+        grouped = s.assign(by_criterion=s["selected_by"] == "criterion", by_filter=s["selected_by"] == "validity",
+                           by_fallback=s["selected_by"] == "fallback", at_cap=s["at_edge"] == "upper",
+                           at_lower_edge=s["at_edge"] == "lower").groupby("group")
+        out = grouped.agg(models=("k", "size"), mean_k=("k", "mean"), mean_k_lowest=("k_lowest", "mean"),
+                          mean_k_evaluated=("n_evaluated", "mean"), mean_k_invalid=("n_invalid", "mean"),
+                          mean_k_light=("n_light", "mean"), by_criterion=("by_criterion", "mean"),
+                          by_filter=("by_filter", "mean"), by_fallback=("by_fallback", "mean"),
+                          at_cap=("at_cap", "mean"), at_lower_edge=("at_lower_edge", "mean"))
+        return out
 
     def bic_curves(self) -> pd.DataFrame:
         """Long table ``subject, group, joint, target, k, bic`` of every evaluated K."""
@@ -176,10 +229,22 @@ def _cache_key(points: np.ndarray, settings: dict) -> str:
     return content_key(np.asarray(points, dtype=np.float64), {"version": _CACHE_VERSION, **settings})
 
 
+def time_resolution(times: np.ndarray) -> float:
+    """Standard deviation a time stamp stands for: ``dt / sqrt(12)`` for the smallest step ``dt`` between the
+    distinct times (the resampling grid's interval), 0 for a single time stamp."""
+    steps = np.diff(np.unique(np.asarray(times, dtype=float)))
+    return float(steps.min() / np.sqrt(12.0)) if steps.size else 0.0
+
+
 def _fit_one(points: np.ndarray, k_range: list[int], criterion: str, random_state: int, options: dict):
-    res = fit_gmm(points, k_range=k_range, criterion=criterion, random_state=random_state, **options)
+    options = {"resolution": (time_resolution(points[:, 0]), 0.0), **options}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # recorded in the result (selection, edge) instead
+        res = fit_gmm(points, k_range=k_range, criterion=criterion, random_state=random_state, **options)
     return {"weights": res.gmm.weights, "means": res.gmm.means, "covariances": res.gmm.covariances,
-            "k": res.k, "score_k": res.scores.index.to_numpy(int), "score": res.scores.to_numpy(float)}
+            "k": res.k, "score_k": res.scores.index.to_numpy(int), "score": res.scores.to_numpy(float),
+            "k_lowest": res.k_lowest, "selected_by": res.selected_by, "at_edge": res.at_edge,
+            "n_invalid": int((~res.valid).sum()), "n_light": int(res.degenerate["k"].nunique())}
 
 
 def fit_subject_models(
@@ -220,7 +285,8 @@ def fit_subject_models(
     min_trials : int
         Cells with fewer trials are skipped (listed in ``skipped``).
     fit_options : dict, optional
-        Further keyword arguments of :func:`stgmm_lib.mixture.fit_gmm` (e.g. ``patience``, ``n_init``).
+        Further keyword arguments of :func:`stgmm_lib.mixture.fit_gmm` (e.g. ``patience``, ``n_init``); the default
+        ``resolution`` is the cell's time grid (:func:`time_resolution`) and 0 for the angle (see the module notes).
     n_jobs : int, default -1
         joblib workers (-1: all cores). Use ``joblib.parallel_config(backend="dask")`` for a cluster.
     cache_dir : path-like, optional
@@ -286,6 +352,7 @@ def fit_subject_models(
         gmm = GMM(fit["weights"], fit["means"], fit["covariances"])
         bic = pd.Series(np.asarray(fit["score"], float), index=pd.Index(np.asarray(fit["score_k"], int), name="k"))
         out.keys[(subject, joint, target)] = key
-        out.models[(subject, joint, target)] = SubjectModel(subject, group, joint, target, gmm, int(fit["k"]),
-                                                            bic, n_trials, n_points)
+        out.models[(subject, joint, target)] = SubjectModel(
+            subject, group, joint, target, gmm, int(fit["k"]), bic, n_trials, n_points, int(fit["k_lowest"]),
+            str(fit["selected_by"]), str(fit["at_edge"]), int(fit["n_invalid"]), int(fit["n_light"]))
     return out
