@@ -332,9 +332,10 @@ def kmeans_init(
     seed = int(rng.integers(0, 2**31 - 1))
     centers, _ = kmeans_plusplus(X, n_components, random_state=seed)
     labels = None
+    XT = np.ascontiguousarray(X.T)
     for _ in range(max_iter):
-        # ||x||^2 is the same for every centre, so it is left out of the argmin
-        new = np.argmin(np.einsum("kd,kd->k", centers, centers)[None] - 2.0 * X @ centers.T, axis=1)
+        # ||x||^2 is the same for every centre, so it is left out of the argmin; centres in rows (K, N)
+        new = np.argmin(np.einsum("kd,kd->k", centers, centers)[:, None] - 2.0 * centers @ XT, axis=0)
         if labels is not None and np.array_equal(new, labels):
             break
         labels = new
@@ -410,7 +411,7 @@ def _apply_floor(cov: np.ndarray, floor: np.ndarray) -> np.ndarray:
 
 
 def _log_density_coefficients(weights: np.ndarray, means: np.ndarray, cov: np.ndarray) -> np.ndarray:
-    """Coefficients W (D*D + D + 1, K) with ``features @ W = log w_k + log g(x_n | mu_k, Sigma_k)``.
+    """Coefficients W (K, D*D + D + 1) with ``W @ features.T = log w_k + log g(x_n | mu_k, Sigma_k)``.
 
     Expands ``(x - mu)^T P (x - mu) = x^T P x - 2 mu^T P x + mu^T P mu`` with the
     precision ``P = Sigma^-1``.  Raises ``LinAlgError`` for a singular covariance.
@@ -423,7 +424,7 @@ def _log_density_coefficients(weights: np.ndarray, means: np.ndarray, cov: np.nd
     pm = np.einsum("kij,kj->ki", prec, means)
     const = -0.5 * (np.einsum("ki,ki->k", pm, means) + d * _LOG_2PI + log_det)
     const += np.log(np.maximum(weights, np.finfo(float).tiny))
-    return np.hstack([-0.5 * prec.reshape(len(weights), -1), pm, const[:, None]]).T
+    return np.hstack([-0.5 * prec.reshape(len(weights), -1), pm, const[:, None]])
 
 
 def em_full(
@@ -475,6 +476,7 @@ def em_full(
     X = np.asarray(X, dtype=float)
     n, d = X.shape
     F = _features(X)
+    FT = np.ascontiguousarray(F.T)  # components in rows: the reductions over K run along whole rows of N
     w, mu, cov = np.asarray(weights, float), np.asarray(means, float), np.asarray(covariances, float)
     failed = (
         "EM failed: a component covariance became singular (collapsed component); "
@@ -485,21 +487,23 @@ def em_full(
     n_iter = 0
     for n_iter in range(1, max_iter + 1):
         try:
-            lp = F @ _log_density_coefficients(w, mu, cov)  # E-step, (N, K)
+            lp = _log_density_coefficients(w, mu, cov) @ FT  # E-step, (K, N)
         except np.linalg.LinAlgError:
             raise ValueError(f"{failed} (iteration {n_iter})") from None
-        top = lp.max(axis=1, keepdims=True)
+        top = lp.max(axis=0)
         lp -= top
         np.exp(lp, out=lp)  # unnormalised responsibilities
-        s = lp.sum(axis=1, keepdims=True)
+        s = lp.sum(axis=0)
         mean_ll = float(np.mean(np.log(s) + top))
-        w, mu, cov = _params_from_stats(lp.T @ (F / s), n, d, reg_covar, floor)  # M-step
+        w, mu, cov = _params_from_stats(lp @ (F / s[:, None]), n, d, reg_covar, floor)  # M-step
         if abs(mean_ll - prev) < tol:
             converged = True
             break
         prev = mean_ll
     try:
-        log_likelihood = float(logsumexp(F @ _log_density_coefficients(w, mu, cov), axis=1).sum())
+        lp = _log_density_coefficients(w, mu, cov) @ FT
+        top = lp.max(axis=0)
+        log_likelihood = float(np.sum(np.log(np.exp(lp - top).sum(axis=0)) + top))
         gmm = GMM(w / w.sum(), mu, cov)
     except (np.linalg.LinAlgError, ValueError):
         raise ValueError(failed) from None
@@ -735,13 +739,17 @@ def _check_sweep_arguments(X: Any, k_range: Iterable[int], criterion: str, rando
 
 
 def _fit_one_k(Xc: np.ndarray, Fc: np.ndarray, k: int, s: _SweepSettings) -> EMResult | str:
-    """Best of ``n_init`` K-means-initialised EM runs for one K (highest log-likelihood), or the failure message."""
+    """Best of ``n_init`` EM runs for one K (highest log-likelihood), or the failure message.
+
+    The first run starts from K-means (k-means++ seeding and 10 Lloyd iterations; EM refines further), the
+    others from k-means++ seedings alone: spread-out starts that reach other optima than converged K-means.
+    """
     n, d = Xc.shape
     best: EMResult | None = None
     failure = ""
     for run in range(s.n_init):
         rng = np.random.default_rng([s.seed, k, run])
-        labels = kmeans_init(Xc, k, rng)
+        labels = kmeans_init(Xc, k, rng, max_iter=10 if run == 0 else 1)
         resp = np.zeros((n, k))
         resp[np.arange(n), labels] = 1.0
         w0, mu0, cov0 = _params_from_stats(resp.T @ Fc, n, d, s.reg_covar, s.floor)
@@ -877,7 +885,9 @@ def fit_gmm(
     For every K (in increasing order) the data are clustered with K-means
     (k-means++ seeding), the clusters give the initial weights, means and
     covariances, and :func:`em_full` runs EM to convergence with every
-    covariance floored (:func:`covariance_floor`).  The model with the lowest
+    covariance floored (:func:`covariance_floor`); ``n_init - 1`` further
+    runs start from k-means++ seedings alone, and the run with the highest
+    likelihood is kept.  The model with the lowest
     criterion (eq. 2.4: ``BIC = -2 L + T ln N`` with
     ``T = K - 1 + K D + K D (D + 1) / 2``) among the valid fits is selected.
 
@@ -901,7 +911,7 @@ def fit_gmm(
 
     * **vectorised EM** -- all components are updated at once with batched
       matrix products instead of a Python loop over components, and the
-      K-means initialisation is a numpy Lloyd loop after
+      K-means initialisation is a short numpy Lloyd loop after
       ``sklearn.cluster.kmeans_plusplus`` seeding;
     * **early stop of the sweep** -- once the criterion of the valid fits has
       not improved on its best value for ``patience`` consecutive K, larger K
@@ -924,9 +934,10 @@ def fit_gmm(
     random_state : int or None, default 0
         Seed of the K-means seeding (None is treated as 0: the sweep is always deterministic).
     n_init : int, default 3
-        K-means/EM restarts per K; the best log-likelihood is kept (three
-        restarts keep the sweep's BIC at or below a plain loop of single
-        scikit-learn fits, see ``benchmarks/bench_core.py``).
+        EM runs per K (one from K-means, the others from k-means++ seedings);
+        the best log-likelihood is kept.  Three runs keep the selected BIC at or
+        below the best of a plain loop of scikit-learn fits, one per K; a
+        single K-means start does not (``benchmarks/bench_core.py``).
     tol, max_iter
         EM settings as in scikit-learn (defaults identical).
     reg_covar : float, default 1e-6

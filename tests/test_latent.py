@@ -8,12 +8,15 @@ from stgmm_lib.skill.latent import (
     SkillModel,
     align_demonstrations,
     build_skill_model,
+    criterion_sample_size,
+    integrated_autocorrelation_time,
     magnitude_of_contribution,
     non_principal_joints,
     pca,
     table_2,
     table_b9_1,
     table_b9_2,
+    trajectory_smoothness,
     varimax,
 )
 from stgmm_lib.thesis.reference import load_thesis_b9
@@ -106,7 +109,8 @@ def _curved_demonstrations(n=6, seed=0):
 
 def test_skill_model_round_trip_and_generalized_trajectory(tmp_path):
     demos = _curved_demonstrations()
-    model = build_skill_model(demos, n_points=80, k_range=range(2, 9))
+    model = build_skill_model(demos, n_points=80, k_range=range(2, 9), n_effective=None)  # every sample counted
+    assert model.n_effective == 6 * 80 and model.bic.equals(model.bic_all_samples)
     t, mean, cov = model.generalized_trajectory()
     assert mean.shape == (80, 6) and cov.shape == (80, 6, 6)
     _, aligned = align_demonstrations(demos, n_points=80)
@@ -119,3 +123,45 @@ def test_skill_model_round_trip_and_generalized_trajectory(tmp_path):
     (tmp_path / "bad.npz").write_bytes(b"not an archive")
     with pytest.raises(ValueError, match="bad.npz"):
         SkillModel.load(tmp_path / "bad.npz")
+
+
+def test_integrated_autocorrelation_time_of_ar1_series():
+    rng = np.random.default_rng(0)
+    phi = 0.8
+    x = np.zeros((40, 2000))
+    for i in range(1, x.shape[1]):
+        x[:, i] = phi * x[:, i - 1] + rng.normal(size=40)
+    assert integrated_autocorrelation_time(x) == pytest.approx((1 + phi) / (1 - phi), rel=0.1)  # 9
+    assert integrated_autocorrelation_time(rng.normal(size=(10, 500))) == pytest.approx(1.0, abs=0.2)
+    with pytest.raises(ValueError, match="constant"):
+        integrated_autocorrelation_time(np.ones((3, 10)))
+
+
+def test_criterion_counts_independent_samples_not_resampled_ones(tmp_path):
+    demos = _curved_demonstrations()
+    coarse = build_skill_model(demos, n_points=80, k_range=range(2, 9))
+    fine = build_skill_model(demos, n_points=160, k_range=range(2, 9))
+    # the effective sample size is a property of the demonstrations, not of the resampling density
+    assert fine.n_effective == pytest.approx(coarse.n_effective, rel=0.15)
+    assert coarse.n_effective < 0.2 * 6 * 80
+    # every sample counted, BIC selects the top of the range; on the effective sample size it does not
+    assert coarse.bic_all_samples.idxmin() == 8 and fine.bic_all_samples.idxmin() == 8
+    assert coarse.latent_gmm.n_components == coarse.bic.idxmin() < 8
+    loaded = SkillModel.load(coarse.save(tmp_path / "m.npz"))
+    assert loaded.n_effective == coarse.n_effective and loaded.bic_all_samples.equals(coarse.bic_all_samples)
+    terms = np.random.default_rng(1).normal(size=(6, 80))
+    n_eff, tau = criterion_sample_size(terms)
+    assert n_eff == pytest.approx(6 * 80 / tau) and tau == pytest.approx(1.0, abs=0.3)
+
+
+def test_trajectory_smoothness_of_minimum_jerk_and_of_a_wiggle():
+    t = np.linspace(0.0, 2.0, 2001)
+    s = t / 2.0
+    q = np.column_stack([30 * s**3 * (10 - 15 * s + 6 * s**2), np.zeros_like(t)])
+    smooth = trajectory_smoothness(t, q)
+    assert list(smooth.index) == [0]  # the joint that does not move is left out
+    assert smooth.loc[0, "log_dimensionless_jerk"] == pytest.approx(np.log(720.0), abs=0.01)
+    assert smooth.loc[0, "velocity_peaks"] == 1
+    wiggly = trajectory_smoothness(t, q + np.column_stack([1.5 * np.sin(2 * np.pi * 4 * t), 0 * t]))
+    assert wiggly.loc[0, "log_dimensionless_jerk"] > smooth.loc[0, "log_dimensionless_jerk"] + 2
+    assert wiggly.loc[0, "velocity_peaks"] > 1

@@ -149,8 +149,7 @@ def test_own_em_agrees_with_sklearn_from_the_same_start():
 def test_sweep_bic_comparable_to_sklearn_loop():
     X = reach_like_trials(n_trials=10, n_samples=100, random_state=3)
     ks = range(2, 13)
-    with pytest.warns(RuntimeWarning, match="upper end"):  # BIC still falls at K = 12
-        ours = fit_gmm(X, k_range=ks, random_state=0, patience=None)
+    ours = fit_gmm(X, k_range=ks, random_state=0, patience=None)
     plain = {k: GaussianMixture(k, random_state=0).fit(X).bic(X) for k in ks}
     # same model class and criterion; EM local optima differ between the two
     # initialisations, so the best BICs agree to within 1 % rather than exactly

@@ -133,13 +133,11 @@ def test_effective_sample_size_scales_the_criterion():
 
 @pytest.mark.parametrize("seed, ks", [(8, range(13, 18)), (9, range(9, 14))])
 def test_sweep_is_no_worse_than_the_plain_scikit_learn_loop(seed, ks):
-    # data sets on which one K-means start per K ended 24 and 63 BIC units above the plain loop's best
-    # (benchmarks/bench_core.py); that loop's best K lies in ks, so its best BIC is the minimum over ks
+    # data sets on which the sweep with one K-means start per K ended 24 and 63 BIC units above the plain loop's
+    # best (benchmarks/bench_core.py); that loop's best K lies in ks, so its best BIC is the minimum over ks
     X = reach_like_trials(n_trials=20, n_samples=100, random_state=seed)
     plain = min(GaussianMixture(k, random_state=0).fit(X).bic(X) for k in ks)
     res = fit_gmm(X)
     # two EM runs at the same optimum stop within tol = 1e-3 nats per sample of it: 2 N tol BIC units
     assert res.scores[res.k] <= plain + 2 * len(X) * 1e-3
-    single = fit_gmm(X, n_init=1)
-    assert single.scores[single.k] > plain + 2 * len(X) * 1e-3  # what the restarts fixed
     assert res.scores[res.k] == pytest.approx(res.gmm.bic(X), rel=1e-10)

@@ -13,6 +13,8 @@ from .latent import (
     SkillModelSettings,
     align_demonstrations,
     build_skill_model,
+    criterion_sample_size,
+    integrated_autocorrelation_time,
     magnitude_of_contribution,
     non_principal_joints,
     pca,
@@ -20,6 +22,7 @@ from .latent import (
     table_2,
     table_b9_1,
     table_b9_2,
+    trajectory_smoothness,
     varimax,
 )
 
@@ -37,6 +40,9 @@ __all__ = [
     "build_skill_model",
     "SkillModelSettings",
     "skill_model_settings",
+    "integrated_autocorrelation_time",
+    "criterion_sample_size",
+    "trajectory_smoothness",
     "SKILL_MODEL_FILE",
     "JOINT_LABELS",
     "figure_variance_extracted",

@@ -13,11 +13,29 @@ Pipeline (thesis 2.4.3 and 4.3.4), :func:`build_skill_model`:
 4. a GMM on (time, latent scores) with K chosen by BIC (EM initialised by K-means,
    :func:`stgmm_lib.mixture.fit_gmm`), re-projected to joint space through the PCA (the covariance of
    the discarded components is added so the joint-space covariances stay positive definite);
+   BIC counts the samples the demonstrations carry independently, not the 200 resampled per demonstration
+   (see *Sample size of the criterion* below);
 5. GMR of the joints on time (:func:`stgmm_lib.gmr.regress`) gives the generalized trajectory and its covariance.
+
+Sample size of the criterion
+----------------------------
+BIC (eq. 2.4) sums one log-likelihood term per sample and charges ``T ln N`` for N independent samples. The
+aligned demonstrations are smooth: a demonstration's deviation from the mean demonstration persists for a good
+part of the reach, so neighbouring samples repeat each other, and counting the 6 x 200 resampled samples as
+independent makes every extra Gaussian pay (BIC selects the top of the range, and the count depends on the
+resampling density, not on the demonstrations). The kit computes BIC on the effective sample size
+``N_eff = N / tau`` (:func:`criterion_sample_size`), with ``tau`` the integrated autocorrelation time
+(:func:`integrated_autocorrelation_time`) of the terms BIC sums -- the per-sample log-likelihoods of the fit with
+all samples counted, as deviations from their mean over the demonstrations at the same instant (the time profile
+they share is structure, not sampling noise) -- and ``fit_gmm(..., n_effective=N_eff)`` weighs the
+log-likelihood by ``N_eff / N`` and charges ``T ln N_eff``. ``N_eff`` does not depend on how densely the
+demonstrations are resampled. ``build_skill_model(n_effective=None)`` is the thesis's criterion with every
+sample counted.
 """
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Iterable, Sequence
@@ -43,6 +61,9 @@ __all__ = [
     "build_skill_model",
     "SkillModelSettings",
     "skill_model_settings",
+    "integrated_autocorrelation_time",
+    "criterion_sample_size",
+    "trajectory_smoothness",
     "SKILL_MODEL_FILE",
     "JOINT_LABELS",
 ]
@@ -348,11 +369,16 @@ class SkillModel:
         Covariance of the discarded components, ``V_d diag(lambda_d) V_d^T`` (deg^2), added to every
         re-projected Gaussian so the joint-space covariances stay positive definite.
     bic : pandas.Series
-        BIC per evaluated K.
+        The criterion per evaluated K: BIC on the effective sample size (``n_effective``).
     time_s : numpy.ndarray, shape (n_points,)
         Common time axis of the aligned demonstrations, s.
     demonstrations_deg : numpy.ndarray, shape (n_demos, n_points, 6)
         Aligned demonstrations, degrees.
+    joint_names : tuple of str
+    n_effective : float
+        Sample size of the criterion (``n_demos * n_points`` when every sample counts).
+    bic_all_samples : pandas.Series
+        Eq. 2.4 with every sample counted as independent, per evaluated K (the thesis's criterion).
     """
 
     pca: PCAResult
@@ -366,6 +392,8 @@ class SkillModel:
     time_s: np.ndarray
     demonstrations_deg: np.ndarray
     joint_names: tuple[str, ...] = field(default=JOINT_LABELS)
+    n_effective: float = 0.0
+    bic_all_samples: pd.Series = field(default_factory=lambda: pd.Series(dtype=float, name="bic"))
 
     @property
     def duration_s(self) -> float:
@@ -425,7 +453,9 @@ class SkillModel:
             "residual_covariance": self.residual_covariance,
             "bic_k": self.bic.index.to_numpy(dtype=int), "bic_value": self.bic.to_numpy(dtype=float),
             "time_s": self.time_s, "demonstrations_deg": self.demonstrations_deg,
-            "joint_names": np.array(self.joint_names),
+            "joint_names": np.array(self.joint_names), "n_effective": np.array(self.n_effective),
+            "bic_all_k": self.bic_all_samples.index.to_numpy(dtype=int),
+            "bic_all_value": self.bic_all_samples.to_numpy(dtype=float),
         }
         for name, gmm in (("latent", self.latent_gmm), ("joint", self.joint_gmm)):
             arrays.update({f"{name}_weights": gmm.weights, f"{name}_means": gmm.means, f"{name}_covariances": gmm.covariances})
@@ -456,7 +486,9 @@ class SkillModel:
             return cls(p, data["rotated_loadings"], data["moc_percent"], tuple(int(i) for i in data["non_principal"]),
                        gmms["latent"], gmms["joint"], data["residual_covariance"],
                        pd.Series(data["bic_value"], index=pd.Index(data["bic_k"], name="k"), name="bic"),
-                       data["time_s"], data["demonstrations_deg"], tuple(str(s) for s in data["joint_names"]))
+                       data["time_s"], data["demonstrations_deg"], tuple(str(s) for s in data["joint_names"]),
+                       float(data["n_effective"]),
+                       pd.Series(data["bic_all_value"], index=pd.Index(data["bic_all_k"], name="k"), name="bic"))
         except KeyError as exc:
             raise ValueError(f"{path}: not a skill model archive, entry {exc} is missing") from exc
 
@@ -477,6 +509,75 @@ def _equal(a: object, b: object) -> bool:
     return bool(np.array_equal(np.asarray(a), np.asarray(b)))
 
 
+def integrated_autocorrelation_time(series: np.ndarray) -> float:
+    """Integrated autocorrelation time of repeated series, in samples.
+
+    ``tau = 1 + 2 sum_{l >= 1} rho(l)``: a mean of N samples of the series varies as one of ``N / tau``
+    independent samples. Each series (row) is centred, the autocovariance is the usual biased estimate pooled
+    over the rows, and the sum is truncated by Geyer's (1992) initial monotone sequence (the sums of
+    neighbouring pairs ``rho(2m) + rho(2m + 1)`` while they are positive, made non-increasing).
+
+    Parameters
+    ----------
+    series : array_like, shape (n_series, n_samples)
+        E.g. one row per demonstration.
+
+    Returns
+    -------
+    float
+        ``tau``, between 1 (independent samples) and ``n_samples``.
+    """
+    x = np.asarray(series, dtype=float)
+    if x.ndim != 2 or x.shape[1] < 4 or not np.all(np.isfinite(x)):
+        raise ValueError(f"series must be a finite array of shape (n_series, n_samples >= 4), got shape {x.shape}")
+    x = x - x.mean(axis=1, keepdims=True)
+    n = x.shape[1]
+    spectrum = np.fft.rfft(x, 2 * n, axis=1)
+    acov = np.fft.irfft(spectrum * np.conj(spectrum), 2 * n, axis=1)[:, :n].mean(axis=0) / n
+    if acov[0] <= 0:
+        raise ValueError("series are constant; their autocorrelation is undefined")
+    pairs = (acov[: n - n % 2] / acov[0]).reshape(-1, 2).sum(axis=1)
+    stop = np.flatnonzero(pairs <= 0)
+    pairs = np.minimum.accumulate(pairs[: stop[0]] if stop.size else pairs)
+    return float(np.clip(2.0 * pairs.sum() - 1.0, 1.0, n))
+
+
+def criterion_sample_size(log_likelihood_terms: np.ndarray) -> tuple[float, float]:
+    """Effective number of independent samples behind BIC's sum of per-sample log-likelihoods.
+
+    Parameters
+    ----------
+    log_likelihood_terms : array_like, shape (n_demos, n_points)
+        ``log p(x)`` of every sample of every aligned demonstration under a fitted mixture.
+
+    Returns
+    -------
+    n_effective : float
+        ``n_demos * n_points / tau``.
+    tau : float
+        Integrated autocorrelation time (samples) of the terms' deviations from their mean over the
+        demonstrations at the same instant (:func:`integrated_autocorrelation_time`).
+    """
+    terms = np.asarray(log_likelihood_terms, dtype=float)
+    tau = integrated_autocorrelation_time(terms - terms.mean(axis=0, keepdims=True))
+    return terms.size / tau, tau
+
+
+def _fit_latent_gmm(Z: np.ndarray, n_demos: int, n_effective: float | str | None, **options):
+    """The latent GMM on the criterion's sample size, the fit with every sample counted, and that sample size."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # every sample counted: BIC at the top of the range
+        plain = fit_gmm(Z, criterion="bic", **options)
+    if n_effective is None:
+        return plain, plain, float(len(Z))
+    if n_effective == "autocorrelation":
+        n_effective, _ = criterion_sample_size(plain.gmm.logpdf(Z).reshape(n_demos, -1))
+    elif isinstance(n_effective, str):
+        raise ValueError(f"n_effective must be 'autocorrelation', a number or None, got {n_effective!r}")
+    fit = fit_gmm(Z, criterion="bic", n_effective=float(n_effective), **options)
+    return fit, plain, float(n_effective)
+
+
 def build_skill_model(
     demonstrations: Sequence[tuple[np.ndarray, np.ndarray]],
     *,
@@ -486,6 +587,7 @@ def build_skill_model(
     k_range: Iterable[int] = range(2, 31),
     random_state: int = 0,
     collapse_tol: float = 1e-7,
+    n_effective: float | str | None = "autocorrelation",
 ) -> SkillModel:
     """Build the latent skill model from joint-space demonstrations.
 
@@ -504,9 +606,12 @@ def build_skill_model(
     random_state : int
         Seed of the K-means/EM initialisation.
     collapse_tol : float
-        Passed to :func:`stgmm_lib.mixture.fit_gmm`. The demonstrations converge on the grasp point, so the
-        Gaussians at the end of the reach are legitimately thin (their smallest variance is of the order of
-        the grasp precision); the default flags only covariances 10^7 times thinner than the data.
+        Relative covariance floor of :func:`stgmm_lib.mixture.fit_gmm`. The demonstrations converge on the grasp
+        point, so the Gaussians at the end of the reach are legitimately thin (their smallest variance is of the
+        order of the grasp precision); the default only keeps covariances above 10^-7 of the data's variance.
+    n_effective : "autocorrelation", float or None
+        Sample size of BIC: estimated from the autocorrelation of the demonstrations (default, see the module
+        notes), a given number, or None for every sample counted (eq. 2.4 as in the thesis).
 
     Returns
     -------
@@ -520,8 +625,8 @@ def build_skill_model(
     k = result.n_components
     data = _time_and_scores(time_s, aligned, result)
     centre, scale = data.mean(axis=0), data.std(axis=0)
-    fit = fit_gmm((data - centre) / scale, k_range=k_range, criterion="bic", random_state=random_state,
-                  collapse_tol=collapse_tol)
+    fit, plain, n_eff = _fit_latent_gmm((data - centre) / scale, len(aligned), n_effective, k_range=k_range,
+                                        random_state=random_state, collapse_tol=collapse_tol)
     latent = _affine_gmm(fit.gmm, centre, np.diag(scale))
     V = result.eigenvectors[:, :k]
     A = np.zeros((7, 1 + k))
@@ -533,7 +638,45 @@ def build_skill_model(
     extra[1:, 1:] = residual
     joint = _affine_gmm(latent, np.concatenate([[0.0], result.mean]), A, extra)
     return SkillModel(result, rotated, moc, non_principal_joints(moc, threshold_percent=moc_threshold_percent),
-                      latent, joint, residual, fit.scores.rename("bic"), time_s, aligned)
+                      latent, joint, residual, fit.scores.rename("bic"), time_s, aligned, JOINT_LABELS, n_eff,
+                      plain.scores.rename("bic"))
+
+
+def trajectory_smoothness(time_s: np.ndarray, q_deg: np.ndarray, *, min_amplitude_deg: float = 1.0) -> pd.DataFrame:
+    """Smoothness of joint trajectories, per joint that moves by at least ``min_amplitude_deg``.
+
+    * ``log_dimensionless_jerk``: ``ln((T^5 / A^2) integral q'''(t)^2 dt)`` with duration T and amplitude A
+      (range) of the joint; a single minimum-jerk movement scores ``ln 720 = 6.58``, and every oscillation
+      added raises it;
+    * ``velocity_peaks``: local maxima of the joint speed ``|q'|`` above 10 % of its peak (1 for a single
+      smooth movement).
+
+    Parameters
+    ----------
+    time_s : array_like, shape (M,)
+        Uniformly sampled times, s.
+    q_deg : array_like, shape (M, J)
+        Joint angles, degrees.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Index: joint number (0-based) of the joints that move; columns as above.
+    """
+    t, q = np.asarray(time_s, dtype=float), np.asarray(q_deg, dtype=float)
+    if t.ndim != 1 or q.ndim != 2 or len(t) != len(q) or len(t) < 8:
+        raise ValueError(f"need times (M >= 8,) and angles (M, J), got shapes {t.shape} and {q.shape}")
+    dt = float(np.mean(np.diff(t)))
+    velocity = np.gradient(q, dt, axis=0)
+    jerk = np.gradient(np.gradient(velocity, dt, axis=0), dt, axis=0)
+    amplitude = np.ptp(q, axis=0)
+    rows = {}
+    for j in np.flatnonzero(amplitude >= min_amplitude_deg):
+        speed = np.abs(velocity[:, j])
+        peaks = (speed[1:-1] > speed[:-2]) & (speed[1:-1] >= speed[2:]) & (speed[1:-1] > 0.1 * speed.max())
+        dimensionless = (t[-1] - t[0]) ** 5 / amplitude[j] ** 2 * np.sum(jerk[:, j] ** 2) * dt
+        rows[int(j)] = {"log_dimensionless_jerk": float(np.log(dimensionless)), "velocity_peaks": int(peaks.sum())}
+    return pd.DataFrame.from_dict(rows, orient="index").rename_axis("joint")
 
 
 @dataclass(frozen=True)
