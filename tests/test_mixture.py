@@ -155,7 +155,7 @@ def test_sweep_bic_comparable_to_sklearn_loop():
     # initialisations, so the best BICs agree to within 1 % rather than exactly
     best_plain = min(plain.values())
     assert ours.scores.min() <= best_plain + 0.01 * abs(best_plain)
-    assert abs(ours.scores[2] - plain[2]) <= 1e-3 * abs(plain[2])
+    assert ours.scores[2] <= plain[2] + 2 * len(X) * 1e-3  # K = 2: the same optimum or a better one
     # scores are real BICs of the returned models
     assert ours.scores[ours.k] == pytest.approx(ours.gmm.bic(X), rel=1e-10)
 
