@@ -6,7 +6,9 @@
 
 All timings run with BLAS/OpenMP limited to ``--threads`` threads (default 1, via
 threadpoolctl) so that the plain and the kit code get the same resources on a shared machine;
-both run side by side in the same process, one data set after the other.
+both run side by side in the same process, one data set after the other. Times are the CPU time
+of this process (``time.process_time``, median of the repeats), which other users' load on a
+shared machine does not inflate; the sweep table also gives the wall times.
 
 (a) BIC sweep K = 2..30 on thesis-like (t, angle) data (``data_synth.toy_trials.reach_like_trials``,
     20 trials x 100 samples): ``stgmm_lib.fit_gmm(X)`` against a plain loop of
@@ -29,6 +31,7 @@ import argparse
 import statistics
 import time
 import warnings
+from typing import NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -41,14 +44,24 @@ TOL = 1e-3
 """EM tolerance of both sides (mean log-likelihood per sample)."""
 
 
-def timed(fn, repeats: int) -> tuple[float, object]:
-    """Median wall time (s) of ``repeats`` calls and the last result."""
-    times, out = [], None
+class Timing(NamedTuple):
+    cpu: float
+    """Median CPU time of this process, s."""
+    wall: float
+    """Median wall time, s."""
+    result: object
+    """Result of the last call."""
+
+
+def timed(fn, repeats: int) -> Timing:
+    """Median CPU and wall times of ``repeats`` calls, and the last result."""
+    cpu, wall, out = [], [], None
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        c0, w0 = time.process_time(), time.perf_counter()
         out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
+        cpu.append(time.process_time() - c0)
+        wall.append(time.perf_counter() - w0)
+    return Timing(statistics.median(cpu), statistics.median(wall), out)
 
 
 def plain_sweep(X: np.ndarray) -> tuple[float, int]:
@@ -67,11 +80,13 @@ def kit_sweep(X: np.ndarray, **options) -> tuple[float, int, int]:
 
 def compare(X: np.ndarray, repeats: int, **options) -> dict:
     """One data set: the plain loop and the kit side by side (times in s, BICs)."""
-    t_plain, (bic_plain, k_plain) = timed(lambda: plain_sweep(X), repeats)
-    t_kit, (bic_kit, k_kit, n_fitted) = timed(lambda: kit_sweep(X, **options), max(repeats, 3))
+    plain = timed(lambda: plain_sweep(X), repeats)
+    kit = timed(lambda: kit_sweep(X, **options), max(repeats, 3))
+    (bic_plain, k_plain), (bic_kit, k_kit, n_fitted) = plain.result, kit.result
     bic_single = kit_sweep(X, n_init=1, **options)[0]
-    return {"t_plain": t_plain, "t_kit": t_kit, "bic_plain": bic_plain, "bic_kit": bic_kit, "k_plain": k_plain,
-            "k_kit": k_kit, "n_fitted": n_fitted, "bic_single": bic_single, "slack": 2 * len(X) * TOL}
+    return {"t_plain": plain.cpu, "t_kit": kit.cpu, "wall_plain": plain.wall, "wall_kit": kit.wall,
+            "bic_plain": bic_plain, "bic_kit": bic_kit, "k_plain": k_plain, "k_kit": k_kit, "n_fitted": n_fitted,
+            "bic_single": bic_single, "slack": 2 * len(X) * TOL}
 
 
 def print_comparison(rows: pd.DataFrame, label: str) -> str:
@@ -79,10 +94,11 @@ def print_comparison(rows: pd.DataFrame, label: str) -> str:
     rows = rows.assign(ratio=rows["t_plain"] / rows["t_kit"], diff=rows["bic_kit"] - rows["bic_plain"],
                        diff_single=rows["bic_single"] - rows["bic_plain"])
     print(f"{label:>8} {'BIC plain':>10} {'BIC kit':>10} {'kit-plain':>9} {'1 start':>8} {'K plain':>7} {'K kit':>6}"
-          f" {'K fitted':>8} {'plain [s]':>9} {'kit [s]':>8} {'ratio':>6}")
+          f" {'K fitted':>8} {'plain [s]':>9} {'kit [s]':>8} {'ratio':>6} {'wall plain':>10} {'wall kit':>9}")
     for name, r in rows.iterrows():
         print(f"{name!s:>8} {r.bic_plain:>10.1f} {r.bic_kit:>10.1f} {r['diff']:>9.1f} {r.diff_single:>8.1f}"
-              f" {r.k_plain:>7.0f} {r.k_kit:>6.0f} {r.n_fitted:>8.0f} {r.t_plain:>9.2f} {r.t_kit:>8.3f} {r.ratio:>6.1f}")
+              f" {r.k_plain:>7.0f} {r.k_kit:>6.0f} {r.n_fitted:>8.0f} {r.t_plain:>9.2f} {r.t_kit:>8.3f} {r.ratio:>6.1f}"
+              f" {r.wall_plain:>10.2f} {r.wall_kit:>9.3f}")
     # two EM runs that reach the same optimum stop within tol nats per sample of it: their BICs agree to 2 N tol
     no_worse = int((rows["diff"] <= rows["slack"]).sum())
     single = int((rows["diff_single"] <= rows["slack"]).sum())
@@ -91,7 +107,8 @@ def print_comparison(rows: pd.DataFrame, label: str) -> str:
             f"(2 N tol = {rows['slack'].iloc[0]:.0f} BIC units; one start per K: {single}/{len(rows)}), "
             f"mean kit - plain {rows['diff'].mean():+.1f} BIC units (one start: {rows['diff_single'].mean():+.1f}), "
             f"worst {rows['diff'].max():+.1f}; speed-up {total:.1f}x in total time, "
-            f"median {rows['ratio'].median():.1f}x per data set")
+            f"median {rows['ratio'].median():.1f}x per data set (CPU time; wall time "
+            f"{rows['wall_plain'].sum() / rows['wall_kit'].sum():.1f}x)")
     print(line)
     return line
 
@@ -116,7 +133,7 @@ def bench_ch3(path: str, n_models: int, repeats: int) -> tuple[pd.DataFrame, pd.
         X, _ = model_points(cell)
         bare[f"{subject}/{target}"] = compare(X, repeats, collapse_tol=0.0)
         floored[f"{subject}/{target}"] = {**bare[f"{subject}/{target}"], **dict(zip(
-            ("bic_kit", "k_kit", "n_fitted"), kit_sweep(X)))}
+            ("bic_kit", "k_kit", "n_fitted"), kit_sweep(X))), "bic_single": kit_sweep(X, n_init=1)[0]}
         print(f"  {subject}/{target} done", flush=True)
     return pd.DataFrame.from_dict(bare, orient="index"), pd.DataFrame.from_dict(floored, orient="index")
 
@@ -129,8 +146,8 @@ def bench_gmr(repeats: int) -> tuple[float, float, float]:
     q = np.linspace(0.0, 1.0, 1000)
     ref = gmr.GMM(n_components=g.n_components, priors=g.weights, means=g.means, covariances=g.covariances)
     idx = np.array([0])
-    t_gmr, mean_gmr = timed(lambda: ref.predict(idx, q[:, None]), repeats)
-    t_kit, (mean_kit, _cov) = timed(lambda: regress(g, q, covariance="total"), repeats)
+    t_gmr, _, mean_gmr = timed(lambda: ref.predict(idx, q[:, None]), repeats)
+    t_kit, _, (mean_kit, _cov) = timed(lambda: regress(g, q, covariance="total"), repeats)
     return t_gmr, t_kit, float(np.abs(mean_kit - mean_gmr).max())
 
 
@@ -138,7 +155,7 @@ def bench_kl(repeats: int) -> tuple[float, float]:
     p = fit_gmm(reach_like_trials(random_state=1), k_range=[30]).gmm
     q = fit_gmm(reach_like_trials(random_state=2), k_range=[30]).gmm
     kl(p, q)  # warm-up
-    t, value = timed(lambda: kl(p, q, method="variational"), repeats)
+    t, _, value = timed(lambda: kl(p, q, method="variational"), repeats)
     return t, float(value)
 
 

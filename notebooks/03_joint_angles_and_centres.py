@@ -292,7 +292,7 @@ plt.show()
 # %% [markdown]
 # The batch step of notebook 02 applies the same chain to every usable trial (its outputs in `out_dir/data/` are
 # reused). Elbow extension per target for a control and a subject with stroke, scaled and on each subject's mean
-# movement time per target (Figure 6):
+# movement time per target (as in the thesis's Figure 6, which notebook 04 saves as `figure_6`):
 
 # %%
 batch = load_or_process(ctx.data_dir, ctx.out_dir, n_points=n_points, seed=ctx.seed, quick=ctx.quick)
@@ -311,7 +311,7 @@ for r, sid in enumerate(examples):
         ax.set_xlabel("time [s]")
     axes[r, 0].set_ylabel("scaled elbow extension")
 fig.tight_layout()
-ctx.save_figure(fig, "figure_6", caption="Elbow extension by time per target for a control subject (top) and a "
+ctx.save_figure(fig, "ee_trajectories_scaled", caption="Elbow extension by time per target for a control subject (top) and a "
                 "subject with stroke (bottom): scaled to [-1, 1] and GRNN-resampled on the mean movement time.")
 plt.show()
 

@@ -45,6 +45,7 @@ import pandas as pd
 
 from stgmm_lib.notebook import setup_notebook
 from stgmm_lib.stroke import (
+    TARGET_NAMES,
     floor_subjects,
     plot_approximation,
     plot_bic_curves,
@@ -55,6 +56,7 @@ from stgmm_lib.stroke import (
     run_kld_analysis,
     sweep_settings,
 )
+from stgmm_lib.thesis import load_reference
 from stgmm_lib.workflow import load_ch3_tables
 
 ctx = setup_notebook("04_stgmm_and_kld", out_dir=out_dir, quick=quick, seed=seed, data_dir=data_dir)
@@ -80,8 +82,15 @@ print("joints:", sorted(trajectories["joint"].unique()), "| targets:", sorted(tr
 # %% [markdown]
 # ## 2. The model sweep
 #
-# One model per subject x joint x target. The BIC curves show the trade-off the criterion makes; subjects with
-# stroke need more components (thesis 3.7), because their trials are more variable and less smooth.
+# One model per subject x joint x target. The thesis reports that the models of subjects with stroke had more
+# components on average (3.7). Two properties of these data matter for that comparison: eq. 3.3 scales every
+# trial to its own range, so every trial's extremes are exactly -1 and +1, and the resampling puts all trials on one
+# time grid. The trials of a cell therefore coincide at their pinned ends, and without a bound EM places components
+# on these point masses (the likelihood of a mixture has no maximum there). The kit holds every covariance above a
+# floor at the data's resolution (`stgmm_lib.covariance_floor`: the time grid's interval and 1 % of the data's
+# standard deviation, below the tracker's accuracy), so every fit is valid and K is the lowest BIC. The selection
+# table records, per group, how K was chosen: by the criterion, by a validity filter (only when the lowest-BIC fit is
+# invalid), or at the top of the K range.
 
 # %%
 run = run_kld_analysis(
@@ -102,6 +111,16 @@ summary = run.models.summary()
 print(f"models: {len(summary)}; skipped cells: {len(run.models.skipped)}")
 print("mean selected K per group and joint:")
 print(summary.pivot_table(index="group", columns="joint", values="k", aggfunc="mean").round(1))
+selection = run.models.selection_summary()
+ctx.save_table(selection.round(3), "table_model_selection", data_source=data_source,
+               caption="How K was chosen, per group: mean selected and lowest-BIC K, K evaluated before the early "
+                       "stop, K with invalid fits or light components, and the shares chosen by the criterion, by the "
+                       "validity filter, by fallback and at the ends of the K range")
+print(selection.round(2).T.to_string())
+mean_k = summary.groupby("group")["k"].mean()
+if {"control", "stroke"} <= set(mean_k.index):
+    print(f"mean K: stroke {mean_k['stroke']:.1f}, control {mean_k['control']:.1f}; "
+          f"stroke above control (thesis 3.7): {bool(mean_k['stroke'] > mean_k['control'])}")
 
 # %%
 fig = plot_bic_curves(run.models, joint="EE")
@@ -149,9 +168,19 @@ plt.show()
 # %%
 # NBVAL_CHECK_OUTPUT
 scores = run.scores
+targets = [t for t in ("NC", "FC", "FCL", "FIL") if t in set(scores["target"])]
 print("median nearest-neighbour KLD (nats):")
-print(scores.pivot_table(index=["joint", "group"], columns="target", values="kld", aggfunc="median")
-      [[t for t in ("NC", "FC", "FCL", "FIL") if t in set(scores["target"])]].round(1))
+print(scores.pivot_table(index=["joint", "group"], columns="target", values="kld", aggfunc="median")[targets].round(1))
+# the KLD rows of Table 1: mean over subjects per group and target, beside the thesis's printed means
+printed = load_reference().query("table_id == 'table_1' and row.str.contains('KLD')", engine="python")
+printed = printed[printed["column"].str.endswith(" mean")].assign(
+    joint=lambda d: d["row"].str.split(" ").str[2], group=lambda d: d["row"].str.split(" ").str[0].str.lower(),
+    target=lambda d: d["column"].str.removesuffix(" mean").map({v: k for k, v in TARGET_NAMES.items()}))
+kld_means = scores.pivot_table(index=["joint", "group"], columns="target", values="kld", aggfunc="mean")[targets]
+thesis_means = printed.pivot_table(index=["joint", "group"], columns="target", values="value",
+                                   aggfunc=lambda v: float(v.iloc[0]))[targets]
+print("mean nearest-neighbour KLD over subjects (nats), the KLD rows of Table 1: regenerated (thesis)")
+print(kld_means.round(1).astype(str) + " (" + thesis_means.reindex(kld_means.index).astype(str) + ")")
 
 # %%
 fig = plot_kld_by_target(scores)
@@ -197,6 +226,8 @@ ctx.note(
     f"method {kl_method}); this run fitted {run.n_fitted} and loaded {run.n_cached} from the cache "
     "(`out_dir/cache/subject_models`). Mean K: "
     + ", ".join(f"{g} {k:.1f}" for g, k in summary.groupby("group")["k"].mean().items())
+    + f"; K is the lowest BIC in {(summary['selected_by'] == 'criterion').mean():.0%} of the models, at the top of "
+    + f"the K range in {(summary['at_edge'] == 'upper').mean():.0%} (`table_model_selection`)"
     + ". Median relative difference variational vs Monte Carlo over the score pairs: "
     + f"{approx['rel_error'].median():+.1%}."
 )
