@@ -179,8 +179,8 @@ def run(args: argparse.Namespace) -> None:
 
     print("(a) BIC sweep K=2..30, 20 trials x 100 samples of (t, angle)")
     print("    plain: GaussianMixture(k, random_state=0).fit for every K, best BIC (default settings)")
-    print("    kit:   fit_gmm(X): vectorised EM, 3 K-means starts per K, covariance floor, early stop after 6 K")
-    print("           without improvement; '1 start': the same with n_init=1 (kit - plain)")
+    print("    kit:   fit_gmm(X): vectorised EM, 3 starts per K (K-means, 2 k-means++ seedings), covariance floor,")
+    print("           early stop after 6 K without improvement; '1 start': the K-means start alone, n_init=1 (kit - plain)")
     summary_a = print_comparison(bench_sweep(args.datasets, args.repeats), "data")
 
     print("\n(b) GMR K=10, 1000 queries")

@@ -179,18 +179,28 @@ print(f"log-likelihood after {n_iter} iterations: {ll_t:.2f}")
 #
 # $\mathrm{BIC} = -2L + T\ln N$ with the number of free parameters of a full-covariance mixture in $D$
 # dimensions $T = (K-1) + KD + KD(D+1)/2$ (weights, means, covariances; 6K − 1 for time + angle).
-# `fit_gmm` fits K = 2..30 as in section 3.5 and returns the criterion per K. Two things make the sweep fast
+# `fit_gmm` fits K = 2..30 as in section 3.5 and returns the criterion per K. EM for each K is started three
+# times (from K-means and from two k-means++ seedings) and the best run kept. Two things make the sweep fast
 # enough for the ~350 models of chapter 3: the EM is vectorised over components, and the sweep stops once the
 # BIC has not improved for six consecutive K (the evaluated K are listed; `benchmarks/bench_core.py` measures
-# the speed-up and checks that the selected BIC is no worse than a plain scikit-learn loop). Fits with
-# degenerate components (tiny weight, collapsed covariance) are reported and never selected.
+# the speed-up and checks that the selected BIC is no worse than a plain scikit-learn loop).
+#
+# The likelihood of a mixture has no maximum: a component placed on a few coinciding samples gains density
+# without limit. The chapter-3 data have such point masses by construction (eq. 3.3 pins every trial's extremes at
+# exactly -1 and +1, and all trials share one time grid). `fit_gmm` therefore keeps every covariance above a floor
+# at the data's resolution (`covariance_floor`: by default 1 % of each dimension's standard deviation, or a given
+# resolution such as a sampling interval), so every fit is a proper maximum and K is the lowest BIC. The result
+# records the lowest-BIC K, the K selected and why they differ (they differ only when a fit is invalid: a K the data
+# cannot support, or a component lighter than an optional `min_weight`), and warns when the selected K is the top
+# of the range, where BIC might still fall.
 
 # %%
 # NBVAL_CHECK_OUTPUT
 fit = fit_gmm(X, k_range=range(2, 31), criterion="bic", random_state=ctx.seed)
 print(f"selected K = {fit.k}, BIC = {fit.scores[fit.k]:.1f}")
 print(f"evaluated K = {fit.scores.index.min()}..{fit.scores.index.max()} ({len(fit.scores)} fits)")
-print(f"degenerate fits: {sorted(set(fit.degenerate['k']))}")
+print(f"lowest-BIC K = {fit.k_lowest}, selected by: {fit.selected_by}, at an end of the range: {fit.at_edge or 'no'}")
+print(f"covariance floor (variances): time {fit.floor[0]:.2e}, angle {fit.floor[1]:.2e}; every fit valid: {bool(fit.valid.all())}")
 print(fit.scores.round(1).to_frame().T.to_string())
 
 # %%

@@ -28,7 +28,7 @@
 out_dir = "../results"
 quick = False
 seed = 0
-data_dir = None  # a dataset folder in the documented format; None = the kit's synthetic cohort
+data_dir = None  # a dataset folder in the documented format, or None for the synthetic cohort
 calibration_subject = "C01"  # subject whose calibration files give Table A3.1 (the thesis used one control)
 angle_trials_per_subject = 20  # trials per subject in the joint-angle error table (quick mode: 3)
 n_points = 100  # time points per resampled trajectory (as notebook 02)

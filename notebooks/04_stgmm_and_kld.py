@@ -34,7 +34,7 @@
 out_dir = "../results"
 quick = False
 seed = 0
-data_dir = None  # a dataset folder in the documented format; None = the kit's synthetic cohort
+data_dir = None  # a dataset folder in the documented format, or None for the synthetic cohort
 n_jobs = -1  # joblib workers of the model fits (-1: all cores); results do not depend on it
 kl_method = "variational"  # approximation of the KL divergence used for the scores
 

@@ -66,6 +66,8 @@ from stgmm_lib.skill import (
     table_2,
     table_b9_1,
     table_b9_2,
+    trajectory_quality,
+    trajectory_smoothness,
 )
 from stgmm_lib.thesis import load_reference, load_thesis_b9
 
@@ -196,10 +198,43 @@ plt.show()
 
 # %% [markdown]
 # ## Latent GMM, re-projection and GMR
+#
+# BIC (eq. 2.4) charges $T \ln N$ for $N$ independent samples. The aligned demonstrations are not independent
+# samples: a demonstration's deviation from the mean demonstration persists over a good part of the reach, so
+# neighbouring samples repeat each other, and counting all of them makes every extra Gaussian pay: BIC then selects
+# the top of the range, whatever the range, and a denser resampling raises K further. The kit computes BIC on the
+# effective sample size $N_\mathrm{eff} = N / \tau$, with $\tau$ the integrated autocorrelation time of the terms
+# BIC sums (the per-sample log-likelihoods, as deviations from their mean over the demonstrations at the same
+# instant; `stgmm_lib.skill.criterion_sample_size`). $N_\mathrm{eff}$ does not change with the resampling density.
+# The table compares the selected model with the one selected when every sample counts and with the thesis's six
+# Gaussians: how closely the GMR trajectory follows the mean demonstration, where it ends, and how smooth it is
+# (log dimensionless jerk, 6.58 for one minimum-jerk movement; speed peaks per joint, 1 for one smooth movement).
 
 # %%
 # NBVAL_CHECK_OUTPUT
-print(f"K = {model.latent_gmm.n_components} Gaussians by BIC (thesis: 6), latent dimension 1 + {model.n_components}")
+k_all = int(model.bic_all_samples.idxmin())
+print(f"K = {model.latent_gmm.n_components} Gaussians by BIC on N_eff = {model.n_effective:.0f} of "
+      f"{model.demonstrations_deg.shape[0] * model.demonstrations_deg.shape[1]} samples (thesis: 6), "
+      f"latent dimension 1 + {model.n_components}; every sample counted: K = {k_all} of {min(k_range)}..{max(k_range)}")
+learning = [(d.time_s, d.q_deg) for d in demos]
+choices = {"BIC on N_eff (kit)": model,
+           "BIC, every sample counted": build_skill_model(learning, n_points=n_points, k_range=[k_all],
+                                                          random_state=ctx.seed, n_effective=None),
+           "thesis: 6 Gaussians": build_skill_model(learning, n_points=n_points, k_range=[6], random_state=ctx.seed,
+                                                    n_effective=None)}
+rows = {}
+for name, candidate in choices.items():
+    end_posture = np.radians(candidate.generalized_trajectory()[1][-1])
+    rows[name] = {"K": candidate.latent_gmm.n_components, **trajectory_quality(candidate),
+                  "end from A1 (mm)": float(np.linalg.norm(robot.fk(end_posture)[:3, 3] - LEARNING_GOALS["A1"]))}
+demo_smoothness = pd.concat([trajectory_smoothness(model.time_s, q) for q in model.demonstrations_deg])
+rows["the demonstrations (median)"] = {"log_dimensionless_jerk": demo_smoothness["log_dimensionless_jerk"].median(),
+                                       "velocity_peaks": demo_smoothness["velocity_peaks"].median()}
+k_choice = pd.DataFrame.from_dict(rows, orient="index")
+ctx.save_table(k_choice.round(3), "table_skill_model_k", data_source=data_source,
+               caption="Latent GMM: K by BIC on the effective sample size, with every sample counted, and the "
+                       "thesis's 6; GMR trajectory against the mean demonstration (deg), its end from A1 (mm), smoothness")
+print(k_choice.round(2).to_string())
 
 # %%
 fig = figure_latent_gmm(model)
@@ -247,7 +282,8 @@ ctx.note(
     f"- {(selection['status'] == 'accepted').sum()} of {len(selection)} demonstrations executable (thesis 20 of 50).\n"
     f"- Table 2 from the thesis's B9 values: {np.round(moc_thesis, 2).tolist()} (printed {', '.join(printed_table_2)}).\n"
     f"- Regenerated: {model.n_components} components ({100 * np.cumsum(model.pca.explained_ratio)[model.n_components - 1]:.2f} % "
-    f"of the variance; thesis 3, 99.57 %), K = {model.latent_gmm.n_components} (thesis 6), non-principal "
+    f"of the variance; thesis 3, 99.57 %), K = {model.latent_gmm.n_components} by BIC on N_eff = {model.n_effective:.0f} "
+    f"autocorrelated samples (thesis 6; {k_all} with every sample counted), non-principal "
     f"{names(model.non_principal)} (thesis J1, J4, J6); the GMR trajectory ends {run.goal_error_mm:.1f} mm from A1 in PyBullet.\n"
     "- Table B9.1 as printed is not internally consistent: the rotation sums of squares (177.411 + 401.328 + 9.127 = 587.87) "
     "exceed the extracted ones (585.3; an orthogonal rotation keeps the sum) and their percentages are printed as "

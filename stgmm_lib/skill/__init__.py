@@ -22,6 +22,7 @@ from .latent import (
     table_2,
     table_b9_1,
     table_b9_2,
+    trajectory_quality,
     trajectory_smoothness,
     varimax,
 )
@@ -43,6 +44,7 @@ __all__ = [
     "integrated_autocorrelation_time",
     "criterion_sample_size",
     "trajectory_smoothness",
+    "trajectory_quality",
     "SKILL_MODEL_FILE",
     "JOINT_LABELS",
     "figure_variance_extracted",

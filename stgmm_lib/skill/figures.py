@@ -75,7 +75,8 @@ def figure_latent_gmm(model: SkillModel) -> plt.Figure:
         ax.set_xlabel("time (s)")
         ax.set_ylabel(f"PC{j + 1} score (deg)")
         ax.autoscale_view()
-    fig.suptitle(f"latent GMM, K = {model.latent_gmm.n_components} (BIC)", fontsize=9)
+    fig.suptitle(f"latent GMM, K = {model.latent_gmm.n_components} (BIC on N_eff = {model.n_effective:.0f} samples)",
+                 fontsize=9)
     fig.tight_layout()
     return fig
 

@@ -64,6 +64,7 @@ __all__ = [
     "integrated_autocorrelation_time",
     "criterion_sample_size",
     "trajectory_smoothness",
+    "trajectory_quality",
     "SKILL_MODEL_FILE",
     "JOINT_LABELS",
 ]
@@ -677,6 +678,26 @@ def trajectory_smoothness(time_s: np.ndarray, q_deg: np.ndarray, *, min_amplitud
         dimensionless = (t[-1] - t[0]) ** 5 / amplitude[j] ** 2 * np.sum(jerk[:, j] ** 2) * dt
         rows[int(j)] = {"log_dimensionless_jerk": float(np.log(dimensionless)), "velocity_peaks": int(peaks.sum())}
     return pd.DataFrame.from_dict(rows, orient="index").rename_axis("joint")
+
+
+def trajectory_quality(model: SkillModel) -> pd.Series:
+    """How well and how smoothly a skill model's GMR trajectory represents its demonstrations.
+
+    Returns
+    -------
+    pandas.Series
+        ``rms_to_mean_deg``: RMS difference between the GMR mean and the mean demonstration over time and joints;
+        ``end_to_mean_deg``: the largest joint difference between their final postures;
+        ``log_dimensionless_jerk``: the median over the moving joints, and ``velocity_peaks``: the most over the
+        moving joints (:func:`trajectory_smoothness`).
+    """
+    t, q, _ = model.generalized_trajectory()
+    mean_demo = model.demonstrations_deg.mean(axis=0)
+    smooth = trajectory_smoothness(t, q)
+    return pd.Series({"rms_to_mean_deg": float(np.sqrt(np.mean((q - mean_demo) ** 2))),
+                      "end_to_mean_deg": float(np.abs(q[-1] - mean_demo[-1]).max()),
+                      "log_dimensionless_jerk": float(smooth["log_dimensionless_jerk"].median()),
+                      "velocity_peaks": int(smooth["velocity_peaks"].max())})
 
 
 @dataclass(frozen=True)
