@@ -192,7 +192,8 @@ print(f"log-likelihood after {n_iter} iterations: {ll_t:.2f}")
 # resolution such as a sampling interval), so every fit is a proper maximum and K is the lowest BIC. The result
 # records the lowest-BIC K, the K selected and why they differ (they differ only when a fit is invalid: a K the data
 # cannot support, or a component lighter than an optional `min_weight`), and warns when the selected K is the top
-# of the range, where BIC might still fall.
+# of the range, where BIC might still fall. On these synthetic reaches the floor never binds; on the chapter-3 data
+# it does, and notebook 04 shows what that changes: every model's K is then the lowest BIC.
 
 # %%
 # NBVAL_CHECK_OUTPUT

@@ -122,6 +122,13 @@ if {"control", "stroke"} <= set(mean_k.index):
     print(f"mean K: stroke {mean_k['stroke']:.1f}, control {mean_k['control']:.1f}; "
           f"stroke above control (thesis 3.7): {bool(mean_k['stroke'] > mean_k['control'])}")
 
+# %% [markdown]
+# On the kit's synthetic cohort in full mode (K = 2..30, `stgmm reproduce`), every model's K is the lowest BIC (one
+# stroke model selects the top of the range and warns); the mean K is 12.5 for the controls and 14.4 for the
+# subjects with stroke, so the thesis's finding holds by the criterion itself. Without the floor, most fits of these
+# data have a collapsed component at the pinned ends, and a rule that rejects such fits, not BIC, would decide K.
+# In quick mode the range ends at 8, below the BIC minimum of most models, and the table shows them at the cap.
+
 # %%
 fig = plot_bic_curves(run.models, joint="EE")
 ctx.save_figure(fig, "figure_bic_curves", caption="BIC against K of every EE model, and the selected K of all models")
@@ -181,6 +188,15 @@ thesis_means = printed.pivot_table(index=["joint", "group"], columns="target", v
                                    aggfunc=lambda v: float(v.iloc[0]))[targets]
 print("mean nearest-neighbour KLD over subjects (nats), the KLD rows of Table 1: regenerated (thesis)")
 print(kld_means.round(1).astype(str) + " (" + thesis_means.reindex(kld_means.index).astype(str) + ")")
+
+# %% [markdown]
+# In full mode the controls' mean scores lie between 1 and 8 nats, the range of the thesis's control rows of Table 1;
+# the scores of the subjects with stroke (70 to 1200 nats) lie far above the thesis's (15 to 77). The synthetic
+# stroke reaches (the elbow held near its start angle, then a late extension) and the controls' reaches occupy
+# different parts of the (time, scaled angle) plane, and the variational KL between narrow Gaussians that do not
+# overlap grows with the square of their distance in units of their widths. Notebook 05 tests the group and target
+# effects (`table_ch3_findings`): stroke above control for all three joints and the EE KLD rising with the Biceps MAS
+# are shown; the thesis's absence of target effects is not.
 
 # %%
 fig = plot_kld_by_target(scores)
