@@ -85,8 +85,9 @@ def run_kld_analysis(
     floor_subjects : iterable of str, "all" or None
         Subjects whose cells get split-half fits for the noise floor (None: none; "all": every subject).
     fit_options : dict, optional
-        Further options of :func:`stgmm_lib.mixture.fit_gmm` (e.g. ``reg_covar``: the scores are sensitive to it,
-        because trials scaled by eq. 3.3 share their end points exactly and can collapse a component there).
+        Further options of :func:`stgmm_lib.mixture.fit_gmm` (e.g. ``collapse_tol`` or ``resolution``: the covariance
+        floor that keeps components off the point masses eq. 3.3 creates at the trials' pinned ends; the scores
+        depend on it, see :mod:`stgmm_lib.stroke.subject_models`).
     n_jobs : int
         joblib workers for the fits (-1: all cores).
     cache_dir : path-like, optional
