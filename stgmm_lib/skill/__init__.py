@@ -1,10 +1,19 @@
 """Chapter 4's skill model: PCA with Varimax, the Magnitude of Contribution (eq. 2.15), the latent GMM and
-GMR of the demonstrations (thesis 4.3, Appendices B1-B3, B9), and its figures (Figures 13-17).
+GMR of the demonstrations (thesis 4.3, Appendices B1-B3, B9), and its figures (Figures 13-17, the learning set
+and the execution in PyBullet).
 """
 
 from __future__ import annotations
 
-from .figures import figure_gmr, figure_joint_gmm, figure_latent_data, figure_latent_gmm, figure_variance_extracted
+from .figures import (
+    figure_demonstrations,
+    figure_gmr,
+    figure_joint_gmm,
+    figure_latent_data,
+    figure_latent_gmm,
+    figure_tracking_error,
+    figure_variance_extracted,
+)
 from .latent import (
     JOINT_LABELS,
     SKILL_MODEL_FILE,
@@ -47,9 +56,11 @@ __all__ = [
     "trajectory_quality",
     "SKILL_MODEL_FILE",
     "JOINT_LABELS",
+    "figure_demonstrations",
     "figure_variance_extracted",
     "figure_latent_data",
     "figure_latent_gmm",
     "figure_joint_gmm",
     "figure_gmr",
+    "figure_tracking_error",
 ]

@@ -1,14 +1,28 @@
-"""Figures 13-17 of the thesis (chapter 4.4): the latent skill model of the robot demonstrations."""
+"""Figures 13-17 of the thesis (chapter 4.4): the latent skill model of the robot demonstrations, the learning
+set it is built from and the generalized trajectory executed in PyBullet."""
 
 from __future__ import annotations
+
+from typing import Sequence
 
 import matplotlib.pyplot as plt
 import numpy as np
 
 from stgmm_lib.plotting import draw_gmm_ellipses
+from stgmm_lib.robot.demonstrations import Demonstration
+from stgmm_lib.robot.rv2f import RV2F
+from stgmm_lib.robot.simulate import ExecutionResult
 from stgmm_lib.skill.latent import SkillModel
 
-__all__ = ["figure_variance_extracted", "figure_latent_data", "figure_latent_gmm", "figure_joint_gmm", "figure_gmr"]
+__all__ = [
+    "figure_demonstrations",
+    "figure_variance_extracted",
+    "figure_latent_data",
+    "figure_latent_gmm",
+    "figure_joint_gmm",
+    "figure_gmr",
+    "figure_tracking_error",
+]
 
 
 def _grid(n: int) -> tuple[plt.Figure, np.ndarray]:
@@ -18,6 +32,39 @@ def _grid(n: int) -> tuple[plt.Figure, np.ndarray]:
     for ax in axes.ravel()[n:]:
         ax.set_visible(False)
     return fig, axes.ravel()[:n]
+
+
+def figure_demonstrations(demonstrations: Sequence[Demonstration], robot: RV2F, goal_mm: np.ndarray, *,
+                          goal_label: str = "A1", joint: int = 2) -> plt.Figure:
+    """The learning set: flange paths in the RV-2F frame (side view, x-z) and one joint over time.
+
+    Parameters
+    ----------
+    demonstrations : sequence of Demonstration
+        Joint-space demonstrations (``q_deg`` Mitsubishi joint angles, deg; ``time_s``, s).
+    robot : RV2F
+        Forward kinematics of the flange.
+    goal_mm : array_like, shape (3,)
+        Grasp point marked in the side view, mm.
+    goal_label : str
+        Legend label of the grasp point.
+    joint : int
+        0-based index of the joint plotted over time (default J3).
+    """
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
+    for d in demonstrations:
+        flange = robot.fk(np.radians(d.q_deg))[:, :3, 3]
+        line, = axes[0].plot(flange[:, 0], flange[:, 2], lw=1, label=d.demo_id)
+        axes[1].plot(d.time_s, d.q_deg[:, joint], lw=1, color=line.get_color())
+    axes[0].plot(goal_mm[0], goal_mm[2], "r*", ms=12, label=goal_label)
+    axes[0].set_xlabel("x (mm, RV-2F frame)")
+    axes[0].set_ylabel("z (mm)")
+    axes[0].legend(fontsize=7, ncol=2)
+    axes[1].set_xlabel("time (s)")
+    axes[1].set_ylabel(f"J{joint + 1} (deg)")
+    fig.suptitle(f"learning set: flange paths (side view) and J{joint + 1}", fontsize=9)
+    fig.tight_layout()
+    return fig
 
 
 def figure_variance_extracted(model: SkillModel) -> plt.Figure:
@@ -82,10 +129,14 @@ def figure_latent_gmm(model: SkillModel) -> plt.Figure:
 
 
 def _joint_panels(model: SkillModel) -> tuple[plt.Figure, np.ndarray]:
+    """One panel per joint with the demonstrations; each title gives the joint's range of motion, because the
+    vertical scales differ by two orders of magnitude (J4 and J6 move by tenths of a degree)."""
     fig, axes = _grid(6)
     for i, ax in enumerate(axes):
         for demo in model.demonstrations_deg:
             ax.plot(model.time_s, demo[:, i], color="grey", lw=0.8, alpha=0.7)
+        span = np.ptp(model.demonstrations_deg[:, :, i])
+        ax.set_title(f"{model.joint_names[i]}: demonstrations span {span:.3g} deg", fontsize=8)
         ax.set_xlabel("time (s)")
         ax.set_ylabel(f"{model.joint_names[i]} (deg)")
     return fig, axes
@@ -111,5 +162,23 @@ def figure_gmr(model: SkillModel) -> plt.Figure:
         ax.fill_between(t, mean[:, i] - 2 * sd, mean[:, i] + 2 * sd, color="tab:blue", alpha=0.25)
         ax.plot(t, mean[:, i], color="tab:blue", lw=1.8)
     fig.suptitle("GMR generalized trajectory (blue, 2-SD band) and demonstrations (grey)", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def figure_tracking_error(run: ExecutionResult, *, goal_label: str = "A1") -> plt.Figure:
+    """Tool tracking error of a trajectory executed in PyBullet, with the two end errors told apart.
+
+    The tracking error is the distance between the executed and the commanded tool path; the goal error is the
+    distance of the executed end position from the goal, which is the commanded trajectory's own end bias plus
+    the tracking error at the end.
+    """
+    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    ax.plot(run.time_s, run.tracking_error_mm, label="executed - commanded tool path")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("tracking error (mm)")
+    ax.set_title(f"PyBullet position control: tracking error at the end {run.end_tracking_error_mm:.2f} mm;\n"
+                 f"the commanded trajectory ends {run.goal_error_mm:.1f} mm from {goal_label}", fontsize=9)
+    ax.legend(fontsize=8)
     fig.tight_layout()
     return fig

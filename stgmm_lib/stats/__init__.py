@@ -5,12 +5,14 @@
 * ordinal (proportional-odds) logistic regression (:mod:`.ordinal`), with a random intercept (:mod:`.ordinal_mixed`);
 * SPSS-style two-way and one-way ANOVA with type III sums of squares (:mod:`.anova`), estimated marginal means,
   Bonferroni comparisons and post hoc tests (:mod:`.comparisons`), descriptives (:mod:`.descriptives`), profile
-  plots (:mod:`.profile_plot`) and SPSS's number formatting (:mod:`.spss_format`).
+  plots (:mod:`.profile_plot`) and SPSS's number formatting (:mod:`.spss_format`);
+* the ANOVA's assumptions: Levene's test of equal error variances and residuals per cell (:mod:`.assumptions`).
 """
 
 from __future__ import annotations
 
 from .anova import ONE_WAY_COLUMNS, SOURCE_COLUMNS, TwoWayAnova, one_way_anova, two_way_anova
+from .assumptions import LEVENE_COLUMNS, levene_test, residual_plot
 from .comparisons import COMPARISON_COLUMNS, bonferroni_posthoc, emm_pairwise_comparisons, estimated_marginal_means
 from .descriptives import LABEL_SEPARATOR, TOTAL_LABEL, cell_descriptives, group_descriptives
 from .kenward_roger import KenwardRoger
@@ -41,6 +43,9 @@ __all__ = [
     "TwoWayAnova",
     "two_way_anova",
     "one_way_anova",
+    "LEVENE_COLUMNS",
+    "levene_test",
+    "residual_plot",
     "COMPARISON_COLUMNS",
     "estimated_marginal_means",
     "emm_pairwise_comparisons",
