@@ -64,6 +64,7 @@ from stgmm_lib.thesis import (
     check_text_claims,
     compare_with_printed,
     findings_markdown,
+    load_thesis_rl_trials,
     match_summary,
     printed_table_values,
     table_layout_observations,
@@ -405,7 +406,8 @@ else:
 # a dict with the sums of squares of the three orthogonal contrasts, keys `"height"` (high against low),
 # `"side"` (left against right) and `"height * side"`, in trials². Find each goal's height and side in Table B3.1
 # (or `GOAL_CONDITIONS`). The cell after yours checks that the three add up to Table B6.2's Learning_Goal sum of
-# squares and that each equals the library's two-way ANOVA of trials by height and side on the same runs.
+# squares and that each equals the library's two-way ANOVA of trials by height and side on the same runs (the
+# runs of this notebook's table if it has the four goals, else the thesis's Table B4.1).
 
 # %% nbgrader={"grade": false, "grade_id": "ex08_height_side", "locked": false, "schema_version": 3, "solution": true, "task": false}
 def height_side_ss(goal_means, n_per_goal):
@@ -424,7 +426,8 @@ def height_side_ss(goal_means, n_per_goal):
 
 
 # %% nbgrader={"grade": true, "grade_id": "ex08_height_side_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false}
-four = trials[trials["learning_goal"].isin(["B1", "B2", "C1", "C2"])]
+source = trials if {"B1", "B2", "C1", "C2"} <= set(trials["learning_goal"]) else load_thesis_rl_trials()
+four = source[source["learning_goal"].isin(["B1", "B2", "C1", "C2"])]
 four = four.assign(side=four["learning_goal"].map(lambda g: GOAL_CONDITIONS[g][0]),
                    height=four["learning_goal"].map(lambda g: GOAL_CONDITIONS[g][1]))
 mine = height_side_ss(four.groupby("learning_goal")["trials"].mean(), int(four.groupby("learning_goal").size().min()))
