@@ -563,9 +563,10 @@ print(pd.DataFrame(rows).T.round(2).to_string())
 #
 # **Try it.** In the cell that checks the teaching GMR, call `model.generalized_trajectory(covariance="calinon")`
 # and compare the mean of `np.sqrt(np.diagonal(cov_lib, axis1=1, axis2=2))` over time with the spread of the
-# demonstrations around their mean, `model.demonstrations_deg.std(axis=0).mean(axis=0)`. In a full run the SD of J2
-# falls from 7.81 deg (total variance) to 0.76 deg, against a spread of the demonstrations of 7.44 deg (J3: 6.53,
-# 1.09 and 6.04 deg): eq. 2.7's band is about ten times narrower than the variability it is meant to describe.
+# demonstrations around their mean, `model.demonstrations_deg.std(axis=0).mean(axis=0)`. In a full run (K = 29)
+# the SD of J2 falls from 7.81 deg (total variance) to 0.76 deg, against a spread of the demonstrations of 7.44 deg
+# (J3: 6.53, 1.09 and 6.04 deg): eq. 2.7's band is about ten times narrower than the variability it is meant to
+# describe. The more components share an instant, the more $\sum_i r_i^2 < 1$ shrinks it.
 
 # %% [markdown]
 # ## The generalized trajectory on the simulated robot
@@ -575,7 +576,7 @@ print(pd.DataFrame(rows).T.round(2).to_string())
 # the executed and the commanded tool position (how well the simulated controller follows), and the **goal
 # error**, between the executed end position and A1. The goal error is almost entirely the commanded
 # trajectory's own end bias: GMR averages six demonstrations that end a little apart, so its end posture is a
-# millimetre or so from the grasp point before the robot moves at all.
+# few millimetres from the grasp point before the robot moves at all (the cell below computes both).
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -607,7 +608,7 @@ plt.show()
 # * The latent GMM maps back to the joints by an affine map of each Gaussian, plus the variance PCA discarded;
 #   GMR then conditions on time with eqs. 2.5-2.7 as corrected, and the printed forms would shift the mean by
 #   several degrees and widen or shrink the band.
-# * The generalized trajectory reaches the demonstrated goal A1 (a millimetre or two of GMR bias, no tracking
+# * The generalized trajectory reaches the demonstrated goal A1 (a few millimetres of GMR bias, no tracking
 #   error); reaching the other goals is notebook 07's task.
 #
 # The note below goes to the reproduction report; it renders the numbers of this run.

@@ -134,9 +134,9 @@ print(cells.unstack("algorithm").round(1).to_string())
 # $F_{4,90} = 3717.251$ for the interaction, which is the learning goal's F in the same table.)
 #
 # In a 2×2 design every term has one column of $\pm 1$ (effect coding), so the definition fits in a few lines.
-# Below it is applied to the algorithm × goal design of B1 and B2 (low and high on the left side), once as
-# recorded (10 runs per cell) and once unbalanced (3 runs dropped from one cell, 6 from another), and compared with
-# the library's SPSS-style table. In the balanced design the type III sums of squares equal the sequential
+# Below it is applied to the algorithm × goal design of B1 and B2 (low and high on the left side; for a table of
+# your own, its first two goals), once as recorded (10 runs per cell) and once unbalanced (3 runs dropped from the
+# Dynamic_AS × B1 cell, 6 from Static_AS × B2), and compared with the library's SPSS-style table. In the balanced design the type III sums of squares equal the sequential
 # (type I) ones; in the unbalanced one they do not, and only type III tests each effect adjusted for all others.
 
 # %%
@@ -155,9 +155,11 @@ def type3_ss_2x2(y, a, b):
     return ss, full, sse([0]) - sse([0, 1])
 
 
-balanced = trials[trials["learning_goal"].isin(["B1", "B2"])]
-drop = balanced.index[(balanced["algorithm"] == "Static_AS") & (balanced["learning_goal"] == "B2")][:6]
-drop = drop.union(balanced.index[(balanced["algorithm"] == "Dynamic_AS") & (balanced["learning_goal"] == "B1")][:3])
+goals_2x2 = ["B1", "B2"] if {"B1", "B2"} <= set(trials["learning_goal"]) else sorted(trials["learning_goal"].unique())[:2]
+algorithms_2x2 = sorted(trials["algorithm"].unique())[:2]  # Dynamic_AS, Static_AS
+balanced = trials[trials["learning_goal"].isin(goals_2x2) & trials["algorithm"].isin(algorithms_2x2)]
+in_cell = lambda algorithm, goal: balanced.index[(balanced["algorithm"] == algorithm) & (balanced["learning_goal"] == goal)]
+drop = in_cell(algorithms_2x2[1], goals_2x2[1])[:6].union(in_cell(algorithms_2x2[0], goals_2x2[0])[:3])
 rows = {}
 for design, data in {"balanced": balanced, "unbalanced": balanced.drop(drop)}.items():
     ss, sse_full, type1_a = type3_ss_2x2(data["trials"].to_numpy(), data["algorithm"].to_numpy(), data["learning_goal"].to_numpy())
