@@ -399,12 +399,12 @@ k_all = int(model.bic_all_samples.idxmin())
 print(f"K = {model.latent_gmm.n_components} Gaussians by BIC on N_eff = {model.n_effective:.0f} of "
       f"{model.demonstrations_deg.shape[0] * model.demonstrations_deg.shape[1]} samples (thesis: 6), "
       f"latent dimension 1 + {model.n_components}; every sample counted: K = {k_all} of {min(k_range)}..{max(k_range)}")
-learning = [(d.time_s, d.q_deg) for d in demos]
 choices = {"BIC on N_eff (kit)": model,
            "BIC, every sample counted": build_skill_model(learning, n_points=n_points, k_range=[k_all],
-                                                          random_state=ctx.seed, n_effective=None),
+                                                          random_state=ctx.seed, n_effective=None,
+                                                          variance_threshold=variance_threshold),
            "thesis: 6 Gaussians": build_skill_model(learning, n_points=n_points, k_range=[6], random_state=ctx.seed,
-                                                    n_effective=None)}
+                                                    n_effective=None, variance_threshold=variance_threshold)}
 rows = {}
 for name, candidate in choices.items():
     end_posture = np.radians(candidate.generalized_trajectory()[1][-1])
@@ -477,6 +477,12 @@ for i in range(model.latent_gmm.n_components):
     _, bare = reproject(*args, np.zeros((6, 6)))
     assert np.linalg.matrix_rank(bare, tol=1e-9 * np.abs(bare).max()) == 1 + model.n_components, "rank without the residual"
 print(f"reproject matches the library on all {model.latent_gmm.n_components} components")
+
+# %% [markdown]
+# Figure 16 draws every joint on its own vertical scale, so J4 and J6, which move by less than half a degree in the
+# demonstrations, look as busy as J3, which moves by more than a hundred; each panel's title gives the joint's
+# range. The ellipses of J1, J4 and J6 are almost entirely the discarded components' variance added in the
+# re-projection (95 to 99 % of their variance in a full run): the two kept components carry little of these joints.
 
 # %%
 fig = figure_joint_gmm(model)
@@ -563,10 +569,11 @@ print(pd.DataFrame(rows).T.round(2).to_string())
 #
 # **Try it.** In the cell that checks the teaching GMR, call `model.generalized_trajectory(covariance="calinon")`
 # and compare the mean of `np.sqrt(np.diagonal(cov_lib, axis1=1, axis2=2))` over time with the spread of the
-# demonstrations around their mean, `model.demonstrations_deg.std(axis=0).mean(axis=0)`. In a full run (K = 29)
-# the SD of J2 falls from 7.81 deg (total variance) to 0.76 deg, against a spread of the demonstrations of 7.44 deg
-# (J3: 6.53, 1.09 and 6.04 deg): eq. 2.7's band is about ten times narrower than the variability it is meant to
-# describe. The more components share an instant, the more $\sum_i r_i^2 < 1$ shrinks it.
+# demonstrations around their mean, `model.demonstrations_deg.std(axis=0).mean(axis=0)`. In a full run (K = 5) the
+# SD of J2 falls from 7.91 deg (total variance) to 5.17 deg, against a spread of the demonstrations of 7.44 deg
+# (J3: 6.93, 4.79 and 6.04 deg). With the 29 Gaussians that BIC picks when every sample counts (the table above),
+# eq. 2.7 gives 0.70 deg for J2 against 7.78 deg: the more components share an instant, the more
+# $\sum_i r_i^2 < 1$ shrinks the band below the variability it is meant to describe.
 
 # %% [markdown]
 # ## The generalized trajectory on the simulated robot
@@ -593,7 +600,7 @@ plt.show()
 
 # %% [markdown]
 # **Try it.** Pass `goal_mm=LEARNING_GOALS["B1"]` to `execute_trajectory` in the cell above. The end of the reach is
-# then 65.2 mm from B1 (the 65 mm side step of Table B3.1), with the same tracking error of 0.00 mm: the
+# then 66.6 mm from B1 (the 65 mm side step of Table B3.1), with the same tracking error of 0.00 mm: the
 # demonstrated skill reaches A1 only. Notebook 07 adapts it to the other goals by reinforcement learning, changing
 # the end posture of the non-principal joints first.
 
