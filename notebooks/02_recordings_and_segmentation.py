@@ -34,7 +34,7 @@
 out_dir = "../results"
 quick = False
 seed = 0
-data_dir = None  # a dataset folder in the documented format; None = the kit's synthetic cohort
+data_dir = None  # a dataset folder in the documented format, or None for the synthetic cohort of the kit
 n_points = 100  # time points per resampled trajectory
 n_jobs = 1  # worker processes of the batch step (results do not depend on it)
 
@@ -47,7 +47,9 @@ from scipy import signal
 from stgmm_lib.notebook import setup_notebook
 from stgmm_lib.stroke import (
     CUTOFF_HZ,
+    PLAUSIBILITY_RULES,
     QUICK_SUBJECTS,
+    PlausibilityLimits,
     apply_rename_plan,
     design_cutoff_hz,
     exclusion_summary,
@@ -194,6 +196,25 @@ for stage, part in skipped.groupby("stage"):
     print(f"{stage:>12}: {example[:110]}")
 
 # %% [markdown]
+# ### Plausibility
+#
+# A file that loads can still hold values no arm and no G4 can produce: a sensor that reports the same values for the
+# whole file (unplugged or stuck), a jump between two samples faster than an arm moves (a corrupted sample), or a
+# position outside the tracker's range. Analysed, they give silently wrong angles or a wrong onset (one sample of
+# 99999 cm makes the movement last 0.07 s), so the batch skips them at the `plausibility` stage, with the rule and
+# the sample in the reason. The thresholds and their basis are in `environment_docs/data_format.md`; on the clean
+# synthetic cohort no rule discards a single recording.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+limits = PlausibilityLimits()
+print(f"thresholds: constant <= {limits.constant_cm} cm and {limits.constant_deg} deg over the file; jump > "
+      f"{limits.max_speed_cm_s:g} cm/s or {limits.max_turn_deg_s:g} deg/s; range > {limits.max_range_cm:g} cm or < "
+      f"{limits.min_range_cm:g} cm from the transmitter")
+implausible = skipped.loc[skipped["stage"] == "plausibility", "reason"].str.extract(r": (" + "|".join(PLAUSIBILITY_RULES) + r"): ")[0]
+print("recordings skipped per rule:", {rule: int((implausible == rule).sum()) for rule in PLAUSIBILITY_RULES})
+
+# %% [markdown]
 # ## 4. Filtering
 #
 # A 2nd-order Butterworth applied forward and backward (`scipy.signal.sosfiltfilt`) has the squared magnitude of the
@@ -338,6 +359,9 @@ _ = ctx.note(
     f"{exclusions.loc['stroke', 'discarded_pct']:.1f} % (task failure {exclusions.loc['stroke', 'task_failure_pct']:.1f} %); "
     f"thesis 3.7: {exclusions.loc['control', 'thesis_discarded_pct']:g} % ({exclusions.loc['control', 'thesis_task_failure_pct']:g} %) "
     f"and {exclusions.loc['stroke', 'thesis_discarded_pct']:g} % ({exclusions.loc['stroke', 'thesis_task_failure_pct']:g} %). "
+    "Skipped files and trials by stage: "
+    + (", ".join(f"{stage} {n}" for stage, n in skipped["stage"].value_counts().items()) or "none")
+    + " (reasons in data/ch3_skipped.csv). "
     "The zero-phase filter is -3 dB at "
     f"{minus3:.2f} Hz by design (an uncompensated 6-Hz design would be -3 dB at {naive_minus3:.2f} Hz)." + accuracy_text
 )

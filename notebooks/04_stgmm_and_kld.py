@@ -37,6 +37,7 @@ seed = 0
 data_dir = None  # a dataset folder in the documented format, or None for the synthetic cohort
 n_jobs = -1  # joblib workers of the model fits (-1: all cores); results do not depend on it
 kl_method = "variational"  # approximation of the KL divergence used for the scores
+trajectories = None  # a joint-angle table (CSV) of any tracker instead of data_dir: see environment_docs/data_format.md
 
 # %%
 import matplotlib.pyplot as plt
@@ -46,6 +47,7 @@ import pandas as pd
 from stgmm_lib.notebook import setup_notebook
 from stgmm_lib.stroke import (
     TARGET_NAMES,
+    check_cohort,
     floor_subjects,
     plot_approximation,
     plot_bic_curves,
@@ -60,17 +62,22 @@ from stgmm_lib.thesis import load_reference
 from stgmm_lib.workflow import load_ch3_tables
 
 ctx = setup_notebook("04_stgmm_and_kld", out_dir=out_dir, quick=quick, seed=seed, data_dir=data_dir)
-data_source = "synthetic" if ctx.data_dir is None else "user"
+data_source = "synthetic" if ctx.data_dir is None and trajectories is None else "user"
 settings = sweep_settings(ctx.quick)
 
 # %% [markdown]
 # ## 1. The trajectories
 #
 # Segmented reaches, each joint angle scaled to [-1, 1] (eq. 3.3) and resampled onto 100 instants of normalised
-# time (GRNN). In quick mode the synthetic cohort holds 4 subjects per group and K runs from 2 to 8.
+# time (GRNN). In quick mode the synthetic cohort holds 4 subjects per group and K runs from 2 to 8. With
+# `trajectories` set, they come from a table of joint angles recorded by any tracker instead of the G4 batch. The
+# cohort is checked first: every control is compared with the other controls, so the models need at least two
+# controls and one subject with stroke, each with at least two trials to a target.
 
 # %%
-trajectories, measures, subjects = load_ch3_tables(ctx.data_dir, ctx.out_dir, seed=ctx.seed, quick=ctx.quick)
+trajectories, measures, subjects = load_ch3_tables(ctx.data_dir, ctx.out_dir, seed=ctx.seed, quick=ctx.quick,
+                                                   trajectories=trajectories)
+check_cohort(trajectories)
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -147,18 +154,19 @@ control_id = sorted(groups[groups == "control"].index)[0]
 stroke_ids = sorted(groups[groups == "stroke"].index)
 mas = subjects.set_index("subject_id")["mas_biceps"].reindex(stroke_ids).astype(str)
 stroke_id = max(stroke_ids, key=lambda s: ({"0": 0, "1": 1, "1+": 1.5, "2": 2}.get(mas[s], 0), s))
+# the example target: far centre if both example subjects have an EE model for it, else the first that both have
+both = [t for t in ("FC", "NC", "FCL", "FIL") if {(control_id, "EE", t), (stroke_id, "EE", t)} <= set(run.models.models)]
+example_target = both[0] if both else sorted(t for (_, j, t) in run.models.models if j == "EE")[0]
 fig = plot_trajectories(trajectories, {"control": control_id, "stroke": stroke_id}, joint="EE")
 ctx.save_figure(fig, "figure_6", caption="Elbow extension by time per target, a control subject (top) and a subject with stroke (bottom)")
 plt.show()
 
 # %%
-example_target = "FC" if "FC" in set(trajectories["target"]) else sorted(trajectories["target"].unique())[0]
-fig = plot_gmm_example(run.models.get(stroke_id, "EE", example_target), trajectories)
-ctx.save_figure(fig, "figure_7", caption="Elbow extension GMM example for a subject with stroke (scaled angle, adapted duration)")
-plt.show()
-fig = plot_gmm_example(run.models.get(control_id, "EE", example_target), trajectories)
-ctx.save_figure(fig, "figure_8", caption="Elbow extension GMM example for a control subject (scaled angle, adapted duration)")
-plt.show()
+for sid, output_id, who in ((stroke_id, "figure_7", "a subject with stroke"), (control_id, "figure_8", "a control subject")):
+    if (sid, "EE", example_target) in run.models.models:
+        fig = plot_gmm_example(run.models.get(sid, "EE", example_target), trajectories)
+        ctx.save_figure(fig, output_id, caption=f"Elbow extension GMM example for {who} (scaled angle, adapted duration)")
+        plt.show()
 
 # %% [markdown]
 # ## 4. KL matrices and nearest-neighbour scores (Figure 5)
@@ -246,5 +254,7 @@ ctx.note(
     + f"the K range in {(summary['at_edge'] == 'upper').mean():.0%} (`table_model_selection`)"
     + ". Median relative difference variational vs Monte Carlo over the score pairs: "
     + f"{approx['rel_error'].median():+.1%}."
+    + (f" {len(run.models.skipped)} subject x joint x target cells had too few trials for a model and have no score."
+       if len(run.models.skipped) else "")
 )
 print("scores written for notebook 05:", scores_file.name)

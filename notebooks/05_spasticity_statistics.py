@@ -43,9 +43,10 @@
 out_dir = "../results"
 quick = False
 seed = 0
-data_dir = None  # a dataset folder in the documented format; None = the kit's synthetic cohort
+data_dir = None  # a dataset folder in the documented format, or None for the synthetic cohort of the kit
 n_jobs = -1  # joblib workers, only used when the KLD scores of notebook 04 must be computed here
 exclude_subject = "S05"  # the subject of the thesis's exclusion refit (its Subject 5); None skips the refit
+trajectories = None  # a joint-angle table (CSV) of any tracker instead of data_dir: see environment_docs/data_format.md
 
 # %%
 import matplotlib.pyplot as plt
@@ -58,6 +59,7 @@ from stgmm_lib.stroke import (
     THESIS_READING,
     analysis_choices,
     anova_table,
+    check_cohort,
     figure_10_caption,
     findings,
     fit_ch3_models,
@@ -78,7 +80,7 @@ from stgmm_lib.stroke import (
 from stgmm_lib.workflow import load_ch3_tables
 
 ctx = setup_notebook("05_spasticity_statistics", out_dir=out_dir, quick=quick, seed=seed, data_dir=data_dir)
-data_source = "synthetic" if ctx.data_dir is None else "user"
+data_source = "synthetic" if ctx.data_dir is None and trajectories is None else "user"
 reading = THESIS_READING.replace(refit_without=exclude_subject)
 pd.set_option("display.width", 160)
 pd.set_option("display.max_columns", 20)
@@ -88,10 +90,14 @@ pd.set_option("display.max_colwidth", 70)
 # ## 1. Inputs
 #
 # The KLD scores come from `out_dir/data/ch3_kld_scores.csv` (notebook 04); when that file is missing they are
-# computed here with the same settings (and the same model cache).
+# computed here with the same settings (and the same model cache). The group comparisons need at least two subjects
+# per group; models that these data cannot support (e.g. a clinical covariate with too few subjects with stroke) are
+# listed below and in the notes, not fitted.
 
 # %%
-trajectories, measures, subjects = load_ch3_tables(ctx.data_dir, ctx.out_dir, seed=ctx.seed, quick=ctx.quick)
+trajectories, measures, subjects = load_ch3_tables(ctx.data_dir, ctx.out_dir, seed=ctx.seed, quick=ctx.quick,
+                                                   trajectories=trajectories)
+check_cohort(trajectories, min_controls=2, min_stroke=2, purpose="the mixed models of notebook 05")
 scores_file = ctx.data_out / "ch3_kld_scores.csv"
 scores = pd.read_csv(scores_file) if scores_file.is_file() else None
 if scores is None or set(scores["subject"].astype(str)) != set(trajectories["subject"]):
@@ -121,6 +127,8 @@ print("KLD scores per joint:", scores["joint"].value_counts().sort_index().to_di
 # NBVAL_CHECK_OUTPUT
 models = fit_ch3_models(table, reading, ordinal_variants=True)
 print("models that could not be fitted:", models.failed or "none")
+if models.failed:
+    _ = ctx.note("## Models these data cannot support\n" + "\n".join(f"- {name}: {why}" for name, why in models.failed.items()))
 anova = anova_table(models)
 ctx.save_table(anova, "table_ch3_anova", data_source=data_source,
                caption="Type III F tests (Satterthwaite df) of every chapter-3 mixed model, what each test holds "

@@ -48,7 +48,6 @@ from stgmm_lib.rl import (
     mountain_car_sweep,
     outcomes_table,
     reachability_table,
-    run_procedures,
     single_joint_reach,
     table_b4_1,
     trials_long_format,
@@ -56,7 +55,7 @@ from stgmm_lib.rl import (
 from stgmm_lib.robot import LEARNING_GOALS, RV2F, execute_trajectory, render_image
 from stgmm_lib.skill import magnitude_of_contribution
 from stgmm_lib.thesis import load_thesis_b9, load_thesis_rl_trials
-from stgmm_lib.workflow import load_or_build_skill_model
+from stgmm_lib.workflow import load_or_build_skill_model, load_or_run_procedures
 
 ctx = setup_notebook("07_rl_adaptation", out_dir=out_dir, quick=quick, seed=seed, data_dir=data_dir)
 goals = ("B1", "A2") if ctx.quick else GOAL_ORDER
@@ -171,14 +170,17 @@ ctx.note(
 # Both algorithms use the thesis parameters (printed below; α is divided by the 8 tilings). A trial is one episode
 # of at most 50 one-degree joint increments starting from the generalized trajectory; reward −‖s* − s_t‖ (mm);
 # learning has converged when the greedy policy has reached the goal (≤ 10 mm) after 10 consecutive trials.
-# Every learned trajectory is then executed in PyBullet. Further below: learning curves of run 1 of every goal.
+# Every learned trajectory is then executed in PyBullet. Further below: learning curves of run 1 of every goal. The
+# procedures are cached in `out_dir/cache/rl/`, keyed by the skill model, the settings and the learner's code, so a
+# re-run with the same inputs reads them instead of learning again.
 
 # %%
 # NBVAL_CHECK_OUTPUT
 print("thesis parameters:", ", ".join(f"{k} = {v:g}" for k, v in THESIS_PARAMETERS.items()))
 
 # %%
-outcomes = run_procedures(goals=goals, n_runs=n_runs, seed=ctx.seed, n_jobs=n_jobs, setup=setup)
+outcomes = load_or_run_procedures(setup, goals=goals, n_runs=n_runs, seed=ctx.seed, n_jobs=n_jobs,
+                                  cache_dir=ctx.out_dir / "cache" / "rl")
 results = outcomes_table(outcomes)
 ctx.save_table(results.set_index(results["goal"] + " | " + results["algorithm"] + " | " + results["run"].astype(str))
                .drop(columns=["goal", "algorithm", "run"]).round(3),

@@ -10,15 +10,28 @@ read is recomputed.
     >>> from stgmm_lib.cache import cached, content_key
     >>> key = content_key(points, {"k_range": [2, 30]})                      # doctest: +SKIP
     >>> fit = cached(cache_dir / f"gmm_{key}.npz", lambda: fit_arrays(points))  # doctest: +SKIP
+
+Steps whose results are several files under fixed names (the chapter-3 batch writes ``ch3_*.csv`` for the user to
+read) use an *output set* instead: :func:`write_outputs` removes the set's manifest, writes every file atomically
+and writes the manifest last, holding the key and each file's SHA-256; :func:`read_outputs` accepts the set only
+when the manifest exists, its key is the current one and every file still has its recorded hash. An interrupted
+write therefore leaves no manifest, and a file edited or replaced afterwards fails its hash: neither is read.
+
+Inputs that are files are fingerprinted by :func:`file_fingerprints` (size, modification time and SHA-256; a
+file whose size and time match the previous fingerprint keeps its hash, any other is hashed again), and the code
+that computes a step is one of its inputs too (:func:`source_digest`), so a changed algorithm never reads the
+results of the old one. :func:`folder_lock` keeps two runs out of the same output folder.
 """
 
 from __future__ import annotations
 
 import hashlib
+import importlib.util
 import json
 import os
+import time
 import uuid
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, TypeVar
@@ -26,7 +39,22 @@ from typing import Any, TypeVar
 import numpy as np
 import pandas as pd
 
-__all__ = ["content_key", "file_digest", "atomic_write", "cached", "read_entry", "write_entry"]
+__all__ = [
+    "content_key",
+    "file_digest",
+    "source_digest",
+    "file_fingerprints",
+    "atomic_write",
+    "remove_stale_temporaries",
+    "cached",
+    "read_entry",
+    "write_entry",
+    "write_outputs",
+    "read_outputs",
+    "FolderBusy",
+    "folder_lock",
+    "LOCK_FILE",
+]
 
 T = TypeVar("T")
 _CHUNK = 1 << 20
@@ -97,6 +125,34 @@ def atomic_write(path: str | os.PathLike) -> Iterator[Path]:
         tmp.unlink(missing_ok=True)
 
 
+def _pid_alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OSError):
+        return True  # exists (another user's) or cannot tell: keep its files
+    return True
+
+
+def remove_stale_temporaries(path: str | os.PathLike) -> list[Path]:
+    """Delete the temporary files :func:`atomic_write` left beside ``path`` in processes that no longer run.
+
+    A process killed while writing leaves its ``.<stem>.<pid>.<id>.tmp<suffix>`` file behind; it is never read (its
+    name is not the entry's) and is removed here once its process has ended. Returns the files removed.
+    """
+    target = Path(path)
+    removed = []
+    for tmp in target.parent.glob(f".{target.stem}.*.tmp{target.suffix}"):
+        parts = tmp.name[len(target.stem) + 2:].split(".")
+        if parts and parts[0].isdigit() and not _pid_alive(int(parts[0])):
+            tmp.unlink(missing_ok=True)
+            removed.append(tmp)
+    return removed
+
+
 def write_entry(path: str | os.PathLike, value: Any) -> None:
     """Write a cache entry atomically; the format follows the suffix.
 
@@ -162,3 +218,220 @@ def cached(path: str | os.PathLike | None, compute: Callable[[], T], *,
     value = compute()
     write_entry(path, encode(value) if encode is not None else value)
     return value
+
+
+# --------------------------------------------------------------------------- inputs: code and files
+
+
+def source_digest(*modules: str) -> str:
+    """SHA-256 of the source of the named modules or packages (every ``.py`` file of a package), hex.
+
+    The code that computes a step decides its result as much as its data does: putting this digest into a
+    :func:`content_key` makes a cache entry of an older version of the algorithm unreachable.
+
+    Parameters
+    ----------
+    *modules : str
+        Importable names, e.g. ``"stgmm_lib.stroke.pipeline"`` or ``"data_synth"``.
+    """
+    digest = hashlib.sha256()
+    for name in modules:
+        spec = importlib.util.find_spec(name)
+        if spec is None or spec.origin is None:
+            raise ValueError(f"source_digest: module {name!r} not found")
+        if spec.submodule_search_locations:
+            root = Path(spec.origin).parent
+            files = sorted(root.rglob("*.py"))
+        else:
+            root, files = Path(spec.origin).parent, [Path(spec.origin)]
+        for path in files:
+            digest.update(f"{name}:{path.relative_to(root).as_posix()}:".encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def file_fingerprints(root: str | os.PathLike, names: Iterable[str],
+                      previous: dict[str, dict] | None = None) -> dict[str, dict]:
+    """Size, modification time and SHA-256 of files under ``root``.
+
+    A file whose size and modification time (ns) equal its ``previous`` record keeps the recorded hash; any other
+    file is hashed. Two fingerprints with equal hashes describe the same content, whatever the time stamps.
+
+    Parameters
+    ----------
+    root : path-like
+        Folder the names are relative to.
+    names : iterable of str
+        Relative paths (``/``-separated) of existing files.
+    previous : dict, optional
+        An earlier result of this function for (some of) the same files.
+
+    Returns
+    -------
+    dict
+        ``{name: {"size": int, "mtime_ns": int, "sha256": str}}``, sorted by name.
+    """
+    root = Path(root)
+    previous = previous or {}
+    out = {}
+    for name in sorted(names):
+        stat = (root / name).stat()
+        old = previous.get(name)
+        if old and old.get("size") == stat.st_size and old.get("mtime_ns") == stat.st_mtime_ns and old.get("sha256"):
+            sha = old["sha256"]
+        else:
+            sha = file_digest(root / name)
+        out[name] = {"size": stat.st_size, "mtime_ns": stat.st_mtime_ns, "sha256": sha}
+    return out
+
+
+# --------------------------------------------------------------------------- output sets
+
+
+def _read_manifest(path: Path) -> dict | None:
+    try:
+        manifest = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return manifest if isinstance(manifest, dict) else None
+
+
+def write_outputs(folder: str | os.PathLike, manifest: str, key: str,
+                  writers: dict[str, Callable[[Path], None]], *, info: dict | None = None) -> dict[str, Path]:
+    """Write a set of files under fixed names, each atomically, with their manifest written last.
+
+    Parameters
+    ----------
+    folder : path-like
+        Where the files go (created).
+    manifest : str
+        File name of the manifest (JSON) in ``folder``.
+    key : str
+        Content key of the inputs the files answer (see :func:`content_key`).
+    writers : dict
+        ``{file name: write(path)}``; each writer writes its file to the temporary path it is given.
+    info : dict, optional
+        JSON data kept in the manifest (e.g. the fingerprints of the inputs), returned by :func:`read_outputs`.
+
+    Returns
+    -------
+    dict
+        ``{file name: path}``.
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / manifest).unlink(missing_ok=True)  # from here on the old set is invalid, whatever happens
+    paths, hashes = {}, {}
+    for name, write in writers.items():
+        path = folder / name
+        remove_stale_temporaries(path)
+        with atomic_write(path) as tmp:
+            write(tmp)
+        paths[name], hashes[name] = path, file_digest(path)
+    record = {"key": key, "files": hashes, "info": info or {}, "written": time.strftime("%Y-%m-%d %H:%M:%S")}
+    with atomic_write(folder / manifest) as tmp:
+        tmp.write_text(json.dumps(record, indent=1, sort_keys=True))
+    return paths
+
+
+def read_outputs(folder: str | os.PathLike, manifest: str, key: str | None) -> dict | None:
+    """The manifest of an output set written by :func:`write_outputs`, if the set is valid for ``key``.
+
+    Parameters
+    ----------
+    folder, manifest
+        As for :func:`write_outputs`.
+    key : str or None
+        The current content key; None returns the manifest without checking the key or the files (to read the
+        ``info`` of an earlier run, e.g. its input fingerprints).
+
+    Returns
+    -------
+    dict or None
+        ``{"key", "files", "info", "written"}``; None when the manifest is missing or unreadable, its key differs,
+        or a listed file is missing or no longer has its recorded SHA-256.
+    """
+    folder = Path(folder)
+    record = _read_manifest(folder / manifest)
+    if record is None or key is None:
+        return record
+    if record.get("key") != key or not isinstance(record.get("files"), dict):
+        return None
+    for name, sha in record["files"].items():
+        path = folder / name
+        if not path.is_file() or file_digest(path) != sha:
+            return None
+    return record
+
+
+# --------------------------------------------------------------------------- one run per folder
+
+LOCK_FILE = ".stgmm.lock"
+"""Name of the lock file :func:`folder_lock` keeps in a folder (it is never deleted; the lock is the OS's)."""
+
+
+class FolderBusy(RuntimeError):
+    """Another process holds the folder's lock; the message names the folder and the holder."""
+
+
+def _try_lock(handle) -> bool:
+    if os.name == "nt":  # pragma: no cover - exercised on Windows only
+        import msvcrt
+
+        try:
+            msvcrt.locking(handle.fileno(), msvcrt.LK_NBLCK, 1)
+        except OSError:
+            return False
+        return True
+    import fcntl
+
+    try:
+        fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        return False
+    return True
+
+
+@contextmanager
+def folder_lock(folder: str | os.PathLike, *, wait: bool = False, poll_s: float = 1.0,
+                what: str = "run") -> Iterator[Path]:
+    """Hold an exclusive lock on a folder for the duration of a ``with`` block.
+
+    The lock is an operating-system lock on ``folder/.stgmm.lock`` (``flock``; on Windows ``msvcrt.locking``), so it
+    is released when the holder ends, also when it is killed; the file records who holds it, for the message.
+
+    Parameters
+    ----------
+    folder : path-like
+        The folder (created).
+    wait : bool
+        Wait until the lock is free instead of raising.
+    poll_s : float
+        Seconds between attempts while waiting.
+    what : str
+        What the holder is doing, recorded in the lock file (e.g. ``"stgmm reproduce"``).
+
+    Raises
+    ------
+    FolderBusy
+        If another process holds the lock and ``wait`` is False.
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / LOCK_FILE
+    handle = open(path, "a+")
+    try:
+        while not _try_lock(handle):
+            if not wait:
+                handle.seek(0)
+                holder = handle.read().strip() or "another process"
+                raise FolderBusy(f"{folder} is in use by {holder}; wait until it has finished, or choose another "
+                                 "output folder")
+            time.sleep(poll_s)
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"{what} (pid {os.getpid()}, started {time.strftime('%Y-%m-%d %H:%M:%S')})\n")
+        handle.flush()
+        yield path
+    finally:
+        handle.close()  # closing the file releases the lock

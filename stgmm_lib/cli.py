@@ -2,11 +2,15 @@
 
 Usage::
 
-    stgmm reproduce [--quick] [--out DIR] [--data DIR] [--only NN ...] [--seed N] [-p NAME=VALUE ...]
-    stgmm synth --out DIR [--seed N] [--subjects S01 S02 ...]
+    stgmm reproduce [--quick] [--out DIR] [--data DIR] [--only NN ...] [--seed N] [-p NAME=VALUE ...] [--wait]
+    stgmm synth --out DIR [--seed N] [--subjects S01 S02 ...] [--force]
     stgmm report --out DIR
     stgmm student --out DIR [--only NN ...]
     stgmm book [--out DIR] [--results DIR] [--only NN ...] [--stored]
+
+``stgmm reproduce`` keeps the terminal quiet: a progress bar and one line per notebook. What the notebooks' kernels
+print outside their cells goes to ``out/executed/NN_name.log``; papermill's and the runner's warnings, and the
+warnings the notebooks raised in their cells, are listed in ``report.md``.
 """
 
 from __future__ import annotations
@@ -14,16 +18,21 @@ from __future__ import annotations
 import argparse
 import ast
 import contextlib
+import logging
 import os
+import re
+import shutil
 import sys
 import tempfile
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 from . import __version__
 
-__all__ = ["main", "find_notebooks", "NotebookFailure", "run_notebook", "run_quick", "CHAPTER3_NOTEBOOKS"]
+__all__ = ["main", "find_notebooks", "NotebookFailure", "run_notebook", "run_quick", "CHAPTER3_NOTEBOOKS",
+           "notebook_warnings"]
 
 CHAPTER3_NOTEBOOKS = ("02", "03", "04", "05")
 """Numbers of the notebooks that read a chapter-3 dataset folder (``--data``)."""
@@ -70,9 +79,31 @@ class NotebookFailure(Exception):
         return f"{self.notebook} failed in {self.cell}: {self.error} (executed copy kept at {self.executed_copy})"
 
 
+class _Collect(logging.Handler):
+    """Keeps the warnings papermill logs, instead of printing them."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.WARNING)
+        self.messages: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.messages.append(f"papermill: {record.getMessage()}")
+
+
+_PAPERMILL_LOG = _Collect()
+
+
+def _quiet_papermill() -> None:
+    logger = logging.getLogger("papermill")
+    if _PAPERMILL_LOG not in logger.handlers:
+        logger.addHandler(_PAPERMILL_LOG)
+    logger.propagate = False
+
+
 def _declared_parameters(path: Path) -> dict:
     import papermill
 
+    _quiet_papermill()
     return papermill.inspect_notebook(str(path))
 
 
@@ -86,28 +117,57 @@ def check_parameters(path: Path, parameters: dict) -> None:
         )
 
 
+def _kernel_manager_class(log, ipc_dir: Path | None):
+    """A kernel manager whose kernel writes its own output to ``log`` and talks over IPC sockets in ``ipc_dir``.
+
+    IPC sockets are files only this user can open, so the kernel does not warn that it runs over unencrypted TCP;
+    on systems without them (Windows) the kernel keeps TCP on localhost, and its warning goes to the log.
+    """
+    from jupyter_client.manager import AsyncKernelManager
+
+    class RunKernelManager(AsyncKernelManager):
+        async def start_kernel(self, **kw):
+            if ipc_dir is not None:
+                self.transport = "ipc"
+                self.ip = str(ipc_dir / "kernel")
+            kw.setdefault("stdout", log)
+            kw.setdefault("stderr", log)
+            return await super().start_kernel(**kw)
+
+    return RunKernelManager
+
+
 def run_notebook(path: Path, executed: Path, parameters: dict) -> None:
     """Execute one notebook with papermill, its working directory being the notebook's folder.
+
+    The kernel's own output (outside the cells) goes to ``executed`` with the suffix ``.log``.
 
     Raises
     ------
     NotebookFailure
-        Naming the notebook and the failing cell; the executed copy is kept.
+        Naming the notebook, the failing cell and line, and the error's last line; the executed copy is kept.
     """
     import papermill
     from papermill.exceptions import PapermillExecutionError
 
     check_parameters(path, parameters)
     executed.parent.mkdir(parents=True, exist_ok=True)
+    ipc_dir = Path(tempfile.mkdtemp(prefix="stgmm-kernel-")) if os.name == "posix" else None
     try:
-        with _inline_figures():
+        with _inline_figures(), open(executed.with_suffix(".log"), "w") as log:
             papermill.execute_notebook(
                 str(path), str(executed), parameters=parameters, cwd=str(path.parent), kernel_name="python3",
-                progress_bar=False,
+                progress_bar=False, kernel_manager_class=_kernel_manager_class(log, ipc_dir),
             )
     except PapermillExecutionError as err:
-        raise NotebookFailure(path.name, _describe_cell(executed), f"{err.ename}: {err.evalue}",
-                              executed) from None
+        last = (str(err.evalue).strip().splitlines() or [""])[-1]
+        raise NotebookFailure(path.name, _describe_cell(executed), f"{err.ename}: {last}", executed) from None
+    finally:
+        if ipc_dir is not None:
+            shutil.rmtree(ipc_dir, ignore_errors=True)
+
+
+_ANSI = re.compile(r"\x1b\[[0-9;]*m")
 
 
 @contextlib.contextmanager
@@ -125,16 +185,44 @@ def _inline_figures():
 
 
 def _describe_cell(executed: Path) -> str:
-    """Name the failing cell of an executed notebook by its number among the original code cells and its first line."""
+    """Name the failing cell of an executed notebook: its number among the code cells and the line that raised."""
     import nbformat
 
     code_cells = [c for c in nbformat.read(str(executed), as_version=4).cells
                   if c.cell_type == "code" and "injected-parameters" not in c.metadata.get("tags", [])]
     for number, cell in enumerate(code_cells, start=1):
-        if any(output.get("output_type") == "error" for output in cell.get("outputs", [])):
-            first_line = next((line for line in cell.source.splitlines() if line.strip()), "")
-            return f"code cell {number} ({first_line.strip()[:60]!r})"
+        error = next((o for o in cell.get("outputs", []) if o.get("output_type") == "error"), None)
+        if error is None:
+            continue
+        trace = _ANSI.sub("", "\n".join(error.get("traceback", [])))
+        found = re.search(r"Cell In\[\d+\], line (\d+)", trace)
+        lines = cell.source.splitlines()
+        if found and 0 < int(found.group(1)) <= len(lines):
+            line_no = int(found.group(1))
+            return f"code cell {number}, line {line_no} ({lines[line_no - 1].strip()[:70]!r})"
+        first_line = next((line for line in lines if line.strip()), "")
+        return f"code cell {number} ({first_line.strip()[:60]!r})"
     return "an unknown cell"
+
+
+_WARNING_LINE = re.compile(r"^(?:.*?:\d+: )?(?P<category>\w*Warning): (?P<message>.+)$")
+
+
+def notebook_warnings(executed: Path) -> list[str]:
+    """The warnings an executed notebook's cells raised (from their stderr output), each once with a count."""
+    import nbformat
+
+    counts: dict[str, int] = {}
+    for cell in nbformat.read(str(executed), as_version=4).cells:
+        for output in cell.get("outputs", []):
+            if output.get("output_type") != "stream" or output.get("name") != "stderr":
+                continue
+            for line in output.get("text", "").splitlines():
+                match = _WARNING_LINE.match(line.strip())
+                if match:
+                    text = f"{match['category']}: {match['message'].strip()}"
+                    counts[text] = counts.get(text, 0) + 1
+    return [text + (f" (x{n})" if n > 1 else "") for text, n in counts.items()]
 
 
 def _parse_assignment(text: str) -> tuple[str, object]:
@@ -145,25 +233,46 @@ def _parse_assignment(text: str) -> tuple[str, object]:
         parsed = ast.literal_eval(value)
     except (ValueError, SyntaxError):
         parsed = value
+    looks_like_path = isinstance(parsed, str) and ("/" in parsed or os.sep in parsed or "." in parsed)
+    if looks_like_path and not Path(parsed).is_absolute() and Path(parsed).expanduser().exists():
+        parsed = str(Path(parsed).expanduser().resolve())  # notebooks run in notebooks/: pass paths absolute
     return name.strip(), parsed
 
 
-def reproduce(args: argparse.Namespace) -> int:
-    """Run the notebooks in order and write the report; returns the exit code."""
+def _output_folder(text: str) -> Path:
+    """The ``--out`` folder, created; a ValueError naming it when it is a file or cannot be written."""
+    out = Path(text).expanduser().resolve()
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} is a file, not a folder: give a folder for the results")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / f".stgmm-write-test-{os.getpid()}"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as err:
+        raise ValueError(f"--out {out}: cannot write there ({err.strerror or err}); choose a folder you can write to")
+    return out
+
+
+def _data_header(data_dir: str | None, extra: dict) -> str:
+    parts = []
+    if data_dir is not None:
+        parts.append(f"the user's own recordings in {data_dir} (notebooks {', '.join(CHAPTER3_NOTEBOOKS)})")
+    if extra.get("trajectories"):
+        parts.append(f"the user's own trajectory table {extra['trajectories']} (notebooks 04, 05)")
+    if extra.get("trials_source") not in (None, "thesis", "regenerated"):
+        parts.append(f"the user's own trials table {extra['trials_source']} (notebook 08)")
+    if not parts:
+        return "synthetic (generated by the kit) and the thesis's published tables"
+    return "; ".join(parts) + "; everything else synthetic or the thesis's"
+
+
+def _run_books(books: list[Path], out: Path, args: argparse.Namespace, extra: dict, declared: dict,
+               data_dir: str | None):
+    """Run the notebooks in order; returns (timings, failures, warnings by notebook)."""
     from tqdm.auto import tqdm
 
-    from .thesis import write_report
-
-    out = Path(args.out).expanduser().resolve()
-    books = find_notebooks(Path(args.notebooks), args.only)
-    extra = dict(args.param or [])
-    declared = {p.name: _declared_parameters(p) for p in books}
-    for name in extra:
-        if not any(name in params for params in declared.values()):
-            raise SystemExit(f"stgmm reproduce: no selected notebook declares the parameter {name!r}")
-    data_dir = str(Path(args.data).expanduser().resolve()) if args.data else None
-    timings, failures = [], []
-    start = time.perf_counter()
+    timings, failures, found = [], [], {}
     bar = tqdm(books, desc="notebooks", unit="nb")
     for book in bar:
         bar.set_postfix_str(book.stem)
@@ -178,22 +287,60 @@ def reproduce(args: argparse.Namespace) -> int:
         except NotebookFailure as failure:
             failures.append(failure)
             status = f"FAILED in {failure.cell}: {failure.error}"
-            tqdm.write(f"error: {failure}", file=sys.stderr)
+        executed = out / "executed" / book.name
+        found[book.stem] = notebook_warnings(executed) if executed.is_file() else []
         seconds = time.perf_counter() - t0
         timings.append((book.stem, seconds, status))
         tqdm.write(f"{book.stem}: {seconds:.1f} s {status}")
+    return timings, failures, found
+
+
+def reproduce(args: argparse.Namespace) -> int:
+    """Run the notebooks in order and write the report; returns the exit code."""
+    from .cache import FolderBusy, folder_lock
+
+    out = _output_folder(args.out)
+    books = find_notebooks(Path(args.notebooks), args.only)
+    extra = dict(args.param or [])
+    declared = {p.name: _declared_parameters(p) for p in books}
+    for name in extra:
+        if not any(name in params for params in declared.values()):
+            raise SystemExit(f"stgmm reproduce: no selected notebook declares the parameter {name!r}")
+    data_dir = None
+    if args.data:
+        data_dir = str(Path(args.data).expanduser().resolve())
+        if not Path(data_dir).is_dir():
+            raise ValueError(f"--data {data_dir} is not a folder: give a dataset folder (environment_docs/data_format.md)")
+    try:
+        with folder_lock(out, wait=args.wait, what="stgmm reproduce"), warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            return _reproduce_locked(args, out, books, extra, declared, data_dir, caught)
+    except FolderBusy as busy:
+        print(f"stgmm reproduce: {busy} (or pass --wait)", file=sys.stderr)
+        return 2
+
+
+def _reproduce_locked(args, out: Path, books, extra, declared, data_dir, caught) -> int:
+    from .thesis import write_report
+
+    start = time.perf_counter()
+    _PAPERMILL_LOG.messages.clear()
+    timings, failures, found = _run_books(books, out, args, extra, declared, data_dir)
     total = time.perf_counter() - start
     header = {
         "mode": "quick" if args.quick else "full",
         "seed": str(args.seed),
-        "data": data_dir or "synthetic (generated by the kit)",
+        "data": _data_header(data_dir, extra),
         "kit version": __version__,
         "run time": f"{total:.1f} s",
         "finished": time.strftime("%Y-%m-%d %H:%M:%S"),
     }
     if extra:
         header["parameters"] = ", ".join(f"{k}={v!r}" for k, v in extra.items())
-    report = write_report(out, header=header, timings=timings)
+    runner = list(dict.fromkeys(_PAPERMILL_LOG.messages + [f"{w.category.__name__}: {w.message}" for w in caught]))
+    if runner:
+        found = {"the runner": runner, **found}
+    report = write_report(out, header=header, timings=timings, warnings=found)
     print(f"report: {report}")
     if failures:
         print(f"{len(failures)} notebook(s) failed: " + "; ".join(str(f) for f in failures), file=sys.stderr)
@@ -205,7 +352,7 @@ def synth(args: argparse.Namespace) -> int:
     """Write a synthetic chapter-3 dataset; returns the exit code."""
     from .workflow import write_synthetic_dataset
 
-    path = write_synthetic_dataset(Path(args.out), seed=args.seed, subjects=args.subjects)
+    path = write_synthetic_dataset(Path(args.out), seed=args.seed, subjects=args.subjects, force=args.force)
     print(f"dataset written to {path}")
     return 0
 
@@ -309,6 +456,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--seed", type=int, default=0, help="seed passed to every notebook (default 0)")
     rep.add_argument("-p", "--param", action="append", type=_parse_assignment, metavar="NAME=VALUE",
                      help="extra parameter for the notebooks that declare it, e.g. -p trials_source=regenerated")
+    rep.add_argument("--wait", action="store_true",
+                     help="if another run holds --out, wait until it has finished instead of refusing")
     rep.add_argument("--notebooks", default=str(default_notebook_dir()), help=argparse.SUPPRESS)
     rep.set_defaults(func=reproduce)
 
@@ -316,6 +465,8 @@ def build_parser() -> argparse.ArgumentParser:
     syn.add_argument("--out", required=True, help="dataset folder to write")
     syn.add_argument("--seed", type=int, default=0)
     syn.add_argument("--subjects", nargs="+", default=None, help="subject ids of Table A1.1, e.g. S01 C03")
+    syn.add_argument("--force", action="store_true",
+                     help="write into a non-empty folder, replacing only files an earlier stgmm synth wrote there")
     syn.set_defaults(func=synth)
 
     rpt = sub.add_parser("report", help="rebuild report.md of an output folder")
@@ -344,7 +495,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except ValueError as err:
+    except (ValueError, OSError) as err:
         print(f"stgmm {args.command}: {err}", file=sys.stderr)
         return 2
 

@@ -1,76 +1,291 @@
 """Load-or-build steps of the notebooks: the one place where the library meets the synthetic data generator.
 
-Each step returns what a notebook needs, read from ``out_dir`` when an earlier notebook of the same run wrote it
-for the same request, and otherwise built, generating synthetic data with :mod:`data_synth` when the user gave
-no data folder:
+Each step returns what a notebook needs, read from ``out_dir`` when an earlier run wrote it for the same inputs,
+and otherwise built, generating synthetic data with :mod:`data_synth` when the user gave no data folder:
 
 * :func:`write_synthetic_dataset`, :func:`synthetic_dataset`, :func:`load_or_process`, :func:`load_ch3_tables`
-  (chapter 3: the cohort, the batch of notebook 02 and the tables notebooks 03-05 read);
+  (chapter 3: the cohort, the batch of notebook 02 and the tables notebooks 03-05 read, also from a trajectory
+  table of any tracker);
 * :func:`load_or_build_skill_model` (chapter 4: the latent skill model of notebook 06, the initial policy of
-  notebook 07);
+  notebook 07), :func:`load_or_run_procedures` (the learning procedures of notebook 07);
 * :func:`load_trials_source` (the trials table of notebook 08: the thesis's, the regenerated one, or a user's).
 
-The library's other modules never import :mod:`data_synth`; cached intermediate results use
-:mod:`stgmm_lib.cache`.
+Every reuse is keyed by the content of the step's inputs and by the source of the code that computes it
+(:mod:`stgmm_lib.cache`): an edited, added or deleted recording, another seed or a changed algorithm makes the step
+run again, and what a step writes is written atomically with its manifest last, so an interrupted run is never
+read. The library's other modules never import :mod:`data_synth`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
+import shutil
+import uuid
+import warnings
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from data_synth.cohort import write_cohort
 from data_synth.demonstrations import write_synthetic_demonstrations
-from stgmm_lib.rl import REGENERATED_TRIALS_FILE, read_trials_table
+from stgmm_lib.cache import (
+    atomic_write,
+    cached,
+    content_key,
+    file_fingerprints,
+    read_outputs,
+    source_digest,
+    write_outputs,
+)
+from stgmm_lib.rl import (
+    ALGORITHMS,
+    GOAL_ORDER,
+    REGENERATED_TRIALS_FILE,
+    AdaptationResult,
+    ExperimentSetup,
+    ProcedureOutcome,
+    read_trials_table,
+    run_procedures,
+)
 from stgmm_lib.robot.demonstrations import load_learning_set
 from stgmm_lib.skill import SKILL_MODEL_FILE, SkillModel, build_skill_model, skill_model_settings
-from stgmm_lib.stroke import QUICK_SUBJECTS, BatchResult, process_dataset, read_dataset_tables
+from stgmm_lib.stroke import (
+    QUICK_SUBJECTS,
+    SKIP_STAGES,
+    BatchResult,
+    batch_input_files,
+    process_dataset,
+    read_dataset_tables,
+    read_text_table,
+    trajectories_from_table,
+)
 from stgmm_lib.thesis import load_thesis_rl_trials
 
-__all__ = ["write_synthetic_dataset", "synthetic_dataset", "load_or_process", "load_ch3_tables", "load_or_build_skill_model",
+__all__ = ["write_synthetic_dataset", "synthetic_dataset", "SYNTH_MANIFEST", "load_or_process", "BATCH_MANIFEST",
+           "BATCH_FILES", "load_ch3_tables", "load_or_build_skill_model", "load_or_run_procedures",
            "load_trials_source"]
 
 
-# --------------------------------------------------------------------------- chapter 3
+# --------------------------------------------------------------------------- chapter 3: synthetic datasets
+
+SYNTH_MANIFEST = ".stgmm_synth.json"
+"""Manifest of a dataset written by :func:`write_synthetic_dataset`: its request, key and every file it wrote."""
+
+_SYNTH_CODE = ("data_synth",)
+_TMP_PREFIX = ".stgmm-synth-tmp-"
+_LEGACY_REQUEST = "cohort_request.json"  # marker of a cohort written by earlier versions of the kit
+
+
+def _dataset_files(folder: Path) -> list[str]:
+    """Every file under ``folder`` (relative, ``/``-separated), except the kit's manifest, lock and temporary data."""
+    if not folder.is_dir():
+        return []
+    names = []
+    for path in folder.rglob("*"):
+        rel = path.relative_to(folder)
+        if rel.parts[0].startswith(_TMP_PREFIX) or rel.as_posix() in (SYNTH_MANIFEST, ".stgmm.lock"):
+            continue
+        if path.is_file() or path.is_symlink():
+            names.append(rel.as_posix())
+    return sorted(names)
+
+
+def _read_json(path: Path) -> dict | None:
+    try:
+        value = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return value if isinstance(value, dict) else None
+
+
+def _kit_files(folder: Path) -> dict[str, dict]:
+    """Files of ``folder`` the kit wrote and nobody changed since (by the manifest; size, time, then hash)."""
+    manifest = _read_json(folder / SYNTH_MANIFEST)
+    present = set(_dataset_files(folder))
+    if manifest is None:
+        if (folder / _LEGACY_REQUEST).is_file():  # written by an earlier version of the kit, without a manifest
+            return file_fingerprints(folder, present)
+        return {}
+    recorded = {n: r for n, r in manifest.get("files", {}).items() if n in present}
+    now = file_fingerprints(folder, recorded, recorded)
+    return {n: r for n, r in now.items() if r["sha256"] == recorded[n]["sha256"]}
+
+
+def _write_manifest(folder: Path, record: dict) -> None:
+    with atomic_write(folder / SYNTH_MANIFEST) as tmp:
+        tmp.write_text(json.dumps(record, indent=1, sort_keys=True))
+
+
+def _replace_dataset(folder: Path, tmp: Path, record: dict) -> None:
+    """Move the files generated in ``tmp`` into ``folder``, replacing only files the kit wrote there."""
+    new = file_fingerprints(tmp, _dataset_files(tmp))
+    ours = _kit_files(folder)
+    conflicts = [n for n in new if (folder / n).exists() and n not in ours]
+    if conflicts:
+        raise ValueError(
+            f"{folder}: writing the dataset would replace {len(conflicts)} file(s) that stgmm synth did not write "
+            f"or that were changed since, e.g. {conflicts[0]}; they are kept. Move them away, or choose another folder")
+    # the pending manifest lists every file of both sets: an interrupted replacement is cleaned up by the next one
+    _write_manifest(folder, {**record, "complete": False, "files": {**ours, **new}})
+    for name in ours:
+        (folder / name).unlink(missing_ok=True)
+    for name in new:
+        (folder / name).parent.mkdir(parents=True, exist_ok=True)
+        os.replace(tmp / name, folder / name)
+    for name in sorted(ours, key=lambda n: -n.count("/")):  # folders the old set leaves empty
+        parent = (folder / name).parent
+        while parent != folder and parent.is_dir() and not any(parent.iterdir()):
+            parent.rmdir()
+            parent = parent.parent
+    _write_manifest(folder, {**record, "complete": True, "files": file_fingerprints(folder, new, new)})
+
+
+def _generate(folder: Path, record: dict, generate: Callable[[Path], object]) -> None:
+    """Run ``generate(tmp)`` in a temporary folder inside ``folder``, then move its files into place."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for stale in folder.glob(f"{_TMP_PREFIX}*"):  # left by an interrupted run
+        shutil.rmtree(stale, ignore_errors=True)
+    tmp = folder / f"{_TMP_PREFIX}{os.getpid()}-{uuid.uuid4().hex[:8]}"
+    try:
+        generate(tmp)
+        _replace_dataset(folder, tmp, record)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _synth_record(seed: int, subjects: list[str] | None) -> dict:
+    request = {"seed": int(seed), "subjects": sorted(subjects) if subjects is not None else None}
+    return {"request": request, "key": content_key(request, source_digest(*_SYNTH_CODE))}
 
 
 def write_synthetic_dataset(folder: str | os.PathLike, *, seed: int = 0, subjects: list[str] | None = None,
-                            progress: bool = True) -> Path:
+                            force: bool = False, progress: bool = True) -> Path:
     """Write the synthetic chapter-3 cohort (the ``stgmm synth`` command) into ``folder``.
 
-    See :func:`data_synth.cohort.write_cohort`; returns the dataset folder.
+    The files are generated in a temporary folder and moved into place, the manifest :data:`SYNTH_MANIFEST` last,
+    so an interrupted run leaves no half-written dataset that looks complete.
+
+    Parameters
+    ----------
+    folder : path-like
+        A new or empty folder (see ``force``).
+    seed, subjects
+        As for :func:`data_synth.cohort.write_cohort`.
+    force : bool
+        Also write into a non-empty folder: files an earlier ``stgmm synth`` wrote there (and that were not changed
+        since) are replaced; files it did not write are never deleted or overwritten (a clash is refused).
+    progress : bool
+        Show a progress bar.
+
+    Returns
+    -------
+    pathlib.Path
+        The dataset folder.
+
+    Raises
+    ------
+    ValueError
+        ``folder`` is a file, is not empty (without ``force``), or the dataset would replace a file the kit did not
+        write.
     """
-    return write_cohort(Path(folder), seed=seed, subjects=subjects, progress=progress)
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"{folder} is a file, not a folder: give a new or empty folder for the dataset")
+    present = _dataset_files(folder)
+    if present and not force:
+        raise ValueError(
+            f"{folder} is not empty ({len(present)} file(s), e.g. {present[0]}): stgmm synth writes only into a new "
+            "or empty folder, so that it never overwrites a dataset; choose another folder, or pass --force to "
+            "replace a dataset that stgmm synth wrote there (files it did not write are kept)")
+    _generate(folder, _synth_record(seed, subjects),
+              lambda tmp: write_cohort(tmp, seed=seed, subjects=subjects, progress=progress))
+    return folder
+
+
+def _valid_synthetic(folder: Path, key: str) -> bool:
+    """Whether ``folder`` holds the complete dataset of ``key``, every file as written."""
+    manifest = _read_json(folder / SYNTH_MANIFEST)
+    if manifest is None or not manifest.get("complete") or manifest.get("key") != key:
+        return False
+    files = manifest.get("files", {})
+    if not all((folder / n).is_file() for n in files):
+        return False
+    now = file_fingerprints(folder, files, files)
+    return all(now[n]["sha256"] == files[n]["sha256"] for n in files)
 
 
 def synthetic_dataset(
     out_dir: str | os.PathLike, *, seed: int = 0, subjects: list[str] | None = None, progress: bool = True
 ) -> Path:
-    """The synthetic chapter-3 cohort under ``out_dir/data/synthetic_cohort``, generated if absent.
+    """The synthetic chapter-3 cohort under ``out_dir/data/synthetic_cohort``, generated if absent or stale.
 
-    An existing folder is reused when its ``trials.csv`` exists and it holds the requested subjects (all 29 when
-    ``subjects`` is None); otherwise the cohort is (re)generated with :func:`data_synth.cohort.write_cohort`.
+    The folder is reused when its manifest is complete, was written for the same seed, subjects and generator code,
+    and every file still has its recorded content (size and time, the hash checked on a mismatch); otherwise the
+    cohort is generated again (see :func:`write_synthetic_dataset`).
     """
     folder = Path(out_dir) / "data" / "synthetic_cohort"
-    meta_file = folder / "cohort_request.json"
-    request = {"seed": seed, "subjects": sorted(subjects) if subjects is not None else None}
-    if (folder / "trials.csv").is_file() and meta_file.is_file() and json.loads(meta_file.read_text()) == request:
-        return folder
-    write_cohort(folder, seed=seed, subjects=subjects, progress=progress)
-    meta_file.write_text(json.dumps(request))
+    record = _synth_record(seed, subjects)
+    if not _valid_synthetic(folder, record["key"]):
+        _generate(folder, record, lambda tmp: write_cohort(tmp, seed=seed, subjects=subjects, progress=progress))
     return folder
 
 
-_OUTPUT_FILES = {
+# --------------------------------------------------------------------------- chapter 3: the batch
+
+BATCH_MANIFEST = "ch3_batch.json"
+"""Manifest of the batch outputs in ``out_dir/data``: the key of their inputs and each file's SHA-256."""
+
+BATCH_FILES = {
     "trajectories": "ch3_trajectories.csv.gz",
     "measures": "ch3_trial_measures.csv",
     "skipped": "ch3_skipped.csv",
     "rename_plan": "ch3_rename_plan.csv",
     "trials": "ch3_trial_status.csv",
 }
+"""The batch outputs, by :class:`~stgmm_lib.stroke.BatchResult` attribute."""
+
+_BATCH_CODE = ("stgmm_lib.stroke.pipeline", "stgmm_lib.stroke.recordings", "stgmm_lib.stroke.signals",
+               "stgmm_lib.stroke.kinematics", "stgmm_lib.stroke.plausibility")
+
+
+def _batch_key(dataset: Path, fingerprints: dict, n_points: int) -> str:
+    contents = {name: record["sha256"] for name, record in fingerprints.items()}
+    return content_key(str(dataset.resolve()), contents, {"n_points": int(n_points)}, source_digest(*_BATCH_CODE))
+
+
+def _write_batch(result: BatchResult, data_out: Path, key: str, info: dict) -> None:
+    def writer(attr: str):
+        float_format = "%.6g" if attr == "trajectories" else None
+        return lambda tmp: getattr(result, attr).to_csv(tmp, index=False, float_format=float_format,
+                                                        compression="gzip" if attr == "trajectories" else None)
+
+    write_outputs(data_out, BATCH_MANIFEST, key, {name: writer(attr) for attr, name in BATCH_FILES.items()},
+                  info=info)
+
+
+def _read_batch(data_out: Path) -> BatchResult:
+    """The batch tables as stored, so a fresh run and a re-run return the same (stored-precision) tables."""
+    tables = {key: pd.read_csv(data_out / name, keep_default_na=False, na_values=[""])
+              for key, name in BATCH_FILES.items()}
+    for key in ("skipped", "rename_plan", "trials"):
+        text = tables[key].select_dtypes(exclude="number").columns
+        tables[key][text] = tables[key][text].fillna("")
+    if len(tables["measures"]):
+        tables["measures"]["split_frame"] = tables["measures"]["split_frame"].astype("Int64")
+    return BatchResult(**tables)
+
+
+def _require_analysed(result: BatchResult, dataset: Path, data_out: Path) -> None:
+    if len(result.measures):
+        return
+    counts = result.skipped["stage"].value_counts()
+    stages = ", ".join(f"{stage} {counts[stage]}" for stage in SKIP_STAGES if stage in counts) or "none"
+    raise ValueError(f"no trial of {dataset} was analysed: {len(result.skipped)} files or trials skipped "
+                     f"({stages}); the reason of each is in {data_out / BATCH_FILES['skipped']}")
 
 
 def load_or_process(
@@ -85,7 +300,12 @@ def load_or_process(
     force: bool = False,
     progress: bool = True,
 ) -> BatchResult:
-    """The chapter-3 batch outputs, read from ``out_dir/data/`` if written before, else computed and written.
+    """The chapter-3 batch outputs, read from ``out_dir/data/`` if they answer the same inputs, else computed.
+
+    The outputs (:data:`BATCH_FILES`) are keyed by the content of every file the batch reads (``subjects.csv``,
+    ``trials.csv``, the recordings: size and time, with the hash checked on a mismatch), ``n_points``, the dataset's
+    location and the source of the batch code; they are written atomically with :data:`BATCH_MANIFEST` last, and
+    reused only when the key matches and every output still has its recorded hash.
 
     Parameters
     ----------
@@ -93,56 +313,62 @@ def load_or_process(
         A dataset folder; None uses the synthetic cohort under ``out_dir/data/synthetic_cohort`` (generated if absent,
         see :func:`synthetic_dataset`, with ``seed`` and ``subjects``).
     out_dir : path-like
-        Output root; files go to ``out_dir/data/``: ``ch3_trajectories.csv.gz``, ``ch3_trial_measures.csv``,
-        ``ch3_skipped.csv``, ``ch3_rename_plan.csv``, ``ch3_trial_status.csv`` and ``ch3_batch.json`` (the request the
-        files answer; they are reused only for the same request).
+        Output root; files go to ``out_dir/data/``.
     n_points, n_jobs, progress
         As for :func:`stgmm_lib.stroke.process_dataset`.
     quick : bool
         With the synthetic cohort and ``subjects`` None: use only :data:`stgmm_lib.stroke.QUICK_SUBJECTS`.
     force : bool
-        Recompute even if the files exist.
+        Recompute even if the outputs are valid.
 
     Returns
     -------
     BatchResult
+
+    Raises
+    ------
+    ValueError
+        For a broken dataset table or folder (naming the file), and when no trial was analysed (naming
+        ``ch3_skipped.csv``, which is written first).
     """
     data_out = Path(out_dir) / "data"
-    data_out.mkdir(parents=True, exist_ok=True)
     if data_dir is None:
         if quick and subjects is None:
             subjects = list(QUICK_SUBJECTS)
         dataset = synthetic_dataset(out_dir, seed=seed, subjects=subjects, progress=progress)
-        request = {"data_dir": "synthetic", "seed": seed, "subjects": sorted(subjects) if subjects else None}
     else:
         dataset = Path(data_dir)
-        request = {"data_dir": str(dataset.resolve())}
-    request["n_points"] = n_points
-    meta_file = data_out / "ch3_batch.json"
-    paths = {key: data_out / name for key, name in _OUTPUT_FILES.items()}
-    if force or not (meta_file.is_file() and all(p.is_file() for p in paths.values())
-                     and json.loads(meta_file.read_text()) == request):
+        if not dataset.is_dir():
+            raise ValueError(f"data_dir {str(dataset)!r} is not a folder")
+    previous = read_outputs(data_out, BATCH_MANIFEST, None)
+    known = (previous or {}).get("info", {}).get("inputs")
+    fingerprints = file_fingerprints(dataset, batch_input_files(dataset), known)
+    key = _batch_key(dataset, fingerprints, n_points)
+    if force or read_outputs(data_out, BATCH_MANIFEST, key) is None:
         result = process_dataset(dataset, n_points=n_points, n_jobs=n_jobs, progress=progress)
-        for key, path in paths.items():
-            getattr(result, key).to_csv(path, index=False, float_format="%.6g" if key == "trajectories" else None)
-        meta_file.write_text(json.dumps(request))
-    # read back what was written, so a fresh run and a re-run return the same (stored-precision) tables
-    tables = {key: pd.read_csv(path, keep_default_na=False, na_values=[""]) for key, path in paths.items()}
-    for key in ("skipped", "rename_plan", "trials"):
-        text = tables[key].select_dtypes(exclude="number").columns
-        tables[key][text] = tables[key][text].fillna("")
-    if len(tables["measures"]):
-        tables["measures"]["split_frame"] = tables["measures"]["split_frame"].astype("Int64")
-    return BatchResult(**tables)
+        after = file_fingerprints(dataset, batch_input_files(dataset), fingerprints)
+        if after != fingerprints:
+            warnings.warn(f"{dataset} changed while the batch read it; its outputs will be recomputed on the next "
+                          "run", RuntimeWarning, stacklevel=2)
+            key = "changed-while-read"
+        _write_batch(result, data_out, key, {"dataset": str(dataset.resolve()), "inputs": fingerprints})
+    result = _read_batch(data_out)
+    _require_analysed(result, dataset, data_out)
+    return result
+
+
+def _subjects_beside(path: Path) -> pd.DataFrame | None:
+    beside = path.parent / "subjects.csv"
+    return read_text_table(beside, "subjects", ("subject_id", "group")) if beside.is_file() else None
 
 
 def load_ch3_tables(data_dir, out_dir, *, seed: int = 0, quick: bool = False, n_jobs: int = 1,
-                    progress: bool = True):
+                    progress: bool = True, trajectories: str | os.PathLike | None = None):
     """Trajectories, per-trial measures and subjects of chapter 3.
 
-    Delegates to :func:`load_or_process` with the request notebook 02 makes, so the
+    With ``trajectories`` None, delegates to :func:`load_or_process` with the request notebook 02 makes, so the
     tables notebook 02 wrote to ``out_dir/data/`` are reused, and are computed (generating the synthetic
-    cohort into ``out_dir`` when ``data_dir`` is None) when missing.
+    cohort into ``out_dir`` when ``data_dir`` is None) when missing or stale.
 
     Parameters
     ----------
@@ -154,12 +380,25 @@ def load_ch3_tables(data_dir, out_dir, *, seed: int = 0, quick: bool = False, n_
         Synthetic cohort seed and quick mode (fewer subjects), as in notebook 02.
     n_jobs, progress
         Passed to the pipeline.
+    trajectories : path-like, optional
+        A trajectory table of any tracker (:mod:`stgmm_lib.stroke.trajectory_table`) used instead of the G4 batch;
+        its subjects come from the ``subjects.csv`` beside it (or ``data_dir/subjects.csv``), else from its
+        ``group`` column.
 
     Returns
     -------
     trajectories, measures, subjects : pandas.DataFrame
         ``subjects`` is the dataset's ``subjects.csv`` (strings).
     """
+    if trajectories is not None:
+        path = Path(trajectories).expanduser()
+        subjects = (read_dataset_tables(data_dir)[0] if data_dir is not None and (Path(data_dir) / "subjects.csv")
+                    .is_file() else _subjects_beside(path))
+        traj, measures = trajectories_from_table(path, subjects)
+        if subjects is None:
+            subjects = (measures.drop_duplicates("subject").rename(columns={"subject": "subject_id"})
+                        [["subject_id", "group"]].assign(mas_biceps="", mas_triceps="", fma_arm56=""))
+        return traj, measures, subjects
     result = load_or_process(data_dir, out_dir, n_jobs=n_jobs, seed=seed, quick=quick, progress=progress)
     dataset = Path(data_dir) if data_dir is not None else Path(out_dir) / "data" / "synthetic_cohort"
     subjects, _ = read_dataset_tables(dataset)
@@ -209,6 +448,89 @@ def load_or_build_skill_model(data_out: str | Path, *, seed: int = 0, quick: boo
                               k_range=settings.k_range, random_state=seed)
     model.save(path)
     return model
+
+
+_RL_CODE = ("stgmm_lib.rl", "stgmm_lib.robot")
+
+
+def _encode(value):
+    """JSON data of a procedure outcome: arrays and tuples tagged so that :func:`_decode` restores their types."""
+    if dataclasses.is_dataclass(value):
+        return {f.name: _encode(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, np.ndarray):
+        return {"__array__": value.tolist(), "dtype": value.dtype.str}
+    if isinstance(value, tuple):
+        return {"__tuple__": [_encode(v) for v in value]}
+    if isinstance(value, list):
+        return [_encode(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def _decode(value):
+    if isinstance(value, dict) and "__array__" in value:
+        return np.asarray(value["__array__"], dtype=np.dtype(value["dtype"]))
+    if isinstance(value, dict) and "__tuple__" in value:
+        return tuple(_decode(v) for v in value["__tuple__"])
+    if isinstance(value, list):
+        return [_decode(v) for v in value]
+    return value
+
+
+def _decode_outcomes(stored: dict) -> list[ProcedureOutcome]:
+    try:
+        return [ProcedureOutcome(**{**{k: _decode(v) for k, v in o.items() if k != "result"},
+                                    "result": AdaptationResult(**{k: _decode(v) for k, v in o["result"].items()})})
+                for o in stored["outcomes"]]
+    except TypeError as err:  # an entry of another version of the result classes: recompute
+        raise ValueError(str(err)) from None
+
+
+def load_or_run_procedures(
+    setup: ExperimentSetup,
+    *,
+    goals: Sequence[str] = GOAL_ORDER,
+    algorithms: Sequence[str] = ALGORITHMS,
+    n_runs: int = 10,
+    seed: int = 0,
+    n_jobs: int = -1,
+    validate: bool = True,
+    cache_dir: str | os.PathLike | None = None,
+    progress: bool = True,
+) -> list[ProcedureOutcome]:
+    """The learning procedures of notebook 07 (:func:`stgmm_lib.rl.run_procedures`), cached by their inputs.
+
+    The entry ``cache_dir/procedures_<key>.json`` is keyed by the initial policy and joint statistics of ``setup``
+    (arrays), the goals, algorithms, number of runs, seed and ``validate``, and by the source of the RL and robot
+    code, so a changed skill model, setting or learner never returns old trials. ``n_jobs`` and ``progress`` do not
+    change the result and are not part of the key.
+
+    Parameters
+    ----------
+    setup : stgmm_lib.rl.ExperimentSetup
+    goals, algorithms, n_runs, seed, n_jobs, validate, progress
+        As for :func:`stgmm_lib.rl.run_procedures`.
+    cache_dir : path-like, optional
+        Folder of the entry (e.g. ``out_dir/cache/rl``); None runs without a cache.
+
+    Returns
+    -------
+    list of stgmm_lib.rl.ProcedureOutcome
+        As :func:`stgmm_lib.rl.run_procedures` returns them (learning curves included).
+    """
+    request = {"goals": list(goals), "algorithms": list(algorithms), "n_runs": int(n_runs), "seed": int(seed),
+               "validate": bool(validate), "dt": float(setup.dt), "non_principal": list(setup.non_principal)}
+    key = content_key(np.asarray(setup.trajectory, dtype=float), np.asarray(setup.moc, dtype=float), request,
+                      source_digest(*_RL_CODE))
+    path = None if cache_dir is None else Path(cache_dir) / f"procedures_{key}.json"
+
+    def compute() -> list[ProcedureOutcome]:
+        return run_procedures(goals=goals, algorithms=algorithms, n_runs=n_runs, seed=seed, n_jobs=n_jobs,
+                              setup=setup, validate=validate, progress=progress)
+
+    return cached(path, compute, encode=lambda outcomes: {"outcomes": [_encode(o) for o in outcomes]},
+                  decode=_decode_outcomes)
 
 
 def load_trials_source(trials_source: str, *, data_out: str | Path) -> tuple[pd.DataFrame, str]:

@@ -39,7 +39,8 @@ def test_reproduce_runs_in_order_names_failures_and_writes_report(books, tmp_pat
     code = main(["reproduce", "--quick", "--out", str(out), "--notebooks", str(books)])
     err = capsys.readouterr().err
     assert code == 1
-    assert "02_broken.ipynb failed in code cell 2 (\"raise RuntimeError('boom')\")" in err and "RuntimeError: boom" in err
+    assert "02_broken.ipynb failed in code cell 2, line 1 (\"raise RuntimeError('boom')\")" in err
+    assert "RuntimeError: boom" in err
     assert (out / "executed" / "02_broken.ipynb").exists()
     assert (out / "executed" / "01_ok.ipynb").exists()
     assert (out / "tables" / "table_demo.csv").read_text().strip().endswith("a,1.0")

@@ -20,6 +20,16 @@ from .kernel import TRACE_KINDS
 __all__ = ["SarsaLambda", "TRACE_KINDS"]
 
 
+def _check_epsilon(epsilon: float) -> None:
+    if not 0.0 <= epsilon <= 1.0:
+        raise ValueError(f"epsilon must be a probability in [0, 1], got {epsilon}")
+
+
+def _check_reward(reward: float) -> None:
+    if not np.isfinite(reward):
+        raise ValueError(f"reward must be a finite number, got {reward}: a NaN reward would spread to every weight")
+
+
 class SarsaLambda:
     """Gradient-descent SARSA(λ) agent with linear function approximation and ε-greedy action selection.
 
@@ -76,6 +86,10 @@ class SarsaLambda:
         if not callable(features):
             raise ValueError("features must be a callable state -> active feature indices")
         notice_if_plain()
+        _check_epsilon(epsilon)
+        if int(getattr(features, "n_features", 0)) > int(n_features):
+            raise ValueError(f"n_features = {n_features} is smaller than the {features.n_features} features the "
+                             "feature function (e.g. a TileCoder) produces; pass n_features=coder.n_features")
         self.features = features
         self.n_features = int(n_features)
         self.n_actions = int(n_actions)
@@ -133,6 +147,7 @@ class SarsaLambda:
 
     def start(self, state: Any, allowed: Sequence[int] | np.ndarray | None = None) -> int:
         """Begin an episode in ``state``: clear the traces and return the first action."""
+        _check_epsilon(self.epsilon)
         self._started = False
         phi = self._features(state)
         self._allowed = self._check_allowed(allowed)
@@ -153,6 +168,8 @@ class SarsaLambda:
         """
         if not self._started:
             raise ValueError("step() called before start()")
+        _check_reward(reward)
+        _check_epsilon(self.epsilon)
         self._allowed = self._check_allowed(allowed)
         phi = self._features(next_state)
         action, self.last_q_change = kernel.step(self._learner, float(reward), phi, self._allowed, self.epsilon,
@@ -163,5 +180,6 @@ class SarsaLambda:
         """Learn from the transition into a terminal state (``delta = R - Q(S_t, A_t)``) and close the episode."""
         if not self._started:
             raise ValueError("end() called before start()")
+        _check_reward(reward)
         self.last_q_change = float(kernel.end(self._learner, float(reward)))
         self._started = False

@@ -143,6 +143,9 @@ class TileCoder:
         states = np.asarray(states, dtype=float)
         if states.ndim != 2 or states.shape[1] != self.dim:
             raise ValueError(f"states must have shape (N, {self.dim}), got {states.shape}")
+        if not np.all(np.isfinite(states)):
+            raise ValueError(f"state {states[~np.isfinite(states).all(axis=1)][0].tolist()} is not finite: a NaN or "
+                             "infinite state has no tile (check the environment's state computation)")
         quantised = np.floor((states - self.low) * self._scale).astype(np.int64)
         if self.hash_size is None:
             quantised = np.clip(quantised, 0, self._max_q)

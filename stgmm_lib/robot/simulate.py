@@ -8,12 +8,14 @@ executed joint angles and the flange (tool) path are read back every simulation 
 
 from __future__ import annotations
 
+import ctypes
+import os
+import sys
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Iterator, Mapping
 
 import numpy as np
-import pybullet
 
 from stgmm_lib.robot.rv2f import RV2F
 from stgmm_lib.robot.urdf import JOINT_EFFORT_NM
@@ -21,6 +23,42 @@ from stgmm_lib.robot.urdf import JOINT_EFFORT_NM
 __all__ = ["ExecutionResult", "execute_trajectory", "render_image", "link_frame_positions", "pybullet_robot"]
 
 _FLANGE_LINK = 6
+
+
+def _import_pybullet():
+    """Import pybullet without the "pybullet build time" line its C code prints on import.
+
+    The line is written by C code below Python's ``sys.stdout``/``sys.stderr``, so it is silenced at the
+    file-descriptor level: descriptors 1 and 2 point to the null device while the module loads, and C's buffers are
+    flushed before they are restored. Without real descriptors (some embedded interpreters) it is imported as is.
+    """
+    try:
+        fds = [stream.fileno() for stream in (sys.__stdout__, sys.__stderr__)]
+    except (AttributeError, OSError, ValueError):
+        import pybullet
+
+        return pybullet
+    for stream in (sys.stdout, sys.stderr):
+        stream.flush()
+    saved = [os.dup(fd) for fd in fds]
+    try:
+        with open(os.devnull, "w") as null:
+            for fd in fds:
+                os.dup2(null.fileno(), fd)
+            import pybullet
+
+            try:
+                ctypes.CDLL(None).fflush(None)
+            except (OSError, AttributeError, TypeError):  # no C library handle (Windows)
+                pass
+    finally:
+        for fd, copy in zip(fds, saved, strict=True):
+            os.dup2(copy, fd)
+            os.close(copy)
+    return pybullet
+
+
+pybullet = _import_pybullet()
 
 
 @dataclass(frozen=True)

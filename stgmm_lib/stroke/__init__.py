@@ -5,7 +5,9 @@ The modules follow the thesis's steps:
 * :mod:`.recordings` - G4 file names (3.3.1), loading and checks;
 * :mod:`.signals` - filtering, segmentation (3.3.3), eq. 3.3 scaling and GRNN resampling (3.4.2);
 * :mod:`.kinematics` - joint angles from sensor frames (3.4.1, Table A4.1); :mod:`.joint_centers` - Appendix A3;
-* :mod:`.pipeline` - the batch over a dataset folder; :mod:`.validation` - checks against synthetic ground truth;
+* :mod:`.plausibility` - values no arm and no G4 can produce; :mod:`.pipeline` - the batch over a dataset folder;
+  :mod:`.validation` - checks against synthetic ground truth;
+* :mod:`.trajectory_table` - joint angles from any other tracker, as a tidy table;
 * :mod:`.subject_models` - per-subject ST-GMMs (3.5); :mod:`.nn_kld` and :mod:`.kld` - nearest-neighbour KLD;
 * :mod:`.analysis` - mixed models, Table 1, Tables A5-A6 (3.6-3.7) under an :class:`AnalysisChoice`;
   :mod:`.verdicts` - the findings of 3.7 and their verdicts; :mod:`.sensitivity` - which findings depend on which
@@ -67,24 +69,34 @@ from .joint_centers import (
     table_a3_1,
 )
 from .kinematics import ANGLE_COLUMNS, arm_side, joint_angles, rotation_zyx
-from .kld import SCORE_COLUMNS, KldRun, floor_subjects, run_kld_analysis, sweep_settings
+from .kld import SCORE_COLUMNS, KldRun, check_cohort, floor_subjects, run_kld_analysis, sweep_settings
 from .nn_kld import kl_matrix, kld_scores, montecarlo_scores, nearest_neighbour_scores, noise_floor
 from .pipeline import (
+    BATCH_TRAJECTORY_COLUMNS,
     JOINT_ANGLE_COLUMNS,
+    MEASURE_COLUMNS,
+    SKIP_COLUMNS,
+    SKIP_STAGES,
     MAX_FAULTY_FRACTION,
     QUICK_SUBJECTS,
     SUBJECT_COLUMNS,
     TASK_FAILURE_PATTERN,
     TRIAL_COLUMNS,
     BatchResult,
+    batch_input_files,
     exclusion_summary,
+    tidy_trajectories,
     process_dataset,
     reach_speeds,
     read_dataset_tables,
 )
+from .plausibility import RULES as PLAUSIBILITY_RULES
+from .plausibility import ImplausibleRecording, PlausibilityLimits, check_plausibility, plausibility_problems
 from .recordings import (
     COUNTRIES,
     N_SENSORS,
+    N_SETS,
+    N_TRIALS_PER_SET,
     RECORDING_COLUMNS,
     RECORDING_EXTENSIONS,
     SAMPLING_RATE_HZ,
@@ -93,6 +105,7 @@ from .recordings import (
     InvalidG4Name,
     Recording,
     RecordingError,
+    TableError,
     apply_rename_plan,
     faulty_fraction,
     load_recording,
@@ -125,11 +138,27 @@ from .subject_models import (
     model_points,
     time_resolution,
 )
-from .validation import name_repair_check, read_name_truth, segmentation_accuracy, segmentation_errors
+from .trajectory_table import (
+    MIN_TRIALS_PER_CELL,
+    OPTIONAL_TABLE_COLUMNS,
+    TABLE_COLUMNS,
+    read_trajectory_table,
+    trajectories_from_table,
+)
+from .validation import (
+    name_repair_check,
+    plausibility_rates,
+    read_name_truth,
+    segmentation_accuracy,
+    segmentation_errors,
+)
 from .verdicts import FINDINGS, Finding, Verdict, evaluate_findings, findings
 
 __all__ = [
     "read_text_table",
+    "TableError",
+    "N_SETS",
+    "N_TRIALS_PER_SET",
     "COUNTRIES",
     "SESSIONS",
     "SAMPLING_RATE_HZ",
@@ -145,6 +174,11 @@ __all__ = [
     "Recording",
     "load_recording",
     "faulty_fraction",
+    "PLAUSIBILITY_RULES",
+    "PlausibilityLimits",
+    "ImplausibleRecording",
+    "plausibility_problems",
+    "check_plausibility",
     "CUTOFF_HZ",
     "ONSET_FRACTION",
     "SegmentationError",
@@ -177,15 +211,27 @@ __all__ = [
     "SUBJECT_COLUMNS",
     "TRIAL_COLUMNS",
     "QUICK_SUBJECTS",
+    "BATCH_TRAJECTORY_COLUMNS",
+    "MEASURE_COLUMNS",
+    "SKIP_COLUMNS",
+    "SKIP_STAGES",
     "BatchResult",
+    "batch_input_files",
+    "tidy_trajectories",
     "read_dataset_tables",
     "reach_speeds",
     "process_dataset",
     "exclusion_summary",
+    "TABLE_COLUMNS",
+    "OPTIONAL_TABLE_COLUMNS",
+    "MIN_TRIALS_PER_CELL",
+    "read_trajectory_table",
+    "trajectories_from_table",
     "read_name_truth",
     "segmentation_errors",
     "segmentation_accuracy",
     "name_repair_check",
+    "plausibility_rates",
     "JOINTS",
     "TRAJECTORY_COLUMNS",
     "SubjectModel",
@@ -203,6 +249,7 @@ __all__ = [
     "SCORE_COLUMNS",
     "sweep_settings",
     "floor_subjects",
+    "check_cohort",
     "TARGETS",
     "TARGET_NAMES",
     "MEASURES",

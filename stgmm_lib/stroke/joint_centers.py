@@ -110,6 +110,7 @@ def solve_joint_center(
     p_child: np.ndarray,
     *,
     hinge_ratio: float = 0.25,
+    undetermined_ratio: float = 0.01,
 ) -> JointCentreResult:
     """Joint centre between two tracked segments by the least-squares SVD method of O'Brien et al. (1999).
 
@@ -123,17 +124,29 @@ def solve_joint_center(
         The motion counts as a (near) hinge when the smallest singular value is below ``hinge_ratio`` times the second
         smallest: one direction of ``(c; l)`` is then much less determined than all others. Its component is dropped
         from the solution (truncated SVD), which leaves the point of the axis nearest to the sensor origins.
+    undetermined_ratio : float
+        A direction of ``(c; l)`` is undetermined when its singular value is below ``undetermined_ratio`` times the
+        largest. One such direction is the axis of a hinge; two or more mean that the child hardly turns relative
+        to the parent (a static posture, or a movement that does not move the joint), and the data cannot locate
+        the centre at all.
 
     Returns
     -------
     JointCentreResult
+
+    Raises
+    ------
+    ValueError
+        For inconsistent shapes, fewer than 3 frames with finite poses, or more than one undetermined direction
+        (the message gives the singular values and names the calibration movements to record instead).
     """
     R_p, p_p = _check_poses(R_parent, p_parent, "parent")
     R_c, p_c = _check_poses(R_child, p_child, "child")
     if R_p.shape[0] != R_c.shape[0]:
         raise ValueError(f"parent and child must have the same number of frames, got {R_p.shape[0]} and {R_c.shape[0]}")
-    if not 0 < hinge_ratio < 1:
-        raise ValueError(f"hinge_ratio must lie in (0, 1), got {hinge_ratio}")
+    if not 0 < hinge_ratio < 1 or not 0 < undetermined_ratio < 1:
+        raise ValueError(f"hinge_ratio and undetermined_ratio must lie in (0, 1), got {hinge_ratio} and "
+                         f"{undetermined_ratio}")
     ok = (np.all(np.isfinite(R_p), axis=(1, 2)) & np.all(np.isfinite(R_c), axis=(1, 2))
           & np.all(np.isfinite(p_p), axis=1) & np.all(np.isfinite(p_c), axis=1))
     if ok.sum() < 3:
@@ -145,6 +158,14 @@ def solve_joint_center(
     A = np.concatenate([R_rel, np.broadcast_to(-np.eye(3), (n, 3, 3))], axis=2).reshape(3 * n, 6)
     b = -d.reshape(3 * n)
     U, s, Vt = np.linalg.svd(A, full_matrices=False)
+    undetermined = int(np.sum(s < undetermined_ratio * s[0]))
+    if undetermined > 1:
+        raise ValueError(
+            f"the child sensor hardly turns relative to the parent ({undetermined} of the 6 directions of (c; l) "
+            f"are undetermined: singular values / largest = {', '.join(f'{v:.2g}' for v in s / s[0])}, below "
+            f"{undetermined_ratio:g}); a static posture cannot locate a joint centre: use the calibration movements "
+            "that turn the joint (FEw and ABADw for the wrist, FEe and SPe for the elbow, ABADs, FEs and ROTs for "
+            "the shoulder, thesis 3.2.3)")
     is_hinge = bool(s[-1] < hinge_ratio * s[-2])
     keep = np.arange(6) < (5 if is_hinge else 6)
     x = Vt[keep].T @ ((U[:, keep].T @ b) / s[keep])
@@ -217,7 +238,10 @@ def calibrate_joint_centres(
             rec = _load(files[0])
             poses.append((*sensor_poses(rec, parent), *sensor_poses(rec, child)))
         stacked = [np.concatenate([p[i] for p in poses]) for i in range(4)]
-        results[joint] = solve_joint_center(*stacked, hinge_ratio=hinge_ratio)
+        try:
+            results[joint] = solve_joint_center(*stacked, hinge_ratio=hinge_ratio)
+        except ValueError as err:
+            raise ValueError(f"{folder}: {joint} centre from {', '.join(movements)}: {err}") from None
     return results
 
 

@@ -18,7 +18,7 @@ from stgmm_lib.cache import cached, content_key
 from stgmm_lib.stroke.nn_kld import kld_scores, montecarlo_scores, noise_floor
 from stgmm_lib.stroke.subject_models import JOINTS, SubjectModelSet, fit_subject_models
 
-__all__ = ["KldRun", "run_kld_analysis", "SCORE_COLUMNS", "sweep_settings", "floor_subjects"]
+__all__ = ["KldRun", "run_kld_analysis", "SCORE_COLUMNS", "sweep_settings", "floor_subjects", "check_cohort"]
 
 SCORE_COLUMNS = ["subject", "group", "joint", "target", "kld", "neighbour", "k", "kld_mc"]
 """Columns of ``ch3_kld_scores.csv``."""
@@ -181,3 +181,46 @@ def floor_subjects(trajectories: pd.DataFrame, per_group: int | None):
         return "all"
     firsts = trajectories.drop_duplicates("subject").sort_values("subject").groupby("group")["subject"]
     return sorted(s for _, names in firsts for s in names.head(per_group))
+
+
+def check_cohort(trajectories: pd.DataFrame, *, min_controls: int = 2, min_stroke: int = 1, min_trials: int = 2,
+                 purpose: str = "the per-subject models and nearest-neighbour KLD (notebook 04)") -> None:
+    """Raise a ValueError saying what is missing when a cohort is too small for the chapter-3 models.
+
+    A subject counts when it has at least ``min_trials`` analysed trials to at least one target (a model needs
+    repeated movements). Every control is compared with the *other* controls and every subject with stroke with the
+    controls, so at least two controls are needed; the group comparisons of notebook 05 need two per group.
+
+    Parameters
+    ----------
+    trajectories : pandas.DataFrame
+        The tidy trajectories (``subject, group, target, trial``; ``set, session`` when present).
+    min_controls, min_stroke : int
+        Fewest usable subjects per group.
+    min_trials : int
+        Fewest trials to one target for a subject to count.
+    purpose : str
+        What the check is for, in the message.
+
+    Raises
+    ------
+    ValueError
+        Listing the usable subjects per group, the subjects with too few trials and what to add.
+    """
+    keys = [c for c in ("subject", "group", "target", "session", "set", "trial") if c in trajectories.columns]
+    trials = trajectories[keys].drop_duplicates()
+    per_cell = trials.groupby(["group", "subject", "target"]).size()
+    best = per_cell.groupby(["group", "subject"]).max() if len(per_cell) else pd.Series(dtype=int)
+    usable = {g: sorted(s for (grp, s), n in best.items() if grp == g and n >= min_trials) for g in ("control", "stroke")}
+    few = sorted(f"{s} ({n} trial(s) per target at most)" for (_, s), n in best.items() if n < min_trials)
+    needs = {"control": min_controls, "stroke": min_stroke}
+    short = [f"{needs[g] - len(usable[g])} more {'control' if g == 'control' else 'stroke'} subject(s)"
+             for g in needs if len(usable[g]) < needs[g]]
+    if short:
+        found = "; ".join(f"{g}: {', '.join(usable[g]) or 'none'}" for g in needs)
+        raise ValueError(
+            f"the cohort is too small for {purpose}: it needs at least {min_controls} control subject(s) and "
+            f"{min_stroke} subject(s) with stroke, each with at least {min_trials} analysed trials to a target; "
+            f"usable subjects - {found}" + (f"; too few trials: {', '.join(few)}" if few else "")
+            + f". Missing: {' and '.join(short)}. Add recordings, or see ch3_skipped.csv for the trials that were "
+            "skipped and why")

@@ -5,7 +5,9 @@ For every recording of a dataset folder (layout in ``environment_docs/data_forma
 1. checks the file name and repairs it in memory (:func:`stgmm_lib.stroke.recordings.plan_renames`; files are never
    renamed) and joins it to its ``trials.csv`` row;
 2. skips trials the experimenter excluded (``trials.csv``) and files that cannot be loaded;
-3. skips damaged files, with more than 10 % dropped samples (thesis 3.3.2);
+3. skips damaged files, with more than 10 % dropped samples (thesis 3.3.2), and files holding values no arm and no G4
+   can produce (a constant sensor, a jump, a position out of the tracker's range:
+   :mod:`stgmm_lib.stroke.plausibility`);
 4. interpolates the remaining dropped samples, low-passes the sensor positions at 6 Hz (zero phase), and finds
    movement onset and offset from the M2 speed and the sub-movement split from the M3 speed (thesis 3.3.3);
 5. computes the joint angles (:func:`stgmm_lib.stroke.kinematics.joint_angles`), low-passes them the same way and keeps
@@ -30,7 +32,16 @@ from joblib import Parallel, delayed
 from tqdm.auto import tqdm
 
 from . import kinematics
-from .recordings import RECORDING_EXTENSIONS, Recording, faulty_fraction, load_recording, plan_renames, read_text_table
+from .plausibility import ImplausibleRecording, PlausibilityLimits, check_plausibility
+from .recordings import (
+    RECORDING_EXTENSIONS,
+    Recording,
+    TableError,
+    faulty_fraction,
+    load_recording,
+    plan_renames,
+    read_text_table,
+)
 from .signals import (
     CUTOFF_HZ,
     ONSET_FRACTION,
@@ -49,7 +60,13 @@ __all__ = [
     "SUBJECT_COLUMNS",
     "TRIAL_COLUMNS",
     "QUICK_SUBJECTS",
+    "BATCH_TRAJECTORY_COLUMNS",
+    "MEASURE_COLUMNS",
+    "SKIP_COLUMNS",
+    "SKIP_STAGES",
     "BatchResult",
+    "batch_input_files",
+    "tidy_trajectories",
     "read_dataset_tables",
     "reach_speeds",
     "process_dataset",
@@ -78,8 +95,20 @@ subject did not perform the task well, e.g. the hand collided with the table or 
 reasons (did not wait after grasping, target misplaced) are other experimenter exclusions."""
 
 _TRUE = {"true", "1", "yes", "y", "t"}
-_TRAJECTORY_COLUMNS = ["subject", "group", "target", "trial", "set", "session", "joint", "t", "t_s", "value"]
-_SKIP_COLUMNS = ["file", "stage", "reason", "subject", "group", "target"]
+
+BATCH_TRAJECTORY_COLUMNS = ("subject", "group", "target", "trial", "set", "session", "joint", "t", "t_s", "value")
+"""Columns of the tidy trajectory table of the batch (:attr:`BatchResult.trajectories`)."""
+
+MEASURE_COLUMNS = ("subject", "group", "target", "trial", "set", "session", "file", "onset_frame", "split_frame",
+                   "offset_frame", "movement_time_s", "trunk_displacement_cm", "final_EE_deg", "final_SA_deg",
+                   "final_SE_deg", "faulty_fraction")
+"""Columns of the per-trial measures table (:attr:`BatchResult.measures`)."""
+
+SKIP_COLUMNS = ("file", "stage", "reason", "subject", "group", "target")
+"""Columns of the table of skipped files and trials (:attr:`BatchResult.skipped`)."""
+
+SKIP_STAGES = ("name", "missing", "excluded", "load", "damaged", "plausibility", "segmentation", "kinematics")
+"""Stages at which the batch skips a file or trial, in the order they are applied."""
 
 
 @dataclass(frozen=True)
@@ -99,9 +128,10 @@ class BatchResult:
         ``final_EE_deg, final_SA_deg, final_SE_deg`` (filtered angle at offset), ``faulty_fraction``.
     skipped : DataFrame
         One row per file or trial not analysed: ``file, stage, reason, subject, group, target``. ``stage`` is one
-        of ``name`` (name not repairable or not in trials.csv), ``missing`` (trials.csv row without a usable file),
-        ``excluded`` (experimenter exclusion), ``load`` (unreadable file), ``damaged`` (faulty fraction > 10 %),
-        ``segmentation`` and ``kinematics``.
+        of :data:`SKIP_STAGES`: ``name`` (name not repairable or not in trials.csv), ``missing`` (trials.csv row
+        without a usable file), ``excluded`` (experimenter exclusion), ``load`` (unreadable file), ``damaged``
+        (faulty fraction > 10 %), ``plausibility`` (a rule of :mod:`stgmm_lib.stroke.plausibility`; the reason
+        starts with the rule), ``segmentation`` and ``kinematics``.
     rename_plan : DataFrame
         The name check of every recording (:func:`stgmm_lib.stroke.recordings.plan_renames`).
     trials : DataFrame
@@ -123,26 +153,39 @@ def read_dataset_tables(data_dir: str | os.PathLike) -> tuple[pd.DataFrame, pd.D
     subjects, trials : DataFrame
         ``trials`` has ``set`` and ``trial`` as ints, ``experimenter_excluded`` as bool and ``file`` as the base name
         (a ``.csv``/``.xlsx`` extension in the table is dropped).
+
+    Raises
+    ------
+    TableError
+        A ValueError naming the file and the problem (missing file or columns, not UTF-8, separated by semicolons,
+        non-integer set or trial numbers, an unknown group, duplicated subjects or files, trials of unknown
+        subjects).
     """
     data_dir = Path(data_dir)
     hint = "; a dataset folder needs subjects.csv, trials.csv and recordings/"
     subjects = read_text_table(data_dir / "subjects.csv", "subjects", SUBJECT_COLUMNS, missing_hint=hint)
     trials = read_text_table(data_dir / "trials.csv", "trials", TRIAL_COLUMNS, missing_hint=hint)
+    subjects_file, trials_file = data_dir / "subjects.csv", data_dir / "trials.csv"
+    doubled = subjects["subject_id"][subjects["subject_id"].duplicated()]
+    if len(doubled):
+        raise TableError(f"{subjects_file}: subject {doubled.iloc[0]!r} listed more than once")
+    groups = ~subjects["group"].isin(["stroke", "control"])
+    if groups.any():
+        raise TableError(f"{subjects_file}: group {subjects['group'][groups].iloc[0]!r} at line {groups.idxmax() + 2} "
+                         "is neither 'stroke' nor 'control'")
     for col in ("set", "trial"):
         bad = ~trials[col].str.fullmatch(r"\d+")
         if bad.any():
-            raise ValueError(
-                f"{data_dir / 'trials.csv'}: column {col!r} has non-integer values, e.g. line {bad.idxmax() + 2}"
-            )
+            raise TableError(f"{trials_file}: column {col!r} has non-integer values, e.g. line {bad.idxmax() + 2}")
         trials[col] = trials[col].astype(int)
     trials["file"] = trials["file"].str.replace(r"\.(csv|xlsx)$", "", regex=True, case=False)
     trials["experimenter_excluded"] = trials["experimenter_excluded"].str.strip().str.lower().isin(_TRUE)
     unknown = sorted(set(trials["subject_id"]) - set(subjects["subject_id"]))
     if unknown:
-        raise ValueError(f"{data_dir / 'trials.csv'}: subject(s) {', '.join(unknown[:5])} not in subjects.csv")
+        raise TableError(f"{trials_file}: subject(s) {', '.join(unknown[:5])} not in subjects.csv")
     duplicated = trials["file"][trials["file"].duplicated()]
     if len(duplicated):
-        raise ValueError(f"{data_dir / 'trials.csv'}: file {duplicated.iloc[0]!r} listed more than once")
+        raise TableError(f"{trials_file}: file {duplicated.iloc[0]!r} listed more than once")
     return subjects, trials
 
 
@@ -167,41 +210,39 @@ def reach_speeds(recording: Recording, *, cutoff_hz: float | None = CUTOFF_HZ) -
     return tangential_velocity(positions, recording.sampling_rate_hz)
 
 
-def _process_file(
-    path: str, *, n_points: int, cutoff_hz: float, onset_fraction: float, max_faulty_fraction: float
-) -> dict:
-    """Process one recording; returns {"ok": ...} or {"stage": ..., "reason": ...} (never raises)."""
+def _fail(stage: str, reason: str) -> dict:
+    return {"stage": stage, "reason": reason}
+
+
+def _load_checked(path: str, max_faulty_fraction: float,
+                  limits: PlausibilityLimits) -> tuple[Recording | None, float, dict | None]:
+    """Stages ``load``, ``damaged`` and ``plausibility``: the recording and its faulty fraction, or the skip."""
     try:
         recording = load_recording(path)
     except Exception as err:  # a bad file never stops the batch
-        return {"stage": "load", "reason": str(err)}
+        return None, 0.0, _fail("load", str(err))
     fraction = faulty_fraction(recording)
     if fraction > max_faulty_fraction:
-        return {
-            "stage": "damaged",
-            "reason": f"{fraction:.1%} of samples dropped (> {max_faulty_fraction:.0%}): damaged file",
-        }
-    fs = recording.sampling_rate_hz
+        return None, fraction, _fail(
+            "damaged", f"{fraction:.1%} of samples dropped (> {max_faulty_fraction:.0%}): damaged file")
     try:
-        filled = fill_dropped(recording)
-        speeds = reach_speeds(filled, cutoff_hz=cutoff_hz)
-        seg = segment_reach(speeds[:, 0], speeds[:, 1], fraction=onset_fraction)
-    except Exception as err:
-        return {"stage": "segmentation", "reason": str(err)}
-    try:
-        # dropped samples are interpolated by now: hand them to the angle computation as valid samples
-        angles = kinematics.joint_angles(replace(filled, dropped=np.zeros_like(filled.dropped)))
-        columns = list(JOINT_ANGLE_COLUMNS.values()) + ["trunk_displacement_cm"]
-        smooth = lowpass(angles[columns].to_numpy(dtype=float), fs, cutoff_hz=cutoff_hz)
-        window = slice(seg.onset, seg.offset + 1)
-        t = recording.time[window] - recording.time[seg.onset]
-        duration = float(t[-1])
-        t_norm = t / duration
-        grid = np.linspace(0.0, 1.0, n_points)
-        scaled = np.stack([scale_to_unit(smooth[window, j]) for j in range(len(JOINT_ANGLE_COLUMNS))], axis=1)
-        resampled = grnn_resample(t_norm, scaled, grid)
-    except Exception as err:
-        return {"stage": "kinematics", "reason": f"{path}: {type(err).__name__}: {err}"}
+        check_plausibility(recording, limits)
+    except ImplausibleRecording as err:
+        return None, fraction, _fail("plausibility", str(err))
+    return recording, fraction, None
+
+
+def _trajectory_of(filled: Recording, seg, *, n_points: int, cutoff_hz: float) -> tuple[dict, np.ndarray]:
+    """Stage ``kinematics``: the measures of one segmented trial and its resampled, scaled angles (n_points, 3)."""
+    # dropped samples are interpolated by now: hand them to the angle computation as valid samples
+    angles = kinematics.joint_angles(replace(filled, dropped=np.zeros_like(filled.dropped)))
+    columns = list(JOINT_ANGLE_COLUMNS.values()) + ["trunk_displacement_cm"]
+    smooth = lowpass(angles[columns].to_numpy(dtype=float), filled.sampling_rate_hz, cutoff_hz=cutoff_hz)
+    window = slice(seg.onset, seg.offset + 1)
+    t = filled.time[window] - filled.time[seg.onset]
+    duration = float(t[-1])
+    grid = np.linspace(0.0, 1.0, n_points)
+    scaled = np.stack([scale_to_unit(smooth[window, j]) for j in range(len(JOINT_ANGLE_COLUMNS))], axis=1)
     measures = {
         "onset_frame": seg.onset,
         "split_frame": seg.split if seg.split is not None else pd.NA,
@@ -209,9 +250,127 @@ def _process_file(
         "movement_time_s": duration,
         "trunk_displacement_cm": float(smooth[seg.offset, -1] - smooth[seg.onset, -1]),
         **{f"final_{code}_deg": float(smooth[seg.offset, j]) for j, code in enumerate(JOINT_ANGLE_COLUMNS)},
-        "faulty_fraction": fraction,
     }
-    return {"ok": True, "measures": measures, "resampled": resampled}
+    return measures, grnn_resample(t / duration, scaled, grid)
+
+
+def _process_file(
+    path: str, *, n_points: int, cutoff_hz: float, onset_fraction: float, max_faulty_fraction: float,
+    limits: PlausibilityLimits = PlausibilityLimits(),
+) -> dict:
+    """Process one recording; returns {"ok": ...} or {"stage": ..., "reason": ...} (never raises)."""
+    recording, fraction, skip = _load_checked(path, max_faulty_fraction, limits)
+    if skip is not None:
+        return skip
+    try:
+        filled = fill_dropped(recording)
+        speeds = reach_speeds(filled, cutoff_hz=cutoff_hz)
+        seg = segment_reach(speeds[:, 0], speeds[:, 1], fraction=onset_fraction)
+    except Exception as err:
+        return _fail("segmentation", str(err))
+    try:
+        measures, resampled = _trajectory_of(filled, seg, n_points=n_points, cutoff_hz=cutoff_hz)
+    except Exception as err:
+        return _fail("kinematics", f"{path}: {type(err).__name__}: {err}")
+    return {"ok": True, "measures": {**measures, "faulty_fraction": fraction}, "resampled": resampled}
+
+
+def batch_input_files(data_dir: str | os.PathLike) -> list[str]:
+    """The files :func:`process_dataset` reads, relative to the dataset folder (``/``-separated).
+
+    ``subjects.csv``, ``trials.csv`` and every recording (``.csv``/``.xlsx``) in ``recordings/``; calibration files
+    and ``ground_truth/`` are not read by the batch. A cache of the batch is keyed by the content of these files.
+    """
+    data_dir = Path(data_dir)
+    names = [n for n in ("subjects.csv", "trials.csv") if (data_dir / n).is_file()]
+    rec_dir = data_dir / "recordings"
+    if rec_dir.is_dir():
+        names += [f"recordings/{p.name}" for p in sorted(rec_dir.iterdir())
+                  if p.is_file() and p.suffix.lower() in RECORDING_EXTENSIONS]
+    return names
+
+
+class _SkipLog:
+    """The skipped rows and the status of every trials.csv row, filled while the batch runs."""
+
+    def __init__(self, info: pd.DataFrame) -> None:
+        self.info = info
+        self.rows: list[dict] = []
+        self.status = pd.Series("missing", index=info.index, dtype=object)
+
+    def skip(self, file: str, stage: str, reason: str, stem: str | None = None) -> None:
+        row = self.info.loc[stem] if stem is not None else None
+        self.rows.append({"file": file, "stage": stage, "reason": reason,
+                          **{out: (row[col] if row is not None else "") for out, col in
+                             (("subject", "subject_id"), ("group", "group"), ("target", "target"))}})
+        if stem is not None:
+            self.status[stem] = stage
+
+    def exclusion(self, stem: str) -> str:
+        return f"experimenter excluded: {self.info.loc[stem, 'reason'] or 'no reason given'}"
+
+    def table(self) -> pd.DataFrame:
+        return pd.DataFrame(self.rows, columns=SKIP_COLUMNS)
+
+
+def _read_inputs(data_dir: Path) -> tuple[pd.DataFrame, pd.DataFrame, Path, pd.DataFrame]:
+    """Tables, recordings folder and rename plan of a dataset folder (errors name the file)."""
+    subjects, trials = read_dataset_tables(data_dir)
+    rec_dir = data_dir / "recordings"
+    if not rec_dir.is_dir():
+        raise ValueError(f"{rec_dir}: missing; a dataset folder needs a recordings/ folder")
+    names = [Path(n).name for n in batch_input_files(data_dir) if n.startswith("recordings/")]
+    return subjects, trials, rec_dir, plan_renames(names, subjects, trials=trials)
+
+
+def _plan_jobs(plan: pd.DataFrame, log: _SkipLog) -> list[tuple[str, str]]:
+    """Stages ``name``, ``excluded`` and ``missing``; returns the (trials.csv stem, file on disk) pairs to process."""
+    jobs = []
+    for row in plan.itertuples(index=False):
+        if row.status == "unrepairable":
+            log.skip(row.old, "name", f"{row.old}: file name cannot be repaired: {row.reason}")
+            continue
+        stem = Path(row.new).stem
+        if log.info.loc[stem, "experimenter_excluded"]:
+            log.skip(row.old, "excluded", log.exclusion(stem), stem)
+            continue
+        jobs.append((stem, row.old))
+        log.status[stem] = "queued"
+    for stem in log.status.index[log.status == "missing"]:
+        if log.info.loc[stem, "experimenter_excluded"]:
+            log.skip(stem, "excluded", log.exclusion(stem), stem)
+        else:
+            log.skip(stem, "missing", "no recording file with this name (or a repairable one) in recordings/", stem)
+    return jobs
+
+
+def _collect(jobs: list[tuple[str, str]], outputs, log: _SkipLog, progress: bool) -> tuple[list, list, list]:
+    """Measures rows, resampled curves and trial keys of the analysed trials; the others go to the skip log."""
+    measures_rows, curves, meta = [], [], []
+    for (stem, old), out in tqdm(zip(jobs, outputs, strict=True), total=len(jobs), desc="recordings",
+                                 disable=not progress):
+        if "ok" not in out:
+            log.skip(old, out["stage"], out["reason"], stem)
+            continue
+        row = log.info.loc[stem]
+        key = {"subject": row["subject_id"], "group": row["group"], "target": row["target"],
+               "trial": int(row["trial"]), "set": int(row["set"]), "session": row["session"]}
+        measures_rows.append({**key, "file": stem, **out["measures"]})
+        curves.append(out["resampled"])
+        meta.append(key)
+        log.status[stem] = "analysed"
+    return measures_rows, curves, meta
+
+
+def _sorted_measures(measures_rows: list[dict], curves: list, meta: list) -> tuple[pd.DataFrame, list, list]:
+    """The measures table in (subject, session, set, trial) order, with the curves and keys in the same order."""
+    measures = pd.DataFrame(measures_rows, columns=MEASURE_COLUMNS)
+    if len(measures):
+        measures["split_frame"] = measures["split_frame"].astype("Int64")
+        order = measures.sort_values(["subject", "session", "set", "trial"], kind="stable").index.to_numpy()
+        measures = measures.loc[order].reset_index(drop=True)
+        meta, curves = [meta[i] for i in order], [curves[i] for i in order]
+    return measures, curves, meta
 
 
 def process_dataset(
@@ -222,6 +381,7 @@ def process_dataset(
     cutoff_hz: float = CUTOFF_HZ,
     onset_fraction: float = ONSET_FRACTION,
     max_faulty_fraction: float = MAX_FAULTY_FRACTION,
+    limits: PlausibilityLimits = PlausibilityLimits(),
     progress: bool = True,
 ) -> BatchResult:
     """Turn a dataset folder into tidy chapter-3 trajectories, per-trial measures and a report of skipped files.
@@ -240,101 +400,56 @@ def process_dataset(
         Onset/offset threshold, fraction of the peak M2 speed.
     max_faulty_fraction : float
         Files with a larger fraction of dropped samples are skipped as damaged.
+    limits : PlausibilityLimits
+        Thresholds of the plausibility rules (:mod:`stgmm_lib.stroke.plausibility`).
     progress : bool
         Show a progress bar.
 
     Returns
     -------
     BatchResult
+
+    Raises
+    ------
+    ValueError
+        Only for the dataset's tables and folder layout (naming the file); a bad recording is skipped instead.
     """
     if int(n_points) != n_points or n_points < 2:
         raise ValueError(f"n_points must be an integer >= 2, got {n_points}")
     data_dir = Path(data_dir)
-    subjects, trials = read_dataset_tables(data_dir)
-    rec_dir = data_dir / "recordings"
-    if not rec_dir.is_dir():
-        raise ValueError(f"{rec_dir}: missing; a dataset folder needs a recordings/ folder")
-    names = sorted(p.name for p in rec_dir.iterdir() if p.is_file() and p.suffix.lower() in RECORDING_EXTENSIONS)
-    plan = plan_renames(names, subjects, trials=trials)
-
-    info = trials.merge(subjects[["subject_id", "group"]], on="subject_id", how="left").set_index("file")
-    skipped: list[dict] = []
-    status = pd.Series("missing", index=info.index, dtype=object)
-
-    def skip(file: str, stage: str, reason: str, stem: str | None = None) -> None:
-        row = info.loc[stem] if stem is not None else None
-        skipped.append(
-            {
-                "file": file,
-                "stage": stage,
-                "reason": reason,
-                "subject": row["subject_id"] if row is not None else "",
-                "group": row["group"] if row is not None else "",
-                "target": row["target"] if row is not None else "",
-            }
-        )
-        if stem is not None:
-            status[stem] = stage
-
-    jobs: list[tuple[str, str]] = []  # (stem, file name on disk)
-    for row in plan.itertuples(index=False):
-        if row.status == "unrepairable":
-            skip(row.old, "name", f"{row.old}: file name cannot be repaired: {row.reason}")
-            continue
-        stem = Path(row.new).stem
-        if info.loc[stem, "experimenter_excluded"]:
-            skip(row.old, "excluded", f"experimenter excluded: {info.loc[stem, 'reason'] or 'no reason given'}", stem)
-            continue
-        jobs.append((stem, row.old))
-        status[stem] = "queued"
-    for stem in status.index[status == "missing"]:
-        if not info.loc[stem, "experimenter_excluded"]:
-            skip(stem, "missing", "no recording file with this name (or a repairable one) in recordings/", stem)
-        else:
-            skip(stem, "excluded", f"experimenter excluded: {info.loc[stem, 'reason'] or 'no reason given'}", stem)
-
-    options = dict(
-        n_points=n_points, cutoff_hz=cutoff_hz, onset_fraction=onset_fraction, max_faulty_fraction=max_faulty_fraction
-    )
+    subjects, trials, rec_dir, plan = _read_inputs(data_dir)
+    log = _SkipLog(trials.merge(subjects[["subject_id", "group"]], on="subject_id", how="left").set_index("file"))
+    jobs = _plan_jobs(plan, log)
+    options = dict(n_points=n_points, cutoff_hz=cutoff_hz, onset_fraction=onset_fraction,
+                   max_faulty_fraction=max_faulty_fraction, limits=limits)
     outputs = Parallel(n_jobs=n_jobs, return_as="generator")(
         delayed(_process_file)(str(rec_dir / old), **options) for _, old in jobs
     )
-    measures_rows, curves, meta = [], [], []
-    for (stem, old), out in tqdm(zip(jobs, outputs, strict=True), total=len(jobs), desc="recordings", disable=not progress):
-        if "ok" not in out:
-            skip(old, out["stage"], out["reason"], stem)
-            continue
-        row = info.loc[stem]
-        key = {
-            "subject": row["subject_id"],
-            "group": row["group"],
-            "target": row["target"],
-            "trial": int(row["trial"]),
-            "set": int(row["set"]),
-            "session": row["session"],
-        }
-        measures_rows.append({**key, "file": stem, **out["measures"]})
-        curves.append(out["resampled"])
-        meta.append(key)
-        status[stem] = "analysed"
-
-    measures = pd.DataFrame(measures_rows)
-    if len(measures):
-        measures["split_frame"] = measures["split_frame"].astype("Int64")
-        order = measures.sort_values(["subject", "session", "set", "trial"], kind="stable").index.to_numpy()
-        measures = measures.loc[order].reset_index(drop=True)
-        meta, curves = [meta[i] for i in order], [curves[i] for i in order]
-    trajectories = _tidy_trajectories(meta, curves, measures, n_points)
-    skipped_df = pd.DataFrame(skipped, columns=_SKIP_COLUMNS)
-    trials_out = trials.assign(status=status.reindex(trials["file"]).to_numpy())
-    return BatchResult(trajectories, measures, skipped_df, plan, trials_out)
+    measures, curves, meta = _sorted_measures(*_collect(jobs, outputs, log, progress))
+    trajectories = tidy_trajectories(meta, curves, measures, n_points)
+    trials_out = trials.assign(status=log.status.reindex(trials["file"]).to_numpy())
+    return BatchResult(trajectories, measures, log.table(), plan, trials_out)
 
 
-def _tidy_trajectories(
+def tidy_trajectories(
     meta: list[dict], curves: list[np.ndarray], measures: pd.DataFrame, n_points: int
 ) -> pd.DataFrame:
+    """The tidy trajectory table (:data:`BATCH_TRAJECTORY_COLUMNS`) of resampled trials.
+
+    Parameters
+    ----------
+    meta : list of dict
+        Per trial ``subject, group, target, trial, set, session``, in the row order of ``measures``.
+    curves : list of ndarray, shape (n_points, 3)
+        Per trial the scaled EE, SA, SE angles on the normalised-time grid.
+    measures : pandas.DataFrame
+        The trials' measures (``subject, target, movement_time_s``): ``t_s`` is ``t`` times the subject's mean
+        movement time to the target.
+    n_points : int
+        Points of the normalised-time grid.
+    """
     if not curves:
-        return pd.DataFrame(columns=_TRAJECTORY_COLUMNS)
+        return pd.DataFrame(columns=list(BATCH_TRAJECTORY_COLUMNS))
     n_trials, n_joints = len(curves), len(JOINT_ANGLE_COLUMNS)
     values = np.stack(curves)  # (trials, points, joints)
     keys = pd.DataFrame(meta)
@@ -346,7 +461,7 @@ def _tidy_trajectories(
     table["t"] = np.tile(grid, n_trials * n_joints)
     table["t_s"] = table["t"].to_numpy() * np.repeat(mean_time, repeat)
     table["value"] = values.transpose(0, 2, 1).reshape(-1)
-    return table[_TRAJECTORY_COLUMNS]
+    return table[list(BATCH_TRAJECTORY_COLUMNS)]
 
 
 def exclusion_summary(result: BatchResult, subjects: pd.DataFrame) -> pd.DataFrame:
@@ -371,7 +486,7 @@ def exclusion_summary(result: BatchResult, subjects: pd.DataFrame) -> pd.DataFra
         np.where(trials["reason"].astype(str).str.contains(TASK_FAILURE_PATTERN), "task_failure", "excluded_other"),
     )
     counts = pd.crosstab(trials["group"], status)
-    stages = ["task_failure", "excluded_other", "missing", "load", "damaged", "segmentation", "kinematics"]
+    stages = ["task_failure", "excluded_other", "missing", "load", "damaged", "plausibility", "segmentation", "kinematics"]
     for col in ["analysed", *stages]:
         if col not in counts:
             counts[col] = 0

@@ -6,7 +6,7 @@ extension ``.csv`` or ``.xlsx`` (thesis 3.3.1):
 * ``g4_`` fixed prefix;
 * ``CC`` country code, ``CA`` (Canada), ``IL`` (Israel) or ``IN`` (India);
 * ``NNn`` the subject's initials, two capital letters of the forename and one lower-case letter of the surname;
-* ``S<set>T<trial>`` set number (1, 2, ...) and trial number (1 ... 40), without zero padding;
+* ``S<set>T<trial>`` set number (1, 2) and trial number (1 ... 40), without zero padding;
 * ``<SESSION>`` recording session type, ``PRE`` (pre-treatment), ``POST`` (post-treatment) or ``FU`` (follow-up).
 
 Each file holds the columns ``time_s`` and, for the sensors k = 1 ... 5 (M1 index MCP, M2 forearm, M3 upper arm,
@@ -19,6 +19,7 @@ Raw data is never modified: :func:`apply_rename_plan` copies or links files into
 
 from __future__ import annotations
 
+import io
 import os
 import re
 import shutil
@@ -31,7 +32,10 @@ import pandas as pd
 
 __all__ = [
     "read_text_table",
+    "TableError",
     "COUNTRIES",
+    "N_SETS",
+    "N_TRIALS_PER_SET",
     "SESSIONS",
     "SAMPLING_RATE_HZ",
     "N_SENSORS",
@@ -53,6 +57,12 @@ COUNTRIES = ("CA", "IL", "IN")
 
 SESSIONS = ("PRE", "POST", "FU")
 """Recording session types: pre-treatment, post-treatment, follow-up."""
+
+N_SETS = 2
+"""Sets per session (thesis 3.2.3: two sets); set numbers are 1 ... N_SETS."""
+
+N_TRIALS_PER_SET = 40
+"""Trials per set (thesis 3.2.3: 40, ten per target); trial numbers are 1 ... N_TRIALS_PER_SET."""
 
 SAMPLING_RATE_HZ = 120.0
 """G4 Polhemus sampling rate (Appendix A2)."""
@@ -150,11 +160,14 @@ def parse_g4_name(name: str | os.PathLike) -> G4Name:
         raise InvalidG4Name(
             f"{label}: initials {initials!r} must be two capital letters (forename) and one lower-case letter (surname)"
         )
-    for field_name, text in (("set", set_text), ("trial", trial_text)):
+    for field_name, text, top in (("set", set_text, N_SETS), ("trial", trial_text, N_TRIALS_PER_SET)):
         if text.startswith("0"):
             raise InvalidG4Name(
                 f"{label}: {field_name} number {text!r} must be a positive integer without leading zeros"
             )
+        if int(text) > top:
+            raise InvalidG4Name(f"{label}: {field_name} number {text} is outside 1..{top} (thesis 3.2.3: "
+                                f"{N_SETS} sets of {N_TRIALS_PER_SET} trials)")
     if session not in SESSIONS:
         raise InvalidG4Name(f"{label}: session type {session!r} is not one of {', '.join(SESSIONS)}")
     return G4Name(country, initials, int(set_text), int(trial_text), session)
@@ -176,6 +189,38 @@ def _edit_distance(a: str, b: str) -> int:
             if i > 1 and j > 1 and a[i - 1] == b[j - 2] and a[i - 2] == b[j - 1]:
                 d[i, j] = min(d[i, j], d[i - 2, j - 2] + 1)
     return int(d[-1, -1])
+
+
+class TableError(ValueError):
+    """A dataset table (``subjects.csv``, ``trials.csv``) cannot be used; the message names the file and the fix."""
+
+
+def decode_text(path: Path, data: bytes) -> str:
+    """The bytes of a text file as UTF-8 (a byte-order mark is dropped), or a ValueError naming the bad byte.
+
+    The message gives the line and column of the first byte that is not UTF-8 and says how to fix it: such a file
+    was usually saved in a legacy code page (e.g. Windows-1252, where ``é`` is the byte ``0xe9``).
+    """
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        line = data.count(b"\n", 0, err.start) + 1
+        column = err.start - (data.rfind(b"\n", 0, err.start) + 1) + 1
+        raise TableError(
+            f"{path}: not UTF-8 text: byte 0x{data[err.start]:02x} at line {line}, column {column}; save the file as "
+            "UTF-8 (e.g. 'CSV UTF-8' in Excel, or iconv -f cp1252 -t utf-8)"
+        ) from None
+
+
+def separator_problem(header: str) -> str | None:
+    """Describe a header line separated by something else than commas (a ``;``/decimal-comma export), or None."""
+    if "," in header:
+        return None
+    for sep, name in ((";", "semicolons (;)"), ("\t", "tabs")):
+        if header.count(sep) >= 1:
+            return (f"columns are separated by {name}, not commas: a spreadsheet export with a decimal comma? Save it "
+                    "as comma-separated values with '.' as the decimal point")
+    return None
 
 
 def read_text_table(
@@ -201,19 +246,29 @@ def read_text_table(
 
     Raises
     ------
-    ValueError
-        The file does not exist, or columns are missing (naming the file when a path was given).
+    TableError
+        A ValueError naming the file: it does not exist, is empty, is not UTF-8 (with the line and column of the
+        first bad byte), is separated by semicolons or tabs, cannot be parsed as CSV, or lacks columns.
     """
     source = None
     if isinstance(table, (str, os.PathLike)):
         source = Path(table)
         if not source.is_file():
-            raise ValueError(f"{source}: missing {what} table (file does not exist){missing_hint}")
-        table = pd.read_csv(source, dtype=str, keep_default_na=False)
+            raise TableError(f"{source}: missing {what} table (file does not exist){missing_hint}")
+        text = decode_text(source, source.read_bytes())
+        if not text.strip():
+            raise TableError(f"{source}: the {what} table is empty (no header line)")
+        problem = separator_problem(text.splitlines()[0])
+        if problem is not None:
+            raise TableError(f"{source}: {problem}")
+        try:
+            table = pd.read_csv(io.StringIO(text), dtype=str, keep_default_na=False)
+        except pd.errors.ParserError as err:
+            raise TableError(f"{source}: cannot be parsed as CSV ({err})") from None
     missing = [c for c in required if c not in table.columns]
     if missing:
         where = f"{source}: missing column(s)" if source is not None else f"{what} table lacks the column(s)"
-        raise ValueError(f"{where} {', '.join(missing)}")
+        raise TableError(f"{where} {', '.join(missing)}")
     return table
 
 
@@ -236,16 +291,18 @@ def _repair_one(
     if country not in COUNTRIES:
         return None, f"country code {country!r} is not one of {', '.join(COUNTRIES)}"
     set_no, trial_no = int(match["set"]), int(match["trial"])
-    if set_no < 1 or trial_no < 1:
-        return None, "set and trial numbers must be positive"
+    if not (1 <= set_no <= N_SETS and 1 <= trial_no <= N_TRIALS_PER_SET):
+        return None, f"set {set_no} or trial {trial_no} outside 1..{N_SETS} and 1..{N_TRIALS_PER_SET}"
     typed = match["initials"]
     candidates = subjects[subjects["country"] == country]
+    if candidates.empty:
+        return None, f"no subject of subjects.csv was recorded in {country}"
     exact = candidates[candidates["initials"].str.lower() == typed]
     notes = []
     if len(exact) == 1:
         subject = exact.iloc[0]
     else:
-        near = candidates[[_edit_distance(i.lower(), typed) <= 1 for i in candidates["initials"]]]
+        near = candidates[np.array([_edit_distance(i.lower(), typed) <= 1 for i in candidates["initials"]], dtype=bool)]
         if trial_keys is not None:
             open_trial = [
                 any(
@@ -254,7 +311,7 @@ def _repair_one(
                 )
                 for sid, ini in zip(near["subject_id"], near["initials"], strict=True)
             ]
-            near = near[open_trial]
+            near = near[np.array(open_trial, dtype=bool)]
         if len(near) != 1:
             options = ", ".join(near["initials"]) if len(near) else "none"
             return None, (
@@ -510,8 +567,16 @@ def _read_raw(path: Path) -> pd.DataFrame:
         raise RecordingError(f"{path}: file is empty")
     try:
         if suffix == ".csv":
-            return pd.read_csv(path, skipinitialspace=True)
+            text = decode_text(path, path.read_bytes())
+            problem = separator_problem(text.split("\n", 1)[0])
+            if problem is not None:
+                raise RecordingError(f"{path}: {problem}")
+            return pd.read_csv(io.StringIO(text), skipinitialspace=True)
         return pd.read_excel(path, engine="openpyxl")
+    except TableError as err:
+        raise RecordingError(str(err)) from None
+    except RecordingError:
+        raise
     except pd.errors.EmptyDataError:
         raise RecordingError(f"{path}: file is empty") from None
     except pd.errors.ParserError as err:

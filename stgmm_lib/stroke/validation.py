@@ -11,8 +11,12 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from joblib import Parallel, delayed
 
-__all__ = ["read_name_truth", "segmentation_errors", "segmentation_accuracy", "name_repair_check"]
+from .plausibility import RULES, PlausibilityLimits, plausibility_problems
+from .recordings import RECORDING_EXTENSIONS, load_recording
+
+__all__ = ["read_name_truth", "segmentation_errors", "segmentation_accuracy", "name_repair_check", "plausibility_rates"]
 
 _EXTENSION = r"\.(csv|xlsx)$"
 
@@ -111,3 +115,39 @@ def name_repair_check(plan: pd.DataFrame, name_truth: pd.DataFrame) -> pd.DataFr
     named = merged["status"] != "unrepairable"
     merged["correct"] = np.where(named, _stem(merged["new"]) == merged["true_file"], ~merged["repairable"])
     return merged[["old", "status", "new", "true_file", "error", "repairable", "correct"]]
+
+
+def _rules_broken(path: Path, limits: PlausibilityLimits) -> list[str] | None:
+    try:
+        return list(plausibility_problems(load_recording(path), limits))
+    except ValueError:
+        return None  # not loadable: the loader's rules apply, not these
+
+
+def plausibility_rates(dataset_dir: str | os.PathLike, *, limits: PlausibilityLimits = PlausibilityLimits(),
+                       n_jobs: int = 1) -> pd.DataFrame:
+    """How many recordings of a dataset each plausibility rule would discard, every rule applied on its own.
+
+    Parameters
+    ----------
+    dataset_dir : path-like
+        A dataset folder (``recordings/``).
+    limits : PlausibilityLimits
+        Thresholds of the rules.
+    n_jobs : int
+        joblib workers.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Index = rule (:data:`stgmm_lib.stroke.plausibility.RULES`); ``recordings`` (loadable files), ``discarded``
+        and ``discarded_pct`` (percent of the loadable recordings).
+    """
+    folder = Path(dataset_dir) / "recordings"
+    files = sorted(p for p in folder.iterdir() if p.suffix.lower() in RECORDING_EXTENSIONS)
+    broken = [b for b in Parallel(n_jobs=n_jobs)(delayed(_rules_broken)(f, limits) for f in files) if b is not None]
+    counts = {rule: sum(rule in b for b in broken) for rule in RULES}
+    table = pd.DataFrame({"recordings": len(broken), "discarded": pd.Series(counts)})
+    table["discarded_pct"] = 100.0 * table["discarded"] / max(len(broken), 1)
+    table.index.name = "rule"
+    return table

@@ -36,7 +36,7 @@ EXACT, WITHIN, DIFFERS, MISSING = "reproduced exactly", "within tolerance", "dif
 _REASONS = {
     "thesis": "computed from the thesis's own published data: a difference here is an error of the kit or a typo of the thesis (see the notes)",
     "synthetic": "regenerated from synthetic data: the thesis's values come from its real recordings, so only the directions of its findings can be compared (see the notes)",
-    "user": "computed from the user's own data",
+    "user": "computed from the user's own data, not from the thesis's recordings, so its values are the user's findings rather than a reproduction",
 }
 
 
@@ -158,6 +158,7 @@ def write_report(
     header: dict[str, str],
     timings: list[tuple[str, float, str]] | None = None,
     reference_path: str | Path | None = None,
+    warnings: dict[str, list[str]] | None = None,
 ) -> Path:
     """Write ``out_dir/report.md``.
 
@@ -171,6 +172,8 @@ def write_report(
         How long each notebook took.
     reference_path : path-like, optional
         Reference file (default: the kit's).
+    warnings : dict of str -> list of str, optional
+        Warnings per notebook (and of the runner), listed in their own section.
 
     Returns
     -------
@@ -182,9 +185,20 @@ def write_report(
     parts = ["# Reproduction report", ""]
     parts += [f"- **{key}**: {value}" for key, value in header.items()]
     parts.append("")
+    users = sorted(json.loads(m.read_text()).get("id", m.stem) for m in (out / "tables").glob("*.json")
+                   if json.loads(m.read_text()).get("data_source") == "user")
+    if users:
+        parts += [f"**The data came from the user**: {len(users)} table(s) ({', '.join(users)}) were computed from the "
+                  "user's own data; where the thesis printed the same table its values are shown beside them, as a "
+                  "comparison, not a reproduction.", ""]
     if timings:
         parts += ["## Notebooks", "", "| notebook | time (s) | status |", "|---|---:|---|"]
         parts += [f"| {name} | {seconds:.1f} | {status} |" for name, seconds, status in timings]
+        parts.append("")
+    if warnings and any(warnings.values()):
+        parts += ["## Warnings", ""]
+        for name, messages in warnings.items():
+            parts += [f"- {name}: {message}" for message in messages]
         parts.append("")
     summary, sections = [], []
     tables_dir = out / "tables"

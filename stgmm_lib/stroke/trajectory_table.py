@@ -1,0 +1,227 @@
+"""Joint angles from any tracker: a tidy table of segmented movements -> the inputs of the chapter-3 models.
+
+A lab whose joint angles come from another system (optical markers, IMUs, markerless video) skips the G4 batch
+(notebooks 02-03) and gives notebooks 04-05 one CSV file with one row per sample of every analysed movement:
+
+========================  ==================================================================================
+column                    content
+========================  ==================================================================================
+``subject``               subject id, as in ``subjects.csv`` (beside the table, or given separately)
+``target``                ``NC``, ``FC``, ``FCL`` or ``FIL``
+``trial``                 trial number (an integer; unique per subject, set and session)
+``joint``                 ``EE`` (elbow extension), ``SA`` (shoulder abduction), ``SE`` (shoulder extension)
+``time_s``                time, s, strictly increasing within a trial and joint (any origin, any rate)
+``angle_deg``             the joint angle, degrees (definitions of Table A4.1)
+``group`` (optional)      ``stroke`` or ``control``; taken from ``subjects.csv`` when absent
+``set``, ``session``      optional: set number (default 1) and session (default ``PRE``)
+``trunk_displacement_cm`` optional: the trial's forward trunk displacement, cm (the same value on its rows)
+========================  ==================================================================================
+
+Each trial must hold the movement only, from onset to offset (the segmentation is the lab's), every one of the
+three joints, at least :data:`MIN_SAMPLES` samples per joint; each subject needs at least :data:`MIN_TRIALS_PER_CELL`
+trials for every target that occurs in the table. :func:`trajectories_from_table` checks all of this, naming the
+file, the trial and the line, then applies the kit's own steps (thesis 3.4.2): each angle is scaled to [-1, 1]
+(eq. 3.3) and resampled by a GRNN on ``n_points`` instants of normalised time; ``t_s`` is normalised time times the
+subject's mean movement time to the target. The per-trial measures (movement time, final angles, trunk displacement)
+come from the same table.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .pipeline import JOINT_ANGLE_COLUMNS, MEASURE_COLUMNS, tidy_trajectories
+from .recordings import SESSIONS, TableError, decode_text, separator_problem
+from .signals import grnn_resample, scale_to_unit
+
+__all__ = ["TABLE_COLUMNS", "OPTIONAL_TABLE_COLUMNS", "MIN_TRIALS_PER_CELL", "MIN_SAMPLES", "TABLE_TARGETS",
+           "read_trajectory_table", "trajectories_from_table"]
+
+TABLE_COLUMNS = ("subject", "target", "trial", "joint", "time_s", "angle_deg")
+"""Required columns of a trajectory table."""
+
+OPTIONAL_TABLE_COLUMNS = ("group", "set", "session", "trunk_displacement_cm")
+"""Optional columns of a trajectory table."""
+
+TABLE_TARGETS = ("NC", "FC", "FCL", "FIL")
+"""Targets of the reach-to-grasp task (thesis 3.2.2)."""
+
+MIN_TRIALS_PER_CELL = 2
+"""Fewest trials per subject and target: a per-subject model needs repeated movements."""
+
+MIN_SAMPLES = 5
+"""Fewest samples per trial and joint."""
+
+_TRIAL_KEYS = ["subject", "target", "set", "session", "trial"]
+
+
+def read_trajectory_table(path: str | os.PathLike) -> pd.DataFrame:
+    """Read a trajectory table (CSV, UTF-8, comma separated) with its columns checked; errors name the file."""
+    path = Path(path)
+    if not path.is_file():
+        raise TableError(f"{path}: trajectory table not found")
+    text = decode_text(path, path.read_bytes())
+    if not text.strip():
+        raise TableError(f"{path}: the trajectory table is empty")
+    problem = separator_problem(text.splitlines()[0])
+    if problem is not None:
+        raise TableError(f"{path}: {problem}")
+    table = pd.read_csv(io.StringIO(text), dtype={"subject": str, "target": str, "joint": str, "session": str,
+                                                   "group": str}, keep_default_na=False, na_values=[""])
+    missing = [c for c in TABLE_COLUMNS if c not in table.columns]
+    if missing:
+        raise TableError(f"{path}: missing column(s) {', '.join(missing)}; a trajectory table needs "
+                         f"{', '.join(TABLE_COLUMNS)} (see environment_docs/data_format.md)")
+    return table
+
+
+def _label(keys: tuple) -> str:
+    subject, target, set_no, session, trial = keys
+    return f"subject {subject}, target {target}, set {set_no}, session {session}, trial {trial}"
+
+
+def _checked_columns(table: pd.DataFrame, where: str, subjects: pd.DataFrame | None) -> pd.DataFrame:
+    """Types, allowed values and groups of a trajectory table."""
+    table = table.copy()
+    table["set"] = table["set"] if "set" in table else 1
+    table["session"] = table["session"] if "session" in table else "PRE"
+    for col in ("time_s", "angle_deg", "trial", "set"):
+        values = pd.to_numeric(table[col], errors="coerce")
+        bad = ~np.isfinite(values.to_numpy(float))
+        if bad.any():
+            line = int(np.argmax(bad)) + 2
+            raise TableError(f"{where}: column {col!r} has a missing or non-numeric value {table[col].iloc[line - 2]!r} "
+                             f"at line {line}")
+        table[col] = values.astype(int) if col in ("trial", "set") else values.astype(float)
+    for col, allowed in (("joint", tuple(JOINT_ANGLE_COLUMNS)), ("target", TABLE_TARGETS), ("session", SESSIONS)):
+        bad = ~table[col].astype(str).isin(allowed)
+        if bad.any():
+            raise TableError(f"{where}: {col} {table[col][bad].iloc[0]!r} at line {int(np.argmax(bad)) + 2} is not one "
+                             f"of {', '.join(allowed)}")
+    return _with_groups(table, where, subjects)
+
+
+def _with_groups(table: pd.DataFrame, where: str, subjects: pd.DataFrame | None) -> pd.DataFrame:
+    table["subject"] = table["subject"].astype(str)
+    if subjects is not None:
+        known = subjects.assign(subject_id=subjects["subject_id"].astype(str)).set_index("subject_id")["group"]
+        unknown = sorted(set(table["subject"]) - set(known.index))
+        if unknown:
+            raise TableError(f"{where}: subject(s) {', '.join(unknown[:5])} not in the subjects table")
+        if "group" in table and (table["group"].astype(str) != table["subject"].map(known)).any():
+            row = int(np.argmax(table["group"].astype(str) != table["subject"].map(known).to_numpy()))
+            raise TableError(f"{where}: group {table['group'].iloc[row]!r} of subject {table['subject'].iloc[row]} at "
+                             f"line {row + 2} differs from the subjects table ({known[table['subject'].iloc[row]]!r})")
+        table["group"] = table["subject"].map(known)
+    elif "group" not in table:
+        raise TableError(f"{where}: no group column and no subjects table to take the groups from")
+    bad = ~table["group"].isin(["stroke", "control"])
+    if bad.any():
+        raise TableError(f"{where}: group {table['group'][bad].iloc[0]!r} at line {int(np.argmax(bad)) + 2} is "
+                         "neither 'stroke' nor 'control'")
+    return table
+
+
+def _check_trials(table: pd.DataFrame, where: str, min_trials: int) -> None:
+    """Every trial has every joint, enough samples and increasing time; every cell has enough trials."""
+    for keys, trial in table.groupby(_TRIAL_KEYS, sort=False):
+        joints = set(trial["joint"])
+        if joints != set(JOINT_ANGLE_COLUMNS):
+            missing = ", ".join(j for j in JOINT_ANGLE_COLUMNS if j not in joints)
+            raise TableError(f"{where}: {_label(keys)} has no {missing} samples; every trial needs "
+                             f"{', '.join(JOINT_ANGLE_COLUMNS)}")
+        for joint, rows in trial.groupby("joint", sort=False):
+            if len(rows) < MIN_SAMPLES:
+                raise TableError(f"{where}: {_label(keys)}, joint {joint}: only {len(rows)} samples (at least "
+                                 f"{MIN_SAMPLES})")
+            steps = np.diff(rows["time_s"].to_numpy())
+            if not np.all(steps > 0):
+                line = int(rows.index[1:][steps <= 0][0]) + 2
+                raise TableError(f"{where}: time_s does not increase at line {line} ({_label(keys)}, joint {joint}); "
+                                 "each trial's samples must be in time order")
+    cells = table.drop_duplicates(_TRIAL_KEYS).groupby(["subject", "target"]).size()
+    few = cells[cells < min_trials]
+    if len(few):
+        (subject, target), n = few.index[0], int(few.iloc[0])
+        raise TableError(f"{where}: subject {subject}, target {target} has {n} trial(s); at least {min_trials} per "
+                         f"subject and target are needed for its model ({len(few)} such cells)")
+    targets = set(table["target"])
+    for subject, part in table.groupby("subject"):
+        lacking = sorted(targets - set(part["target"]), key=TABLE_TARGETS.index)
+        if lacking:
+            raise TableError(f"{where}: subject {subject} has no trials to target(s) {', '.join(lacking)}, which other "
+                             "subjects have; every subject needs every target of the table")
+
+
+def _resampled_trial(trial: pd.DataFrame, grid: np.ndarray) -> tuple[dict, np.ndarray]:
+    """Measures and (n_points, 3) scaled, GRNN-resampled angles of one trial."""
+    t0, t1 = float(trial["time_s"].min()), float(trial["time_s"].max())
+    curves, finals = [], {}
+    for joint in JOINT_ANGLE_COLUMNS:
+        rows = trial[trial["joint"] == joint]
+        t = (rows["time_s"].to_numpy() - t0) / (t1 - t0)
+        curves.append(grnn_resample(t, scale_to_unit(rows["angle_deg"].to_numpy()), grid))
+        finals[f"final_{joint}_deg"] = float(rows["angle_deg"].iloc[-1])
+    trunk = trial["trunk_displacement_cm"].iloc[0] if "trunk_displacement_cm" in trial else np.nan
+    measures = {"movement_time_s": t1 - t0, "trunk_displacement_cm": float(trunk), **finals,
+                "onset_frame": pd.NA, "split_frame": pd.NA, "offset_frame": pd.NA, "faulty_fraction": 0.0}
+    return measures, np.stack(curves, axis=1)
+
+
+def trajectories_from_table(
+    table: pd.DataFrame | str | os.PathLike,
+    subjects: pd.DataFrame | None = None,
+    *,
+    n_points: int = 100,
+    min_trials: int = MIN_TRIALS_PER_CELL,
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The chapter-3 trajectories and per-trial measures of a trajectory table from any tracker.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame or path-like
+        The trajectory table (columns in the module docstring), or its CSV file.
+    subjects : pandas.DataFrame, optional
+        ``subjects.csv`` (``subject_id, group``, ...); required when the table has no ``group`` column.
+    n_points : int
+        Time points of each resampled trajectory.
+    min_trials : int
+        Fewest trials per subject and target.
+
+    Returns
+    -------
+    trajectories, measures : pandas.DataFrame
+        As :attr:`stgmm_lib.stroke.BatchResult.trajectories` and ``.measures`` (segmentation frames missing,
+        ``file`` a label of the trial), so notebooks 04 and 05 treat them like the G4 batch's.
+
+    Raises
+    ------
+    TableError
+        A ValueError naming the file (or "trajectory table"), the trial or line and the problem.
+    """
+    where = str(table) if isinstance(table, (str, os.PathLike)) else "trajectory table"
+    frame = read_trajectory_table(table) if isinstance(table, (str, os.PathLike)) else table.reset_index(drop=True)
+    if int(n_points) != n_points or n_points < 2:
+        raise ValueError(f"n_points must be an integer >= 2, got {n_points}")
+    frame = _checked_columns(frame, where, subjects)
+    _check_trials(frame, where, min_trials)
+    grid = np.linspace(0.0, 1.0, int(n_points))
+    rows, curves, meta = [], [], []
+    for keys, trial in frame.groupby(_TRIAL_KEYS, sort=True):
+        subject, target, set_no, session, trial_no = keys
+        key = {"subject": subject, "group": trial["group"].iloc[0], "target": target, "trial": int(trial_no),
+               "set": int(set_no), "session": session}
+        measures, curve = _resampled_trial(trial, grid)
+        rows.append({**key, "file": f"{subject}_S{set_no}T{trial_no}{session}_{target}", **measures})
+        curves.append(curve)
+        meta.append(key)
+    measures = pd.DataFrame(rows, columns=list(MEASURE_COLUMNS))
+    order = measures.sort_values(["subject", "session", "set", "trial"], kind="stable").index.to_numpy()
+    measures = measures.loc[order].reset_index(drop=True)
+    trajectories = tidy_trajectories([meta[i] for i in order], [curves[i] for i in order], measures, int(n_points))
+    return trajectories, measures
