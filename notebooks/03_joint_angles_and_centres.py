@@ -178,37 +178,49 @@ if synthetic:
 # For each joint the calibration movements of one subject (wrist: FEw, ABADw; elbow: FEe, SPe; shoulder: ABADs,
 # FEs, ROTs) give the stacked system `[R_rel,k  -I](c; l) = -d_k`, solved by SVD. Then, for each of the 36 static
 # postures, the centre is computed once from the child sensor and `c` and once from the parent sensor and `l`; Table
-# A3.1 averages their coordinate and total differences (eq. A3.4) over the postures.
+# A3.1 averages their coordinate and total differences (eq. A3.4) over the postures. A lab's own folder uses its own
+# subject ids: when `calibration_subject` has no calibration files, the first subject that has them is used, and
+# without any calibration files this section is left out.
 
 # %%
 # NBVAL_CHECK_OUTPUT
-cal_dir = dataset / "calibration" / calibration_subject
-results = calibrate_joint_centres(cal_dir)
-solutions = pd.DataFrame({
-    joint: {"c [cm]": np.round(r.c, 2).tolist(), "l [cm]": np.round(r.l, 2).tolist(),
-            "RMS residual [cm]": round(r.rms_residual, 3),
-            "s6 / s5": round(r.condition_ratio, 3), "near hinge": r.is_hinge,
-            "axis (child)": None if r.axis_child is None else np.round(r.axis_child, 2).tolist()}
-    for joint, r in results.items()
-}).T
-print(solutions.to_string())
+calibration_root = dataset / "calibration"
+calibrated = sorted(p.name for p in calibration_root.iterdir() if p.is_dir()) if calibration_root.is_dir() else []
+if calibrated and calibration_subject not in calibrated:
+    print(f"no calibration files of {calibration_subject}; using those of {calibrated[0]}")
+    calibration_subject = calibrated[0]
+cal_dir = calibration_root / calibration_subject if calibrated else None
+if cal_dir is None:
+    print(f"no calibration files in {calibration_root}: the joint centres (Table A3.1) are not computed")
+    ctx.note("## Joint centres\nThe dataset has no calibration files, so Table A3.1 was not computed.")
+else:
+    results = calibrate_joint_centres(cal_dir)
+    solutions = pd.DataFrame({
+        joint: {"c [cm]": np.round(r.c, 2).tolist(), "l [cm]": np.round(r.l, 2).tolist(),
+                "RMS residual [cm]": round(r.rms_residual, 3),
+                "s6 / s5": round(r.condition_ratio, 3), "near hinge": r.is_hinge,
+                "axis (child)": None if r.axis_child is None else np.round(r.axis_child, 2).tolist()}
+        for joint, r in results.items()
+    }).T
+    print(solutions.to_string())
 
 # %%
 # NBVAL_CHECK_OUTPUT
-static_truth = None
-if synthetic:
-    static_truth = pd.read_csv(dataset / "ground_truth" / "static_centres.csv")
-    static_truth = static_truth[static_truth["subject_id"] == calibration_subject]
-posture_errors = static_posture_errors(results, cal_dir, truth=static_truth)
-table = table_a3_1(posture_errors).round(2)
-ctx.save_table(table, "table_a3_1", caption="Joint centers average errors: centre from c versus from l over the "
-               f"36 static postures of {calibration_subject} (cm)", data_source=data_source)
-print(table.to_string())
-if synthetic:
-    vs_truth = table_a3_1(posture_errors, prefix="truth_").round(2)
-    ctx.save_table(vs_truth, "table_a3_1_vs_truth", caption="Joint centre errors against the true centres over "
-                   f"the 36 static postures of {calibration_subject} (cm)", data_source="synthetic")
-    print(vs_truth.to_string())
+if cal_dir is not None:
+    static_truth = None
+    if synthetic:
+        static_truth = pd.read_csv(dataset / "ground_truth" / "static_centres.csv")
+        static_truth = static_truth[static_truth["subject_id"] == calibration_subject]
+    posture_errors = static_posture_errors(results, cal_dir, truth=static_truth)
+    table = table_a3_1(posture_errors).round(2)
+    ctx.save_table(table, "table_a3_1", caption="Joint centers average errors: centre from c versus from l over the "
+                   f"36 static postures of {calibration_subject} (cm)", data_source=data_source)
+    print(table.to_string())
+    if synthetic:
+        vs_truth = table_a3_1(posture_errors, prefix="truth_").round(2)
+        ctx.save_table(vs_truth, "table_a3_1_vs_truth", caption="Joint centre errors against the true centres over "
+                       f"the 36 static postures of {calibration_subject} (cm)", data_source="synthetic")
+        print(vs_truth.to_string())
 
 # %% [markdown]
 # The shoulder and wrist centres are determined within a few millimetres (the size of the tracker errors). The elbow
@@ -220,31 +232,33 @@ if synthetic:
 # `l` disagree once the forearm is pronated in a posture, which is what Table A3.1 measures.
 
 # %%
-fig, ax = plt.subplots(figsize=(10, 3.5))
-for joint, marker in zip(CENTRE_SENSORS, "os^"):
-    ys = {"C": [], "L": []}
-    for i in range(1, 37):
-        rec = load_recording(cal_dir / f"static_{i:02d}.csv")
-        parent, child = CENTRE_SENSORS[joint]
-        from_c, from_l = centre_positions(results[joint], *sensor_poses(rec, parent), *sensor_poses(rec, child))
-        ys["C"].append(np.nanmean(from_c[:, 1]))
-        ys["L"].append(np.nanmean(from_l[:, 1]))
-    ax.plot(range(1, 37), ys["C"], marker, ms=4, label=f"{joint} (C)")
-    ax.plot(range(1, 37), ys["L"], marker, ms=4, mfc="none", label=f"{joint} (L)")
-ax.set_xlabel("static posture")
-ax.set_ylabel("centre Y [cm]")
-ax.legend(ncol=3, fontsize=8)
-fig.tight_layout()
-ctx.save_figure(fig, "figure_a3_2", caption="Joint centre Y coordinate per static posture computed from c (C) and "
-                "from l (L).")
-plt.show()
+if cal_dir is not None:
+    statics = sorted(cal_dir.glob("static_*.csv"))
+    fig, ax = plt.subplots(figsize=(10, 3.5))
+    for joint, marker in zip(CENTRE_SENSORS, "os^"):
+        ys = {"C": [], "L": []}
+        for path in statics:
+            rec = load_recording(path)
+            parent, child = CENTRE_SENSORS[joint]
+            from_c, from_l = centre_positions(results[joint], *sensor_poses(rec, parent), *sensor_poses(rec, child))
+            ys["C"].append(np.nanmean(from_c[:, 1]))
+            ys["L"].append(np.nanmean(from_l[:, 1]))
+        ax.plot(range(1, len(statics) + 1), ys["C"], marker, ms=4, label=f"{joint} (C)")
+        ax.plot(range(1, len(statics) + 1), ys["L"], marker, ms=4, mfc="none", label=f"{joint} (L)")
+    ax.set_xlabel("static posture")
+    ax.set_ylabel("centre Y [cm]")
+    ax.legend(ncol=3, fontsize=8)
+    fig.tight_layout()
+    ctx.save_figure(fig, "figure_a3_2", caption="Joint centre Y coordinate per static posture computed from c (C) and "
+                    "from l (L).")
+    plt.show()
 
 # %% [markdown]
 # Across all subjects with calibration files (errors against the true centres, cm):
 
 # %%
 # NBVAL_CHECK_OUTPUT
-if synthetic:
+if synthetic and calibrated:
     all_truth = pd.read_csv(dataset / "ground_truth" / "static_centres.csv")
     per_subject = []
     for sid in sorted(p.name for p in (dataset / "calibration").iterdir()):

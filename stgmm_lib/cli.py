@@ -3,7 +3,7 @@
 Usage::
 
     stgmm reproduce [--quick] [--out DIR] [--data DIR] [--only NN ...] [--seed N] [-p NAME=VALUE ...] [--wait]
-    stgmm synth --out DIR [--seed N] [--subjects S01 S02 ...] [--force]
+    stgmm synth --out DIR [--seed N] [--subjects S01 S02 ...] [--trials-per-target N] [--sets N] [--force]
     stgmm report --out DIR
     stgmm student --out DIR [--only NN ...]
     stgmm book [--out DIR] [--results DIR] [--only NN ...] [--stored]
@@ -352,7 +352,8 @@ def synth(args: argparse.Namespace) -> int:
     """Write a synthetic chapter-3 dataset; returns the exit code."""
     from .workflow import write_synthetic_dataset
 
-    path = write_synthetic_dataset(Path(args.out), seed=args.seed, subjects=args.subjects, force=args.force)
+    path = write_synthetic_dataset(Path(args.out), seed=args.seed, subjects=args.subjects, force=args.force,
+                                   trials_per_target=args.trials_per_target, n_sets=args.sets)
     print(f"dataset written to {path}")
     return 0
 
@@ -465,6 +466,8 @@ def build_parser() -> argparse.ArgumentParser:
     syn.add_argument("--out", required=True, help="dataset folder to write")
     syn.add_argument("--seed", type=int, default=0)
     syn.add_argument("--subjects", nargs="+", default=None, help="subject ids of Table A1.1, e.g. S01 C03")
+    syn.add_argument("--trials-per-target", type=int, default=10, help="trials per target and set (protocol: 10)")
+    syn.add_argument("--sets", type=int, default=2, help="sets per subject (protocol: 2)")
     syn.add_argument("--force", action="store_true",
                      help="write into a non-empty folder, replacing only files an earlier stgmm synth wrote there")
     syn.set_defaults(func=synth)

@@ -157,13 +157,14 @@ def _generate(folder: Path, record: dict, generate: Callable[[Path], object]) ->
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def _synth_record(seed: int, subjects: list[str] | None) -> dict:
-    request = {"seed": int(seed), "subjects": sorted(subjects) if subjects is not None else None}
+def _synth_record(seed: int, subjects: list[str] | None, **options) -> dict:
+    request = {"seed": int(seed), "subjects": sorted(subjects) if subjects is not None else None, **options}
     return {"request": request, "key": content_key(request, source_digest(*_SYNTH_CODE))}
 
 
 def write_synthetic_dataset(folder: str | os.PathLike, *, seed: int = 0, subjects: list[str] | None = None,
-                            force: bool = False, progress: bool = True) -> Path:
+                            trials_per_target: int = 10, n_sets: int = 2, force: bool = False,
+                            progress: bool = True) -> Path:
     """Write the synthetic chapter-3 cohort (the ``stgmm synth`` command) into ``folder``.
 
     The files are generated in a temporary folder and moved into place, the manifest :data:`SYNTH_MANIFEST` last,
@@ -173,8 +174,8 @@ def write_synthetic_dataset(folder: str | os.PathLike, *, seed: int = 0, subject
     ----------
     folder : path-like
         A new or empty folder (see ``force``).
-    seed, subjects
-        As for :func:`data_synth.cohort.write_cohort`.
+    seed, subjects, trials_per_target, n_sets
+        As for :func:`data_synth.cohort.write_cohort` (the protocol: 10 trials per target in each of 2 sets).
     force : bool
         Also write into a non-empty folder: files an earlier ``stgmm synth`` wrote there (and that were not changed
         since) are replaced; files it did not write are never deleted or overwritten (a clash is refused).
@@ -201,8 +202,9 @@ def write_synthetic_dataset(folder: str | os.PathLike, *, seed: int = 0, subject
             f"{folder} is not empty ({len(present)} file(s), e.g. {present[0]}): stgmm synth writes only into a new "
             "or empty folder, so that it never overwrites a dataset; choose another folder, or pass --force to "
             "replace a dataset that stgmm synth wrote there (files it did not write are kept)")
-    _generate(folder, _synth_record(seed, subjects),
-              lambda tmp: write_cohort(tmp, seed=seed, subjects=subjects, progress=progress))
+    options = {"trials_per_target": int(trials_per_target), "n_sets": int(n_sets)}
+    _generate(folder, _synth_record(seed, subjects, **options),
+              lambda tmp: write_cohort(tmp, seed=seed, subjects=subjects, progress=progress, **options))
     return folder
 
 
@@ -228,7 +230,7 @@ def synthetic_dataset(
     cohort is generated again (see :func:`write_synthetic_dataset`).
     """
     folder = Path(out_dir) / "data" / "synthetic_cohort"
-    record = _synth_record(seed, subjects)
+    record = _synth_record(seed, subjects, trials_per_target=10, n_sets=2)
     if not _valid_synthetic(folder, record["key"]):
         _generate(folder, record, lambda tmp: write_cohort(tmp, seed=seed, subjects=subjects, progress=progress))
     return folder

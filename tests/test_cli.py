@@ -1,5 +1,7 @@
 """The batch runner: parameter checks, failures named by notebook and cell, outputs and report."""
 
+import os
+
 import nbformat
 import pytest
 
@@ -72,3 +74,131 @@ def test_synth_writes_a_dataset_in_the_documented_layout(tmp_path, capsys):
     for part in ("subjects.csv", "trials.csv", "recordings", "calibration", "ground_truth"):
         assert (out / part).exists(), part
     assert len(list((out / "recordings").glob("g4_*"))) == 80  # 2 sets x 40 trials
+
+
+# ------------------------------------------------------------------------------------------- lab data and a quiet run
+def _write_notebook(path, params_source, body):
+    nb = nbformat.v4.new_notebook()
+    params = nbformat.v4.new_code_cell(params_source)
+    params.metadata["tags"] = ["parameters"]
+    nb.cells = [params, nbformat.v4.new_code_cell(body)]
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+    nbformat.write(nb, path)
+
+
+def test_a_normal_run_prints_only_its_progress_bar_and_one_line_per_notebook(tmp_path):
+    import re
+    import subprocess
+    import sys
+
+    books = tmp_path / "nbs"
+    books.mkdir()
+    noisy = (
+        "import warnings\n"
+        "import stgmm_lib.robot  # pybullet prints a build-time banner from C at import\n"
+        "from stgmm_lib.notebook import setup_notebook\n"
+        "ctx = setup_notebook('01_noisy', out_dir=out_dir, quick=quick, seed=seed, data_dir=data_dir)\n"
+        "warnings.warn('a warning that matters')\n"
+    )
+    _write_notebook(books / "01_noisy.ipynb", 'out_dir = "../results"\nquick = False\nseed = 0\ndata_dir = None\n'
+                    'n = 1  # a comment with = in it breaks papermill\'s parser', noisy)
+    _write_notebook(books / "02_quiet.ipynb", 'out_dir = "../results"\nquick = False\nseed = 0\ndata_dir = None',
+                    "print('hello')")
+    out = tmp_path / "out"
+    env = {k: v for k, v in os.environ.items() if k not in ("STGMM_OUT_DIR", "STGMM_QUICK")}
+    run = subprocess.run([sys.executable, "-m", "stgmm_lib.cli", "reproduce", "--quick", "--out", str(out),
+                          "--notebooks", str(books)], capture_output=True, text=True, env=env)
+    assert run.returncode == 0, run.stderr
+    pieces = [p.strip() for p in re.split(r"[\r\n]+", run.stdout + run.stderr) if p.strip()]
+    unexpected = [p for p in pieces if not (p.startswith("notebooks:") or re.match(r"^0[12]_\w+: [\d.]+ s ok$", p)
+                                             or p.startswith("report: "))]
+    assert not unexpected, unexpected
+    assert sum(bool(re.match(r"^0[12]_\w+: [\d.]+ s ok$", p)) for p in pieces) == 2
+    report = (out / "report.md").read_text()
+    assert "## Warnings" in report and "UserWarning: a warning that matters" in report
+    assert "papermill: Unable to parse line 5" in report  # papermill's warning kept for the report, not printed
+    log = (out / "executed" / "01_noisy.log").read_text()
+    assert "without encryption" not in log and "pybullet build time" not in log
+
+
+def test_a_second_run_into_a_held_output_folder_refuses_with_the_holder(books, tmp_path, capsys):
+    from stgmm_lib.cache import folder_lock
+
+    out = tmp_path / "out"
+    with folder_lock(out, what="stgmm reproduce"):
+        code = main(["reproduce", "--out", str(out), "--notebooks", str(books), "--only", "01"])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert f"{out} is in use by stgmm reproduce (pid {os.getpid()}" in err and "--wait" in err
+    assert not (out / "report.md").exists()
+    assert main(["reproduce", "--out", str(out), "--notebooks", str(books), "--only", "01"]) == 0
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda p: p.write_text("x"), "is a file, not a folder"),
+    (lambda p: None, "cannot write there"),
+], ids=["file", "unwritable"])
+def test_an_output_folder_that_cannot_be_used_is_named(books, tmp_path, capsys, make, message):
+    target = tmp_path / "taken"
+    make(target)
+    out = target if message.startswith("is a file") else tmp_path / "a_file" / "results"
+    if not message.startswith("is a file"):
+        (tmp_path / "a_file").write_text("not a folder")
+    assert main(["reproduce", "--out", str(out), "--notebooks", str(books)]) == 2
+    err = capsys.readouterr().err
+    assert f"--out {out}" in err and message in err and "Traceback" not in err
+
+
+def test_the_failing_cell_is_named_by_the_line_that_raised(tmp_path, capsys, monkeypatch):
+    monkeypatch.delenv("STGMM_OUT_DIR", raising=False)
+    books = tmp_path / "nbs"
+    books.mkdir()
+    _write_notebook(books / "01_fails.ipynb", 'out_dir = "../results"\nquick = False\nseed = 0\ndata_dir = None',
+                    "import math\nx = math.sqrt(4)\nraise ValueError('first line\\nthe last line says what went wrong')\n"
+                    "y = 1")
+    assert main(["reproduce", "--out", str(tmp_path / "out"), "--notebooks", str(books)]) == 1
+    err = capsys.readouterr().err
+    assert "failed in code cell 2, line 3 (\"raise ValueError('first line\\\\nthe last line" in err
+    assert "ValueError: the last line says what went wrong" in err
+
+
+def test_report_says_the_data_came_from_the_user(books, tmp_path):
+    lab = tmp_path / "lab"
+    lab.mkdir()
+    out = tmp_path / "out"
+    assert main(["reproduce", "--out", str(out), "--notebooks", str(books), "--only", "01", "--data", str(lab)]) == 0
+    report = (out / "report.md").read_text()
+    assert f"the user's own recordings in {lab}" in report
+    assert main(["reproduce", "--out", str(out), "--notebooks", str(books), "--only", "01",
+                 "--data", str(tmp_path / "nope")]) == 2
+
+
+def test_synth_refuses_a_folder_that_is_not_empty(tmp_path, capsys):
+    lab = tmp_path / "lab"
+    (lab / "recordings").mkdir(parents=True)
+    (lab / "subjects.csv").write_text("subject_id\nS99\n")
+    (lab / "recordings" / "mine.csv").write_text("x")
+    assert main(["synth", "--out", str(lab), "--subjects", "C01", "--trials-per-target", "1", "--sets", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "is not empty" in err and "--force" in err
+    assert (lab / "subjects.csv").read_text() == "subject_id\nS99\n"
+    # --force never replaces a file the kit did not write
+    assert main(["synth", "--out", str(lab), "--subjects", "C01", "--trials-per-target", "1", "--sets", "1",
+                 "--force"]) == 2
+    assert "did not write" in capsys.readouterr().err and (lab / "subjects.csv").read_text() == "subject_id\nS99\n"
+    assert sorted(p.name for p in lab.rglob("*")) == ["mine.csv", "recordings", "subjects.csv"]
+
+
+def test_synth_force_replaces_only_its_own_files(tmp_path):
+    data = tmp_path / "data"
+    args = ["synth", "--out", str(data), "--subjects", "C01", "--trials-per-target", "1", "--sets", "1"]
+    assert main(args) == 0
+    mine = data / "recordings" / "notes_of_the_lab.txt"
+    mine.write_text("kept")
+    first = sorted(p.relative_to(data).as_posix() for p in (data / "recordings").iterdir())
+    assert main([*args, "--seed", "5"]) == 2  # not empty: refused
+    assert main([*args, "--seed", "5", "--force", "--subjects", "C02"]) == 0
+    now = sorted(p.relative_to(data).as_posix() for p in (data / "recordings").iterdir())
+    assert mine.read_text() == "kept" and "recordings/notes_of_the_lab.txt" in now
+    assert not set(first) - {"recordings/notes_of_the_lab.txt"} & set(now)  # C01's files gone, C02's written
+    assert len(now) == len(first) and not (data / "calibration" / "C01").exists() and (data / "calibration" / "C02").is_dir()

@@ -102,3 +102,29 @@ def test_table_a3_1_on_synthetic_calibration(calibration):
     joint = errors[errors["joint"] == "elbow"]
     assert joint["truth_dy"].mean() > joint["truth_dx"].mean() and joint["truth_dy"].mean() > joint["truth_dz"].mean()
     assert table.loc["Total error [cm]", "Elbow center"] > 2 * table.loc["Total error [cm]", "Wrist center"]
+
+
+def test_a_static_calibration_is_refused_with_the_reason():
+    """The mistake a lab makes: a static posture instead of a calibration movement leaves 3 directions undetermined."""
+    rng = np.random.default_rng(3)
+    R_p, p_p, R_c, p_c = _two_bodies(np.zeros((200, 3)), C_TRUE, L_TRUE, noise_cm=0.0)
+    R_p, R_c = np.repeat(R_p[:1], 200, axis=0), np.repeat(R_c[:1], 200, axis=0)  # nothing moves
+    p_p, p_c = np.repeat(p_p[:1], 200, axis=0) + rng.normal(0, 1e-3, (200, 3)), np.repeat(p_c[:1], 200, axis=0)
+    with pytest.raises(ValueError, match=r"hardly turns relative to the parent \(3 of the 6 directions of \(c; l\) "
+                                         r"are undetermined.*a static posture cannot locate a joint centre.*FEe and SPe"):
+        solve_joint_center(R_p, p_p, R_c, p_c)
+    # a hinge (one undetermined direction) is still solved, as before
+    axis = np.array([0.0, 0.6, 0.8])
+    assert solve_joint_center(*_two_bodies(np.linspace(-60, 60, 200)[:, None] * axis, C_TRUE, L_TRUE)).is_hinge
+
+
+def test_calibrating_from_static_files_names_the_folder_and_joint(tmp_path):
+    from g4_files import reach_frame, write
+
+    static = reach_frame(240)
+    static.iloc[:, 1:] = static.iloc[0, 1:].to_numpy()  # every sensor still
+    static.iloc[:, 1:] += np.random.default_rng(0).normal(0, 1e-3, static.iloc[:, 1:].shape)
+    for movement in ("FEw", "ABADw", "FEe", "SPe", "ABADs", "FEs", "ROTs"):
+        write(static, tmp_path / f"{movement}.csv")
+    with pytest.raises(ValueError, match=rf"{tmp_path}: wrist centre from FEw, ABADw: the child sensor hardly turns"):
+        calibrate_joint_centres(tmp_path)

@@ -369,3 +369,19 @@ def test_term_conditions_state_what_each_type3_test_means(ch3_fits):
     assert ch3_fits["mas_numeric"].term_conditions("target") == ([], ["biceps_score", "triceps_score"])
     with pytest.raises(ValueError, match="not a term"):
         mas.term_conditions("fma")
+
+
+@pytest.mark.parametrize("formula, change, message", [
+    ("", None, r"formula is empty: give 'response ~ terms'"),
+    ("y x", None, r"formula 'y x' has no '~': give 'response ~ terms'"),
+    ("y ~ ", None, r"formula 'y ~ ' has no fixed-effect terms after '~'"),
+    ("y ~ x", lambda d: d.assign(y=np.nan), r"response 'y' has no values \(all \d+ rows are missing\)"),
+    ("y ~ x", lambda d: d.assign(y=3.0), r"response 'y' is constant \(3 in all \d+ rows\): there is no variation"),
+    ("y ~ g", lambda d: d.assign(g=d["subject"].astype(str)),
+     r"factor 'g' has a single subject in every level: its effect cannot be separated from the subjects' random "
+     r"intercepts \('subject'\)"),
+], ids=["empty", "no-tilde", "no-terms", "all-nan", "constant", "one-subject-per-level"])
+def test_anova_input_errors_say_what_is_wrong(formula, change, message):
+    d = _data(None)
+    with pytest.raises(ValueError, match=message):
+        lmm_anova(change(d) if change else d, formula, "subject")

@@ -276,3 +276,49 @@ def test_broken_xlsx_is_reported(tmp_path):
     path.write_bytes(b"this is not a workbook")
     with pytest.raises(RecordingError, match="cannot be read"):
         load_recording(path)
+
+
+@pytest.mark.parametrize("name, fragment", [
+    ("g4_ILDAkS3T1PRE", "set number 3 is outside 1..2"),
+    ("g4_ILDAkS1T41PRE", "trial number 41 is outside 1..40"),
+    ("g4_ILDAkS2T99POST", "trial number 99 is outside 1..40"),
+])
+def test_set_and_trial_numbers_follow_the_protocol(name, fragment):
+    with pytest.raises(InvalidG4Name, match=fragment):
+        parse_g4_name(name)
+    assert parse_g4_name("g4_ILDAkS2T40PRE").trial == 40
+
+
+def test_a_stray_file_of_a_country_without_subjects_is_listed_not_fatal(subjects, trials):
+    no_canada = subjects[subjects["country"] != "CA"]
+    plan = plan_renames(["g4_CAZZzS1T1PRE.csv", "g4_ILZZzS1T1PRE.csv"], no_canada,
+                        trials=trials[trials["subject_id"].isin(no_canada["subject_id"])])
+    assert (plan["status"] == "unrepairable").all()
+    assert "no subject of subjects.csv was recorded in CA" in plan.loc[0, "reason"]
+
+
+@pytest.mark.parametrize("content, fragment", [
+    (b"subject_id;group\nS01;stroke\n", r"columns are separated by semicolons \(;\), not commas: a spreadsheet export "
+                                        r"with a decimal comma\?"),
+    (b"subject_id\tgroup\nS01\tstroke\n", r"columns are separated by tabs"),
+    (b"subject_id,group\nS\xf601,stroke\n", r"not UTF-8 text: byte 0xf6 at line 2, column 2; save the file as UTF-8"),
+    (b"", r"the subjects table is empty"),
+])
+def test_table_export_problems_are_named(tmp_path, content, fragment):
+    path = tmp_path / "subjects.csv"
+    path.write_bytes(content)
+    with pytest.raises(ValueError, match=rf"{path}: {fragment}"):
+        read_text_table(path, "subjects", ("subject_id", "group"))
+
+
+def test_a_byte_order_mark_is_accepted(tmp_path):
+    path = tmp_path / "subjects.csv"
+    path.write_bytes(b"\xef\xbb\xbfsubject_id,group\nS01,stroke\n")
+    assert list(read_text_table(path, "subjects", ("subject_id",)).columns) == ["subject_id", "group"]
+
+
+def test_decimal_comma_recording_says_which_separator_was_seen(tmp_path):
+    path = tmp_path / "g4_ILDAkS1T1PRE.csv"
+    reach_frame(240).to_csv(path, index=False, sep=";", decimal=",")
+    with pytest.raises(RecordingError, match=r"columns are separated by semicolons"):
+        load_recording(path)

@@ -155,3 +155,24 @@ def test_mountain_car_curve_validates_and_caps_episodes():
         mountain_car_curve(1, 1, 0.5, 0.9, max_steps=0)
     capped = mountain_car_curve(1, 2, 0.5, 0.9, seed=3, max_steps=5)
     assert capped.shape == (1, 2) and capped.tolist() == [[5, 5]]  # no episode reaches the goal in 5 steps
+
+
+def test_learner_inputs_that_would_corrupt_learning_are_refused():
+    coder = TileCoder(low=[0.0, 0.0], high=[1.0, 1.0], n_tiles=4, n_tilings=4)
+    with pytest.raises(ValueError, match=r"state \[nan, 0.5\] is not finite"):
+        coder(np.array([np.nan, 0.5]))
+    with pytest.raises(ValueError, match=rf"n_features = 10 is smaller than the {coder.n_features} features"):
+        SarsaLambda(coder, 10, 2, alpha=0.1, gamma=1.0, lam=0.9)
+    for epsilon in (-0.1, 1.5, float("nan")):
+        with pytest.raises(ValueError, match=r"epsilon must be a probability in \[0, 1\]"):
+            SarsaLambda(coder, coder.n_features, 2, alpha=0.1, gamma=1.0, lam=0.9, epsilon=epsilon)
+    agent = SarsaLambda(coder, coder.n_features, 2, alpha=0.1, gamma=1.0, lam=0.9)
+    agent.start(np.array([0.2, 0.2]))
+    with pytest.raises(ValueError, match="reward must be a finite number, got nan"):
+        agent.step(float("nan"), np.array([0.3, 0.3]))
+    with pytest.raises(ValueError, match="reward must be a finite number, got inf"):
+        agent.end(float("inf"))
+    agent.epsilon = 2.0  # changed between steps
+    with pytest.raises(ValueError, match="epsilon must be a probability"):
+        agent.step(-1.0, np.array([0.3, 0.3]))
+    assert not np.isnan(agent.weights).any()

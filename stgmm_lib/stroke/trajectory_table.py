@@ -73,11 +73,15 @@ def read_trajectory_table(path: str | os.PathLike) -> pd.DataFrame:
         raise TableError(f"{path}: {problem}")
     table = pd.read_csv(io.StringIO(text), dtype={"subject": str, "target": str, "joint": str, "session": str,
                                                    "group": str}, keep_default_na=False, na_values=[""])
+    _check_columns(table, str(path))
+    return table
+
+
+def _check_columns(table: pd.DataFrame, where: str) -> None:
     missing = [c for c in TABLE_COLUMNS if c not in table.columns]
     if missing:
-        raise TableError(f"{path}: missing column(s) {', '.join(missing)}; a trajectory table needs "
+        raise TableError(f"{where}: missing column(s) {', '.join(missing)}; a trajectory table needs "
                          f"{', '.join(TABLE_COLUMNS)} (see environment_docs/data_format.md)")
-    return table
 
 
 def _label(keys: tuple) -> str:
@@ -95,8 +99,8 @@ def _checked_columns(table: pd.DataFrame, where: str, subjects: pd.DataFrame | N
         bad = ~np.isfinite(values.to_numpy(float))
         if bad.any():
             line = int(np.argmax(bad)) + 2
-            raise TableError(f"{where}: column {col!r} has a missing or non-numeric value {table[col].iloc[line - 2]!r} "
-                             f"at line {line}")
+            raise TableError(f"{where}: column {col!r} has a missing or non-numeric value "
+                             f"{str(table[col].iloc[line - 2])!r} at line {line}")
         table[col] = values.astype(int) if col in ("trial", "set") else values.astype(float)
     for col, allowed in (("joint", tuple(JOINT_ANGLE_COLUMNS)), ("target", TABLE_TARGETS), ("session", SESSIONS)):
         bad = ~table[col].astype(str).isin(allowed)
@@ -208,6 +212,7 @@ def trajectories_from_table(
     frame = read_trajectory_table(table) if isinstance(table, (str, os.PathLike)) else table.reset_index(drop=True)
     if int(n_points) != n_points or n_points < 2:
         raise ValueError(f"n_points must be an integer >= 2, got {n_points}")
+    _check_columns(frame, where)
     frame = _checked_columns(frame, where, subjects)
     _check_trials(frame, where, min_trials)
     grid = np.linspace(0.0, 1.0, int(n_points))

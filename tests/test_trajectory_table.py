@@ -1,0 +1,92 @@
+"""Joint angles of any tracker: a tidy table -> the chapter-3 trajectories and measures, checked with clear errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from stgmm_lib.stroke import BATCH_TRAJECTORY_COLUMNS, MEASURE_COLUMNS, check_cohort, trajectories_from_table
+from tracker_tables import SUBJECTS, trajectory_table
+
+
+@pytest.fixture(scope="module")
+def table():
+    return trajectory_table()
+
+
+def test_a_table_becomes_the_trajectories_and_measures_the_models_read(table):
+    traj, measures = trajectories_from_table(table, SUBJECTS, n_points=50)
+    assert list(traj.columns) == list(BATCH_TRAJECTORY_COLUMNS) and list(measures.columns) == list(MEASURE_COLUMNS)
+    assert len(measures) == 6 * 4 * 3 and len(traj) == len(measures) * 3 * 50
+    assert traj["value"].between(-1 - 1e-9, 1 + 1e-9).all() and traj["t"].between(0, 1).all()
+    assert set(traj["group"]) == {"stroke", "control"} and (measures["set"] == 1).all() and (measures["session"] == "PRE").all()
+    first = table[(table["subject"] == "H01") & (table["trial"] == 1)]
+    row = measures[(measures["subject"] == "H01") & (measures["trial"] == 1)].iloc[0]
+    assert row["movement_time_s"] == pytest.approx(first["time_s"].max() - first["time_s"].min())
+    assert row["final_EE_deg"] == pytest.approx(first.loc[first["joint"] == "EE", "angle_deg"].iloc[-1])
+    assert np.isnan(row["trunk_displacement_cm"])  # optional column absent
+    mean_time = measures.groupby(["subject", "target"])["movement_time_s"].mean()
+    last = traj[traj["t"] == 1.0].set_index(["subject", "target"])["t_s"]
+    np.testing.assert_allclose(last, mean_time.reindex(last.index))
+    check_cohort(traj, min_stroke=2)
+
+
+def test_the_table_file_and_its_group_column(table, tmp_path):
+    path = tmp_path / "angles.csv"
+    table.merge(SUBJECTS.rename(columns={"subject_id": "subject"})[["subject", "group"]]).to_csv(path, index=False)
+    traj, _ = trajectories_from_table(path)  # groups from the table itself
+    assert set(traj["subject"]) == set(SUBJECTS["subject_id"])
+    wrong = pd.read_csv(path).assign(group=lambda t: t["group"].where(t["subject"] != "P01", "control"))
+    wrong.to_csv(path, index=False)
+    with pytest.raises(ValueError, match=r"group 'control' of subject P01 at line \d+ differs from the subjects table"):
+        trajectories_from_table(path, SUBJECTS)
+
+
+def _drop(table, **where):
+    mask = np.ones(len(table), bool)
+    for col, value in where.items():
+        mask &= table[col] == value
+    return table[~mask]
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda t: t.drop(columns="angle_deg"), r"missing column\(s\) angle_deg"),
+    (lambda t: _drop(t, subject="P02", trial=4, joint="SE"),
+     r"subject P02, target FC, set 1, session PRE, trial 4 has no SE samples; every trial needs EE, SA, SE"),
+    (lambda t: _drop(t, subject="H02", target="FIL"),
+     r"subject H02 has no trials to target\(s\) FIL, which other subjects have"),
+    (lambda t: _drop(t, subject="H03", trial=1).pipe(lambda u: _drop(u, subject="H03", trial=2)),
+     r"subject H03, target NC has 1 trial\(s\); at least 2 per subject and target"),
+    (lambda t: t.assign(time_s=np.where((t["subject"] == "P01") & (t["trial"] == 2) & (t["joint"] == "SA")
+                                        & (t.groupby(["subject", "trial", "joint"]).cumcount() == 5), 0.0, t["time_s"])),
+     r"time_s does not increase at line \d+ \(subject P01, target NC, set 1, session PRE, trial 2, joint SA\)"),
+    (lambda t: t.assign(joint=t["joint"].replace("SE", "SF")), r"joint 'SF' at line \d+ is not one of EE, SA, SE"),
+    (lambda t: t.assign(target=t["target"].replace("FIL", "left")), r"target 'left' at line \d+ is not one of NC, FC"),
+    (lambda t: t.assign(angle_deg=t["angle_deg"].where(t.index != 7, np.nan)),
+     r"column 'angle_deg' has a missing or non-numeric value 'nan' at line 9"),
+    (lambda t: t.assign(subject=t["subject"].replace("H03", "X9")), r"subject\(s\) X9 not in the subjects table"),
+], ids=["missing-column", "missing-joint", "missing-target", "too-few-trials", "time-backwards", "unknown-joint",
+        "unknown-target", "missing-value", "unknown-subject"])
+def test_a_table_with_a_problem_is_refused_with_its_place(table, change, message):
+    with pytest.raises(ValueError, match=message):
+        trajectories_from_table(change(table.copy()), SUBJECTS)
+
+
+def test_a_table_file_in_a_spreadsheet_export_is_named(table, tmp_path):
+    path = tmp_path / "angles.csv"
+    table.to_csv(path, index=False, sep=";", decimal=",")
+    with pytest.raises(ValueError, match=rf"{path}: columns are separated by semicolons"):
+        trajectories_from_table(path, SUBJECTS)
+
+
+def test_a_cohort_too_small_for_the_models_says_what_is_missing(table):
+    traj, _ = trajectories_from_table(_drop(_drop(table, subject="H02"), subject="H03"), SUBJECTS.iloc[:4])
+    with pytest.raises(ValueError, match=r"the cohort is too small for the per-subject models and nearest-neighbour KLD "
+                                         r"\(notebook 04\): it needs at least 2 control subject\(s\) and 1 subject\(s\) "
+                                         r"with stroke.*usable subjects - control: H01; stroke: P01, P02, P03\. "
+                                         r"Missing: 1 more control subject\(s\)"):
+        check_cohort(traj)
+    few = traj[~((traj["subject"] == "P03") & (traj["trial"] > 1))]
+    with pytest.raises(ValueError, match=r"too few trials: P03 \(1 trial\(s\) per target at most\)"):
+        check_cohort(few, min_controls=1, min_stroke=3, purpose="the mixed models of notebook 05")
