@@ -209,19 +209,25 @@ _WARNING_LINE = re.compile(r"^(?:.*?:\d+: )?(?P<category>\w*Warning): (?P<messag
 
 
 def notebook_warnings(executed: Path) -> list[str]:
-    """The warnings an executed notebook's cells raised (from their stderr output), each once with a count."""
+    """The warnings of an executed notebook, each once with a count.
+
+    Read from its cells' stderr output and from its kernel log (``.log`` beside it), where the warnings of worker
+    processes (joblib) land.
+    """
     import nbformat
 
+    texts = [output.get("text", "") for cell in nbformat.read(str(executed), as_version=4).cells
+             for output in cell.get("outputs", [])
+             if output.get("output_type") == "stream" and output.get("name") == "stderr"]
+    log = executed.with_suffix(".log")
+    if log.is_file():
+        texts.append(log.read_text(errors="replace"))
     counts: dict[str, int] = {}
-    for cell in nbformat.read(str(executed), as_version=4).cells:
-        for output in cell.get("outputs", []):
-            if output.get("output_type") != "stream" or output.get("name") != "stderr":
-                continue
-            for line in output.get("text", "").splitlines():
-                match = _WARNING_LINE.match(line.strip())
-                if match:
-                    text = f"{match['category']}: {match['message'].strip()}"
-                    counts[text] = counts.get(text, 0) + 1
+    for line in "\n".join(texts).splitlines():
+        match = _WARNING_LINE.match(line.strip())
+        if match:
+            text = f"{match['category']}: {match['message'].strip()}"
+            counts[text] = counts.get(text, 0) + 1
     return [text + (f" (x{n})" if n > 1 else "") for text, n in counts.items()]
 
 

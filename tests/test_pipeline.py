@@ -184,3 +184,13 @@ def test_synthetic_exclusion_counts_per_group(cohort):
     assert table["analysed"].sum() == len(result.measures)
     # stroke trials are discarded more often than control trials (thesis 3.7: 28 % vs 9 %)
     assert table.loc["stroke", "discarded_pct"] > table.loc["control", "discarded_pct"]
+
+
+def test_no_plausibility_rule_discards_more_than_half_a_percent_of_the_clean_cohort(cohort):
+    from stgmm_lib.stroke import PLAUSIBILITY_RULES, plausibility_rates
+
+    folder, result, _ = cohort
+    rates = plausibility_rates(folder, n_jobs=2)
+    assert list(rates.index) == list(PLAUSIBILITY_RULES) and (rates["recordings"] == 5 * 80).all()
+    assert (rates["discarded_pct"] <= 0.5).all(), rates
+    assert not (result.skipped["stage"] == "plausibility").any()

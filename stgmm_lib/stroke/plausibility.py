@@ -17,7 +17,7 @@ the all-zero rows of thesis 3.3.2, are left out; they are counted by the faulty 
 
 The thresholds and their physiological and tracker basis are tabulated in ``environment_docs/data_format.md``;
 :data:`RULES` names the rules in the order they are checked. On the clean synthetic cohort (2 320 recordings) no
-rule rejects a single file (``benchmarks/bench_ch3_batch.py`` measures it).
+rule rejects a single file (:func:`stgmm_lib.stroke.validation.plausibility_rates` measures it on any folder).
 """
 
 from __future__ import annotations

@@ -152,6 +152,29 @@ def _table_section(comparison: TableComparison, meta: dict) -> str:
     return "\n".join(lines)
 
 
+def _run_section(out: Path, header: dict[str, str], timings: list | None, warnings: dict | None) -> list[str]:
+    """Header lines, whether the data came from the user, the notebooks' times and the warnings."""
+    parts = ["# Reproduction report", ""]
+    parts += [f"- **{key}**: {value}" for key, value in header.items()]
+    parts.append("")
+    metas = [json.loads(m.read_text()) for m in sorted((out / "tables").glob("*.json"))]
+    users = [meta.get("id", "?") for meta in metas if meta.get("data_source") == "user"]
+    if users:
+        parts += [f"**The data came from the user**: {len(users)} table(s) ({', '.join(users)}) were computed from the "
+                  "user's own data; where the thesis printed the same table its values are shown beside them, as a "
+                  "comparison, not a reproduction.", ""]
+    if timings:
+        parts += ["## Notebooks", "", "| notebook | time (s) | status |", "|---|---:|---|"]
+        parts += [f"| {name} | {seconds:.1f} | {status} |" for name, seconds, status in timings]
+        parts.append("")
+    if warnings and any(warnings.values()):
+        parts += ["## Warnings", ""]
+        for name, messages in warnings.items():
+            parts += [f"- {name}: {message}" for message in messages]
+        parts.append("")
+    return parts
+
+
 def write_report(
     out_dir: str | Path,
     *,
@@ -182,24 +205,7 @@ def write_report(
     """
     out = Path(out_dir)
     reference = load_reference(reference_path)
-    parts = ["# Reproduction report", ""]
-    parts += [f"- **{key}**: {value}" for key, value in header.items()]
-    parts.append("")
-    users = sorted(json.loads(m.read_text()).get("id", m.stem) for m in (out / "tables").glob("*.json")
-                   if json.loads(m.read_text()).get("data_source") == "user")
-    if users:
-        parts += [f"**The data came from the user**: {len(users)} table(s) ({', '.join(users)}) were computed from the "
-                  "user's own data; where the thesis printed the same table its values are shown beside them, as a "
-                  "comparison, not a reproduction.", ""]
-    if timings:
-        parts += ["## Notebooks", "", "| notebook | time (s) | status |", "|---|---:|---|"]
-        parts += [f"| {name} | {seconds:.1f} | {status} |" for name, seconds, status in timings]
-        parts.append("")
-    if warnings and any(warnings.values()):
-        parts += ["## Warnings", ""]
-        for name, messages in warnings.items():
-            parts += [f"- {name}: {message}" for message in messages]
-        parts.append("")
+    parts = _run_section(out, header, timings, warnings)
     summary, sections = [], []
     tables_dir = out / "tables"
     for meta_path in sorted(tables_dir.glob("*.json")):
