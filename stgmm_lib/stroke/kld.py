@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from stgmm_lib.cache import cached, content_key
+from stgmm_lib.cache import cached, content_key, source_digest
 from stgmm_lib.stroke.nn_kld import kld_scores, montecarlo_scores, noise_floor
 from stgmm_lib.stroke.subject_models import JOINTS, SubjectModelSet, fit_subject_models
 
@@ -136,7 +136,8 @@ def _decode_scores(stored: dict) -> tuple[pd.DataFrame, dict]:
 def _cached_kld_scores(models: SubjectModelSet, method: str, cache_dir: Path | None, progress: bool):
     """Nearest-neighbour scores and KL matrices, cached keyed by the models' cache keys and the method."""
     items = sorted((list(k), v, models.models[k].group) for k, v in models.keys.items())
-    path = None if cache_dir is None else Path(cache_dir) / f"kldscores_{content_key(items, method)}.json"
+    key = content_key(items, method, source_digest("stgmm_lib.divergence", "stgmm_lib.stroke.nn_kld"))
+    path = None if cache_dir is None else Path(cache_dir) / f"kldscores_{key}.json"
     return cached(path, lambda: kld_scores(models, method=method, progress=progress),
                   encode=_encode_scores, decode=_decode_scores)
 
@@ -147,7 +148,8 @@ def _cached_montecarlo(models: SubjectModelSet, scores: pd.DataFrame, n_samples:
     pairs = [(models.keys[(r.subject, r.joint, r.target)],
               models.keys.get((r.neighbour, r.joint, r.target), "") if isinstance(r.neighbour, str) else "")
              for r in scores.itertuples()]
-    key = content_key({"pairs": pairs, "n": int(n_samples), "seed": int(random_state)})
+    key = content_key({"pairs": pairs, "n": int(n_samples), "seed": int(random_state)},
+                      source_digest("stgmm_lib.divergence"))
     path = None if cache_dir is None else Path(cache_dir) / f"montecarlo_{key}.csv"
 
     def compute() -> pd.DataFrame:

@@ -47,7 +47,7 @@ import pandas as pd
 from joblib import Parallel, delayed
 from tqdm.auto import tqdm
 
-from stgmm_lib.cache import content_key, read_entry, write_entry
+from stgmm_lib.cache import content_key, read_entry, source_digest, write_entry
 from stgmm_lib.mixture import GMM, fit_gmm
 
 __all__ = ["JOINTS", "TRAJECTORY_COLUMNS", "SubjectModel", "SubjectModelSet", "model_points", "fit_subject_models",
@@ -226,7 +226,8 @@ def model_points(cell: pd.DataFrame, half: int | None = None, time_column: str =
 
 
 def _cache_key(points: np.ndarray, settings: dict) -> str:
-    return content_key(np.asarray(points, dtype=np.float64), {"version": _CACHE_VERSION, **settings})
+    return content_key(np.asarray(points, dtype=np.float64), {"version": _CACHE_VERSION, **settings},
+                       source_digest("stgmm_lib.mixture"))  # the fitting code is an input of every fit
 
 
 def time_resolution(times: np.ndarray) -> float:
