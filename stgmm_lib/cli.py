@@ -205,6 +205,7 @@ def _describe_cell(executed: Path) -> str:
     return "an unknown cell"
 
 
+_DISPLAY_NOTICES = ("TqdmWarning",)  # how a progress bar is drawn (no widgets in the kernel), not about results
 _WARNING_LINE = re.compile(r"^(?:.*?:\d+: )?(?P<category>\w*Warning): (?P<message>.+)$")
 
 
@@ -212,7 +213,7 @@ def notebook_warnings(executed: Path) -> list[str]:
     """The warnings of an executed notebook, each once with a count.
 
     Read from its cells' stderr output and from its kernel log (``.log`` beside it), where the warnings of worker
-    processes (joblib) land.
+    processes (joblib) land. Notices about how progress bars are drawn are left out: they say nothing about results.
     """
     import nbformat
 
@@ -225,7 +226,7 @@ def notebook_warnings(executed: Path) -> list[str]:
     counts: dict[str, int] = {}
     for line in "\n".join(texts).splitlines():
         match = _WARNING_LINE.match(line.strip())
-        if match:
+        if match and match["category"] not in _DISPLAY_NOTICES:
             text = f"{match['category']}: {match['message'].strip()}"
             counts[text] = counts.get(text, 0) + 1
     return [text + (f" (x{n})" if n > 1 else "") for text, n in counts.items()]
