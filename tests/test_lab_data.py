@@ -76,12 +76,13 @@ def test_a_lab_folder_without_ground_truth_runs_through_chapter_3(tmp_path, mode
 def test_notebooks_04_and_05_take_a_trajectory_table_written_by_hand(tmp_path):
     folder = tmp_path / "optical"
     folder.mkdir()
-    trajectory_table(trials_per_target=2).to_csv(folder / "angles.csv", index=False)
-    SUBJECTS.to_csv(folder / "subjects.csv", index=False)
+    chosen = ["P01", "P02", "H01", "H02"]  # the smallest cohort notebook 05 accepts: two subjects per group
+    trajectory_table(trials_per_target=2, subjects=chosen).to_csv(folder / "angles.csv", index=False)
+    SUBJECTS[SUBJECTS["subject_id"].isin(chosen)].to_csv(folder / "subjects.csv", index=False)
     out = tmp_path / "out"
     assert main(["reproduce", "--quick", "--only", "04", "05", "-p", f"trajectories={folder / 'angles.csv'}",
                  "--out", str(out)]) == 0
     assert_user_run(out, f"the user's own trajectory table {folder / 'angles.csv'}", ["04", "05"])
     scores = pd.read_csv(out / "data" / "ch3_kld_scores.csv")
-    assert set(scores["subject"]) == set(SUBJECTS["subject_id"]) and set(scores["joint"]) == {"EE", "SA", "SE"}
+    assert set(scores["subject"]) == set(chosen) and set(scores["joint"]) == {"EE", "SA", "SE"}
     assert not (out / "data" / "synthetic_cohort").exists()

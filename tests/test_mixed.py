@@ -385,3 +385,11 @@ def test_anova_input_errors_say_what_is_wrong(formula, change, message):
     d = _data(None)
     with pytest.raises(ValueError, match=message):
         lmm_anova(change(d) if change else d, formula, "subject")
+
+
+def test_kenward_roger_moments_at_the_degenerate_point_follow_r_arithmetic():
+    """A1 = A2 = 1/2 with one numerator df makes 1 - c3 B exactly 0 (met with a lab's own table): R's pbkrtest
+    divides by zero in IEEE arithmetic (rho = Inf, so m = 4 and lambda = 1); the kit gives the same, not an error."""
+    from stgmm_lib.stats.kenward_roger import _moments
+
+    assert _moments(0.5, 0.5, 1) == (4.0, 1.0)

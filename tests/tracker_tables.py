@@ -26,11 +26,13 @@ def reach_angles(duration_s: float, fs: float, rng: np.random.Generator, *, spas
             "SE": -5.0 + 50.0 * smooth + rng.normal(0, 0.3, t.size)}
 
 
-def trajectory_table(*, trials_per_target: int = 3, seed: int = 0, fs: float = 100.0) -> pd.DataFrame:
+def trajectory_table(*, trials_per_target: int = 3, seed: int = 0, fs: float = 100.0,
+                     subjects: list[str] | None = None) -> pd.DataFrame:
     """One row per sample, subject, trial and joint (the documented columns), time starting at the lab's clock."""
     rng = np.random.default_rng(seed)
     rows = []
-    for subject, group in zip(SUBJECTS["subject_id"], SUBJECTS["group"], strict=True):
+    chosen = SUBJECTS if subjects is None else SUBJECTS[SUBJECTS["subject_id"].isin(subjects)]
+    for subject, group in zip(chosen["subject_id"], chosen["group"], strict=True):
         spastic = {"P01": 0.3, "P02": 0.6, "P03": 1.0}.get(subject, 0.0)
         trial = 0
         for target in ("NC", "FC", "FCL", "FIL"):

@@ -143,10 +143,11 @@ def _moments(a1: float, a2: float, q: int) -> tuple[float, float]:
     v0 = 1.0 + c1 * b
     v0 = 0.0 if abs(v0) < 1e-10 else v0
     v1, v2 = 1.0 - c2 * b, 1.0 - c3 * b
-    ratio = 1.0 if (abs(1.0 - a2 / q) < 1e-14 and abs(v1) < 1e-14) else (1.0 - a2 / q) / v1
-    rho = ratio**2 * v0 / (q * v2)
-    ddf = 4.0 + (q + 2) / (q * rho - 1.0)
-    scale = 1.0 if abs(ddf - 2.0) < 1e-2 else ddf * (1.0 - a2 / q) / (ddf - 2.0)
+    with np.errstate(divide="ignore", invalid="ignore"):  # degenerate moments give inf / nan, as in R, not an error
+        ratio = 1.0 if (abs(1.0 - a2 / q) < 1e-14 and abs(v1) < 1e-14) else np.float64(1.0 - a2 / q) / v1
+        rho = ratio**2 * v0 / np.float64(q * v2)
+        ddf = 4.0 + (q + 2) / np.float64(q * rho - 1.0)
+        scale = 1.0 if abs(ddf - 2.0) < 1e-2 else ddf * (1.0 - a2 / q) / np.float64(ddf - 2.0)
     return float(ddf), float(scale)
 
 
