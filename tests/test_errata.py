@@ -44,3 +44,41 @@ def test_printed_forms_change_what_the_errata_say():
         gmr_printed_forms(g2, [0.5], mixing="sum")
     with pytest.raises(ValueError, match="2-D"):
         gmr_printed_forms(GMM([1.0], [[0.0]], [[[1.0]]]), [0.5])
+
+
+def test_printed_eq_a3_4_equals_the_corrected_form_only_for_unturned_sensors():
+    from scipy.spatial.transform import Rotation
+
+    from stgmm_lib.stroke import JointCentreResult, centre_positions
+    from stgmm_lib.thesis import centre_error_printed
+
+    c, l = np.array([15.0, 0.0, -4.0]), np.array([-1.0, 0.0, 4.5])
+    p_parent, p_child = np.array([[0.0, 20.0, -30.0]]), np.array([[1.0, 20.0, -45.0]])
+    result = JointCentreResult(c, l, np.zeros(1), np.ones(6), False)
+    identity = np.eye(3)[None]
+    from_c, from_l = centre_positions(result, identity, p_parent, identity, p_child)
+    np.testing.assert_allclose(centre_error_printed(c, l, p_parent, p_child), np.linalg.norm(from_c - from_l, axis=1))
+    turned = Rotation.from_euler("ZYX", [40.0, 20.0, -70.0], degrees=True).as_matrix()[None]
+    from_c, from_l = centre_positions(result, identity, p_parent, turned, p_child)
+    corrected = np.linalg.norm(from_c - from_l, axis=1)
+    assert abs(centre_error_printed(c, l, p_parent, p_child)[0] - corrected[0]) > 1.0
+    with pytest.raises(ValueError, match="shape"):
+        centre_error_printed(c[:2], l, p_parent, p_child)
+
+
+def test_the_printed_table_a3_1_has_totals_below_coordinates_and_a_table_of_means_never():
+    import pandas as pd
+
+    from stgmm_lib.thesis import load_reference, totals_below_coordinates
+
+    printed = load_reference().query("table_id == 'table_a3_1'").pivot(index="row", columns="column", values="value")
+    check = totals_below_coordinates(printed)
+    assert check["total below a coordinate"].all()
+    assert check.loc["Elbow center", "coordinate"] == "X error [cm]" and check.loc["Elbow center", "total"] == 2.57
+    rng = np.random.default_rng(3)
+    diffs = rng.normal(size=(36, 3, 2))  # 36 postures, 3 coordinates, 2 joints
+    means = pd.DataFrame(np.vstack([np.abs(diffs).mean(axis=0), np.linalg.norm(diffs, axis=1).mean(axis=0)]),
+                         index=["X error [cm]", "Y error [cm]", "Z error [cm]", "Total error [cm]"], columns=["a", "b"])
+    assert not totals_below_coordinates(means)["total below a coordinate"].any()
+    with pytest.raises(ValueError, match="Total error"):
+        totals_below_coordinates(means.drop(index="Total error [cm]"))

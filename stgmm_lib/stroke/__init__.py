@@ -11,7 +11,8 @@ The modules follow the thesis's steps:
 * :mod:`.subject_models` - per-subject ST-GMMs (3.5); :mod:`.nn_kld` and :mod:`.kld` - nearest-neighbour KLD;
 * :mod:`.analysis` - mixed models, Table 1, Tables A5-A6 (3.6-3.7) under an :class:`AnalysisChoice`;
   :mod:`.verdicts` - the findings of 3.7 and their verdicts; :mod:`.sensitivity` - which findings depend on which
-  analysis choice (``table_ch3_sensitivity``); :mod:`.figures` - Figures 5-10.
+  analysis choice (``table_ch3_sensitivity``); :mod:`.figures` - Figures 5-10;
+* :mod:`.preprocessing_figures` - the figures of filtering, segmentation, joint angles and centres (notebooks 02-03).
 """
 
 from __future__ import annotations
@@ -92,6 +93,14 @@ from .pipeline import (
 )
 from .plausibility import RULES as PLAUSIBILITY_RULES
 from .plausibility import ImplausibleRecording, PlausibilityLimits, check_plausibility, plausibility_problems
+from .preprocessing_figures import (
+    SegmentationPanel,
+    plot_angles_against_truth,
+    plot_centre_per_posture,
+    plot_filter_response,
+    plot_scaling_steps,
+    plot_segmentation_examples,
+)
 from .recordings import (
     COUNTRIES,
     N_SENSORS,
@@ -296,4 +305,10 @@ __all__ = [
     "plot_bic_curves",
     "plot_kl_matrix",
     "plot_approximation",
+    "SegmentationPanel",
+    "plot_filter_response",
+    "plot_segmentation_examples",
+    "plot_angles_against_truth",
+    "plot_centre_per_posture",
+    "plot_scaling_steps",
 ]

@@ -1,7 +1,9 @@
-"""The printed forms of thesis eqs. 2.2 and 2.5-2.7, kept to measure what the corrections change.
+"""The printed forms of thesis eqs. 2.2, 2.5-2.7 and A3.4, kept to measure what the corrections change, and the
+consistency check of the printed Table A3.1.
 
-The library's :mod:`stgmm_lib.mixture` and :mod:`stgmm_lib.gmr` use the corrected equations; the functions
-here switch individual printed forms back on, so notebook 01 can show numerically what each erratum does.
+The library's :mod:`stgmm_lib.mixture`, :mod:`stgmm_lib.gmr` and :mod:`stgmm_lib.stroke.joint_centers` use the
+corrected equations; the functions here switch individual printed forms back on, so notebooks 01 and 03 can show
+numerically what each erratum does.
 """
 
 from __future__ import annotations
@@ -9,10 +11,11 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import pandas as pd
 
 from stgmm_lib.mixture import GMM
 
-__all__ = ["gaussian_integral_on_grid", "gmr_printed_forms"]
+__all__ = ["gaussian_integral_on_grid", "gmr_printed_forms", "centre_error_printed", "totals_below_coordinates"]
 
 
 def gaussian_integral_on_grid(n_space: int, *, printed: bool) -> float:
@@ -99,3 +102,65 @@ def gmr_printed_forms(
     else:
         var = (r * (var_i + (mean_i - mean[:, None]) ** 2)).sum(axis=1)
     return mean, var
+
+
+def centre_error_printed(c: Any, l: Any, p_parent: Any, p_child: Any) -> np.ndarray:
+    """Eq. A3.4 as printed: the distance ``|(p_child + c) - (p_parent + l)|`` with ``c`` and ``l`` added to the sensor
+    positions as they are, not rotated from the sensors' frames into the global frame.
+
+    The corrected form, ``|(p_child + R_child c) - (p_parent + R_parent l)|``, is what
+    :func:`stgmm_lib.stroke.joint_centers.static_posture_errors` computes; both agree only when the two sensors keep
+    the orientation of the global frame.
+
+    Parameters
+    ----------
+    c, l : array_like, shape (3,)
+        The joint centre in child-sensor and in parent-sensor coordinates, cm.
+    p_parent, p_child : array_like, shape (..., 3)
+        Sensor positions in the global frame, cm.
+
+    Returns
+    -------
+    ndarray, shape (...)
+        Distances, cm.
+    """
+    c, l = np.asarray(c, dtype=float), np.asarray(l, dtype=float)
+    p_parent, p_child = np.asarray(p_parent, dtype=float), np.asarray(p_child, dtype=float)
+    if c.shape != (3,) or l.shape != (3,):
+        raise ValueError(f"c and l must have shape (3,), got {c.shape} and {l.shape}")
+    if p_parent.shape != p_child.shape or p_parent.shape[-1:] != (3,):
+        raise ValueError(f"p_parent and p_child must have the same shape (..., 3), got {p_parent.shape} and "
+                         f"{p_child.shape}")
+    return np.linalg.norm((p_child + c) - (p_parent + l), axis=-1)
+
+
+def totals_below_coordinates(table: pd.DataFrame, *, total_row: str = "Total error [cm]") -> pd.DataFrame:
+    """Check a table in the layout of Table A3.1: is a column's total smaller than one of its coordinate errors?
+
+    A distance is never smaller than the absolute difference of one coordinate, so neither is its mean over the
+    postures: a table of means of eq. A3.4 always has each total at least as large as every coordinate error.
+
+    Parameters
+    ----------
+    table : DataFrame
+        Rows ``X error [cm]``, ``Y error [cm]``, ``Z error [cm]`` and ``total_row``; one column per joint centre.
+    total_row : str
+        Label of the row of totals.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per column of ``table``: ``total``, ``largest coordinate error``, the ``coordinate`` row it is in, and
+        ``total below a coordinate`` (True where the table cannot be a table of means of eq. A3.4).
+    """
+    if total_row not in table.index or len(table.index) < 2:
+        raise ValueError(f"table needs the row {total_row!r} and at least one coordinate row, got {list(table.index)}")
+    values = table.astype(float)
+    coordinates = values.drop(index=total_row)
+    largest = coordinates.max()
+    return pd.DataFrame({
+        "total": values.loc[total_row],
+        "largest coordinate error": largest,
+        "coordinate": coordinates.idxmax(),
+        "total below a coordinate": values.loc[total_row] < largest,
+    })
