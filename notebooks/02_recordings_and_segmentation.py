@@ -29,6 +29,12 @@
 #
 # The batch step writes the inputs of notebooks 03-05 to `out_dir/data/`: `ch3_trajectories.csv.gz` (segmented,
 # scaled, time-normalised EE/SA/SE trajectories), `ch3_trial_measures.csv` and `ch3_skipped.csv`.
+#
+# **How to read it.** The two methods of section 3.3.3, the zero-phase Butterworth low-pass and the 10 % onset/offset
+# rule, are first written out in a few lines of numpy and checked against the library on the same recordings; then
+# the library runs them on every file. "Try it" boxes say which parameter or line to change and what you will see.
+# The two graded exercises (a file-name check, the tangential speed) follow the kit's nbgrader format
+# (`environment_docs/exercises.md`); `python3 dev.py student --out DIR` writes the version without solutions.
 
 # %% tags=["parameters"]
 out_dir = "../results"
@@ -39,6 +45,8 @@ n_points = 100  # time points per resampled trajectory
 n_jobs = 1  # worker processes of the batch step (results do not depend on it)
 
 # %%
+import re
+
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
@@ -47,21 +55,29 @@ from scipy import signal
 from stgmm_lib.notebook import setup_notebook
 from stgmm_lib.stroke import (
     CUTOFF_HZ,
+    ONSET_FRACTION,
     PLAUSIBILITY_RULES,
     QUICK_SUBJECTS,
+    InvalidG4Name,
     PlausibilityLimits,
+    SegmentationPanel,
     apply_rename_plan,
     design_cutoff_hz,
     exclusion_summary,
     fill_dropped,
     load_recording,
+    lowpass,
     name_repair_check,
+    parse_g4_name,
+    plot_filter_response,
+    plot_segmentation_examples,
     reach_speeds,
     read_dataset_tables,
     read_name_truth,
     segment_reach,
     segmentation_accuracy,
     segmentation_errors,
+    tangential_velocity,
     zero_phase_gain,
 )
 from stgmm_lib.thesis import load_reference
@@ -71,10 +87,33 @@ ctx = setup_notebook("02_recordings_and_segmentation", out_dir=out_dir, quick=qu
 pd.set_option("display.width", 140)
 
 # %% [markdown]
+# > **Try it.** Run the notebook once with `quick = False` and once with `quick = True`, and compare the line
+# > "subjects with at least one invalid file name" of section 2. The full cohort has 4 of 29 subjects (14 %), close
+# > to the 15 % of thesis 3.3.1; quick mode prints 4 of 8 (50 %). The quick subset (`QUICK_SUBJECTS`, 4 subjects
+# > with stroke and 4 controls) was chosen to hold every subject with a name error, so that the repairs run even in
+# > a fast pass; in quick mode that share says nothing about the cohort. Then set `seed = 1` (quick mode): a new
+# > synthetic cohort puts the name errors on other subjects (2 of the 8 now, 80 files instead of 160), and the
+# > discarded trials of section 3 move by chance, from 12.2 % to 9.4 % for the controls and from 25.0 % to 31.9 % for
+# > the subjects with stroke (thesis 3.7: 9 % and 28 %).
+
+# %% [markdown]
 # ## 1. The dataset
 #
-# In quick mode the synthetic cohort holds only `QUICK_SUBJECTS` (4 subjects with stroke, 4 controls).
-# The batch result is cached in `out_dir/data/` and reused by the later notebooks.
+# A dataset folder holds two tables and two folders of recordings (`environment_docs/data_format.md`):
+#
+# * `subjects.csv`: one row per subject (group, country, initials, affected side, FMA and MAS for the subjects with
+#   stroke);
+# * `trials.csv`: one row per trial as the experimenter logged it (file name, set, trial, target, and whether the
+#   experimenter excluded it and why);
+# * `recordings/`: one file per trial, a time column and 6 columns per sensor (x, y, z in cm; azimuth, elevation,
+#   roll in degrees) at 120 Hz;
+# * `calibration/<subject>/`: the calibration movements and static postures used in notebook 03.
+#
+# The synthetic cohort adds `ground_truth/`, what the generator put into every file (true names, true onset and
+# offset, true angles), so that each step can be measured against it. In quick mode the cohort holds only
+# `QUICK_SUBJECTS` (4 subjects with stroke, 4 controls). The batch step (`load_or_process`) runs every step of this
+# notebook on every file, caches its result in `out_dir/data/` (keyed by the content of its inputs) and is reused by
+# the later notebooks; the cells below look inside it.
 
 # %%
 if ctx.data_dir is None:
@@ -109,10 +148,18 @@ print(f"targets: {trials['target'].value_counts().sort_index().to_dict()}")
 # %% [markdown]
 # ## 2. File names and the renaming plan
 #
-# Names must read `g4_CCNNnS<set>T<trial><SESSION>`. `plan_renames` repairs separators and case, initials within one
-# typing error of a single subject of the same country, and wrong session types (from the trial log), and lists the
-# names it cannot repair. The plan is applied as symbolic links into `out_dir/data/renamed_recordings/`; the
-# originals are left untouched.
+# Names must read `g4_CCNNnS<set>T<trial><SESSION>`: `g4_`, the country code (`CA` Canada, `IL` Israel, `IN` India),
+# the initials (two capitals of the forename, one lower-case letter of the surname), the set and trial numbers and
+# the session type (`PRE`, `POST` or `FU`). The thesis met errors in the initials and in the session type;
+# `plan_renames` repairs those and two more:
+#
+# * a wrong separator (`g4 ILKOvS1T3PRE`) or case (`G4_ILKOvS1T3PRE`);
+# * initials within one typing error of exactly one subject of the same country (`g4_ILKQvS1T3PRE`);
+# * a wrong session type, taken from the trial log (`...T3POST` where `trials.csv` says `PRE`).
+#
+# It lists the names it cannot repair (initials or a trial number missing) with the reason, and never guesses between
+# two subjects. The plan is applied as symbolic links into `out_dir/data/renamed_recordings/`; the originals are
+# left untouched.
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -123,21 +170,23 @@ bad = plan[plan["status"] != "ok"].copy()
 bad_stems = bad["new"].where(bad["new"] != "", bad["old"]).str.replace(r"\.(csv|xlsx)$", "", regex=True, case=False)
 owner = trials.set_index("file")["subject_id"]
 subjects_with_errors = sorted(set(owner.reindex(bad_stems).dropna()))
-print(
-    f"subjects with at least one invalid file name: {len(subjects_with_errors)} of {len(subjects)} "
-    f"({100 * len(subjects_with_errors) / len(subjects):.0f} %)"
-)
+print(f"subjects with at least one invalid file name: {len(subjects_with_errors)} of {len(subjects)} "
+      f"({100 * len(subjects_with_errors) / len(subjects):.0f} %)")
 written = apply_rename_plan(plan, dataset / "recordings", ctx.data_out / "renamed_recordings", mode="link")
 print(f"linked under corrected names: {len(written)} files")
 
 # %%
-ctx.save_table(
-    bad.set_index("old"),
-    "table_rename_plan",
-    caption="Recording names that needed a repair or could not be repaired (all other names were valid)",
-    data_source=data_source,
-)
+ctx.save_table(bad.set_index("old"), "table_rename_plan", data_source=data_source,
+               caption="Recording names that needed a repair or could not be repaired (all other names were valid)")
 bad.head(12)
+
+# %% [markdown]
+# > **Try it.** In a new cell, call `parse_g4_name` on a name you break yourself, e.g.
+# > `parse_g4_name("g4_ILKOvS1T01PRE")`, `"g4_ILKOVS1T1PRE"` or `"g4_ilKOvS1T1PRE"`. Each raises `InvalidG4Name`
+# > with the part that is wrong: "trial number
+# > '01' must be a positive integer without leading zeros", "initials 'KOV' must be two capital letters (forename) and
+# > one lower-case letter (surname)", "country code 'il' is not one of CA, IL, IN". The batch writes the same reasons
+# > into the `reason` column of the plan above and of `ch3_skipped.csv`.
 
 # %% [markdown]
 # For the synthetic cohort the true name of every file is known: each repaired name must be the true one, and the
@@ -149,16 +198,58 @@ if synthetic:
     check = name_repair_check(plan, name_truth)
     erroneous = check[check["error"] != ""]
     print(f"files with a name error: {len(erroneous)}")
-    print(
-        f"  repaired to the true name: {int(((erroneous['status'] == 'repaired') & erroneous['correct']).sum())}"
-        f" of {int(erroneous['repairable'].sum())} repairable"
-    )
-    print(
-        f"  listed as unrepairable: {int((erroneous['status'] == 'unrepairable').sum())}"
-        f" of {int((~erroneous['repairable']).sum())} unrepairable"
-    )
+    print(f"  repaired to the true name: {int(((erroneous['status'] == 'repaired') & erroneous['correct']).sum())}"
+          f" of {int(erroneous['repairable'].sum())} repairable")
+    print(f"  listed as unrepairable: {int((erroneous['status'] == 'unrepairable').sum())}"
+          f" of {int((~erroneous['repairable']).sum())} unrepairable")
     print(f"all names handled as intended: {bool(check['correct'].all())}")
     print(erroneous.groupby(["error", "status"]).size().to_string())
+
+# %% [markdown] nbgrader={"grade": false, "grade_id": "ex02_file_name_prompt", "locked": true, "schema_version": 3, "solution": false, "task": false}
+# ### Exercise 1 (2 points): check a file name
+#
+# Write `parse_name(stem)` for a base name without extension. It returns the fields of a valid name as a tuple
+# `(country, initials, set, trial, session)`, with `set` and `trial` as `int`, and `None` for a name that breaks
+# the convention of thesis 3.3.1:
+#
+# * the fixed prefix `g4_` (lower case, one underscore);
+# * a country code `CA`, `IL` or `IN`;
+# * the initials: two capital letters of the forename and one lower-case letter of the surname;
+# * `S` and the set number, then `T` and the trial number, both positive integers without leading zeros;
+# * the session type `PRE`, `POST` or `FU`, and nothing after it.
+#
+# One regular expression does it (`re.fullmatch`, groups for the five fields). The cell after yours compares your
+# function with the library's `parse_g4_name` on every file name of this dataset (valid, repairable and
+# unrepairable ones) and on five names made by hand.
+
+# %% nbgrader={"grade": false, "grade_id": "ex02_file_name", "locked": false, "schema_version": 3, "solution": true, "task": false}
+def parse_name(stem):
+    """(country, initials, set, trial, session) of a valid G4 base name, or None."""
+    ### BEGIN SOLUTION
+    match = re.fullmatch(r"g4_(CA|IL|IN)([A-Z]{2}[a-z])S([1-9]\d*)T([1-9]\d*)(PRE|POST|FU)", stem)
+    if match is None:
+        return None
+    country, initials, set_number, trial_number, session = match.groups()
+    return country, initials, int(set_number), int(trial_number), session
+    ### END SOLUTION
+
+
+# %% nbgrader={"grade": true, "grade_id": "ex02_file_name_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false}
+def library_fields(stem):
+    try:
+        return tuple(parse_g4_name(stem))
+    except InvalidG4Name:
+        return None
+
+
+stems = list(plan["old"].str.replace(r"\.(csv|xlsx)$", "", regex=True, case=False))
+by_hand = ["g4_ILKOvS2T40POST", "g4_ILKOvS1T01PRE", "g4_XXKOvS1T1PRE", "g4_ILKOVS1T1PRE", "g4_ILKOvS1T1FUx"]
+for stem in stems + by_hand:
+    expected = library_fields(stem)
+    assert parse_name(stem) == expected, f"{stem}: expected {expected}, got {parse_name(stem)}"
+assert parse_name("g4_ILKOvS2T40POST") == ("IL", "KOv", 2, 40, "POST"), "set and trial must be ints"
+n_valid = sum(library_fields(stem) is not None for stem in stems)
+print(f"parse_name agrees with parse_g4_name on all {len(stems)} file names ({n_valid} valid) and 5 made by hand")
 
 # %% [markdown]
 # ## 3. Exclusions
@@ -168,6 +259,15 @@ if synthetic:
 # misplaced); when the file is damaged (more than 10 % dropped samples), unreadable, unnamed or not segmentable. Section 3.7 reports 9 % discarded trials for the controls (0.7 % task
 # failure) and 28 % for the subjects with stroke (15 % task failure); those published values are shown beside the
 # counts (from the kit's reference file).
+#
+# A dropped sample is a row in which all 30 sensor values (5 sensors, 3 positions and 3 angles each) are zero: the
+# hub did not deliver it (thesis 3.3.2). With $N$ samples in a file, the file is damaged when
+#
+# $$f_\mathrm{dropped} = \frac{1}{N}\sum_{k=1}^{N} \mathbb{1}\left[\,p_{k,m} = 0 \text{ and } o_{k,m} = 0
+#   \text{ for all sensors } m = 1 \dots 5\,\right] > 0.10 .$$
+#
+# The shorter gaps of the files that pass are filled by linear interpolation (`fill_dropped`) before any filtering,
+# since a zero in the middle of a trajectory would be a step of tens of centimetres for the filter.
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -196,6 +296,14 @@ for stage, part in skipped.groupby("stage"):
     print(f"{stage:>12}: {example[:110]}")
 
 # %% [markdown]
+# What to look for: the subjects with stroke lose about three times as many trials as the controls, and most of the
+# difference is task failures, as in thesis 3.7. The synthetic cohort draws the exclusions at the thesis's rates per
+# group (9 % and 28 % discarded, 0.7 % and 15 % task failures; the rest split between the other experimenter notes
+# and damaged files, an assumption of the generator), so the percentages scatter around the published ones by
+# chance; with the 8 subjects of quick mode they scatter more. Every skipped file or trial is listed with its stage
+# and reason in `out_dir/data/ch3_skipped.csv`: a batch never stops at one bad file.
+
+# %% [markdown]
 # ### Plausibility
 #
 # A file that loads can still hold values no arm and no G4 can produce: a sensor that reports the same values for the
@@ -217,9 +325,26 @@ print("recordings skipped per rule:", {rule: int((implausible == rule).sum()) fo
 # %% [markdown]
 # ## 4. Filtering
 #
-# A 2nd-order Butterworth applied forward and backward (`scipy.signal.sosfiltfilt`) has the squared magnitude of the
-# single pass, so designed at 6 Hz it would be -3 dB at only 4.8 Hz. The kit designs it at a corrected cutoff so
-# that the zero-phase response is -3 dB at exactly 6 Hz (derivation in `stgmm_lib.stroke.signals`).
+# Thesis 3.3.3 says only that the trajectories were filtered "using a Butterworth filter with 6 Hz cutoff frequency".
+# The order, the zero-phase application and the cut-off compensation below are **the kit's choices**:
+#
+# * a 2nd-order Butterworth low-pass ($n = 2$), designed by the bilinear transform for $f_s = 120$ Hz;
+# * applied forward and then backward over the recording (`scipy.signal.sosfiltfilt`). The phase lags of the two
+#   passes cancel, so the filter does not delay the movement, and the onset and offset below are not shifted;
+# * designed at a cut-off $f_d$ such that the *two* passes together are -3 dB at $f_c = 6$ Hz.
+#
+# The digital Butterworth designed at $f_d$ has the squared magnitude
+#
+# $$|H(f)|^2 = \frac{1}{1 + \left(\tan(\pi f / f_s) \,/\, \tan(\pi f_d / f_s)\right)^{2n}} ,$$
+#
+# and the forward-backward pass multiplies it by itself: $|H_\mathrm{fb}(f)| = |H(f)|^2$. A design at
+# $f_d = 6$ Hz is therefore -3 dB at 6 Hz for one pass but -6 dB for two, and -3 dB only near 4.8 Hz. Asking
+# $|H_\mathrm{fb}(f_c)| = 1/\sqrt{2}$ gives the design cut-off
+#
+# $$\tan\frac{\pi f_d}{f_s} = \frac{\tan(\pi f_c / f_s)}{(\sqrt{2} - 1)^{1/(2n)}}, \qquad f_c = 6\ \mathrm{Hz},\;
+#   f_s = 120\ \mathrm{Hz},\ n = 2 ,$$
+#
+# computed in the next cell (derivation in `stgmm_lib.stroke.signals`).
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -233,6 +358,57 @@ naive_minus3 = freqs[np.argmin(np.abs(naive_gain - 1 / np.sqrt(2)))]
 print(f"design cutoff of the 2nd-order Butterworth: {design_cutoff_hz(CUTOFF_HZ, fs):.2f} Hz")
 print(f"-3 dB point of the zero-phase filter: {minus3:.2f} Hz (uncorrected design: {naive_minus3:.2f} Hz)")
 
+# %% [markdown]
+# ### The filter written out
+#
+# With $K = \tan(\pi f_d / f_s)$ the bilinear transform of the analogue 2nd-order Butterworth gives the difference
+# equation
+#
+# $$y_k = b_0 x_k + b_1 x_{k-1} + b_2 x_{k-2} - a_1 y_{k-1} - a_2 y_{k-2}$$
+#
+# with the coefficients
+#
+# $$(b_0, b_1, b_2) = \frac{K^2\,(1, 2, 1)}{1 + \sqrt{2}K + K^2}, \qquad a_1 = \frac{2(K^2 - 1)}{1 + \sqrt{2}K + K^2},
+#   \qquad a_2 = \frac{1 - \sqrt{2}K + K^2}{1 + \sqrt{2}K + K^2} .$$
+#
+# The zero-phase filter runs it over the signal, then over the reversed result. Two details make it equal to
+# `scipy.signal.sosfiltfilt` sample for sample: the signal is first extended at both ends by 9 samples mirrored
+# through the end values (an odd extension), and each pass starts at rest at its first value (no start-up step).
+
+# %%
+def butterworth_2nd_order(cutoff_hz, fs):
+    """b, a of the 2nd-order low-pass whose forward-backward pass is -3 dB at cutoff_hz."""
+    K = np.tan(np.pi * cutoff_hz / fs) / (np.sqrt(2) - 1) ** (1 / 4)  # tan(pi f_d / fs), n = 2
+    norm = 1 + np.sqrt(2) * K + K**2
+    b = np.array([K**2, 2 * K**2, K**2]) / norm
+    a = np.array([1.0, 2 * (K**2 - 1) / norm, (1 - np.sqrt(2) * K + K**2) / norm])
+    return b, a
+
+
+def one_pass(b, a, x):
+    """The difference equation over x, started at rest at x[0]."""
+    y = np.empty_like(x)
+    x1 = x2 = y1 = y2 = x[0]
+    for k, xk in enumerate(x):
+        y[k] = b[0] * xk + b[1] * x1 + b[2] * x2 - a[1] * y1 - a[2] * y2
+        x2, x1, y2, y1 = x1, xk, y1, y[k]
+    return y
+
+
+def zero_phase_lowpass(x, cutoff_hz, fs, pad=9):
+    b, a = butterworth_2nd_order(cutoff_hz, fs)
+    extended = np.concatenate([2 * x[0] - x[pad:0:-1], x, 2 * x[-1] - x[-2 : -pad - 2 : -1]])
+    forward = one_pass(b, a, extended)
+    backward = one_pass(b, a, forward[::-1])[::-1]  # the phase lags of the two passes cancel
+    return backward[pad:-pad]
+
+
+# %% [markdown]
+# The check: the forearm (M2) positions of an example trial (the first trial of the first control), filtered by the
+# cell above and by the library's `lowpass`. Then the speed from the raw and from the filtered positions: its peak,
+# its mean at rest (the samples more than 0.1 s before the onset, where the arm does not move and the speed is
+# tracker noise), and the onset and offset the 10 % rule finds on it.
+
 # %%
 analysed = result.measures.sort_values(["group", "subject", "set", "trial"])
 examples = pd.concat([part.iloc[[0, len(part) // 2]] for _, part in analysed.groupby("group")]).reset_index(drop=True)
@@ -243,73 +419,177 @@ def example_recording(file_stem):
     return fill_dropped(load_recording(dataset / "recordings" / on_disk.loc[file_stem, "old"]))
 
 
-first = examples.iloc[-1]
+first = examples.iloc[0]
 rec = example_recording(first["file"])
-raw_speed = reach_speeds(rec, cutoff_hz=None)[:, 0]
-smooth_speed = reach_speeds(rec)[:, 0]
+try_cutoff_hz = CUTOFF_HZ  # Try it: 3.0 or 12.0
+m2_mine = np.column_stack([zero_phase_lowpass(rec.positions[:, 1, i], try_cutoff_hz, fs) for i in range(3)])
+m2_m3_library = lowpass(rec.positions[:, 1:3], fs, cutoff_hz=try_cutoff_hz)
+assert np.allclose(m2_mine, m2_m3_library[:, 0], atol=1e-9), "the written-out filter differs from the library"
+raw_speed = tangential_velocity(rec.positions[:, 1], fs)
+speeds_try = tangential_velocity(m2_m3_library, fs)  # M2 and M3
+smooth_speed, smooth_seg = speeds_try[:, 0], segment_reach(*speeds_try.T)
+at_rest = slice(0, smooth_seg.onset - int(0.1 * fs))
 
-fig, axes = plt.subplots(1, 2, figsize=(12, 4))
-ax = axes[0]
-ax.plot(freqs, 20 * np.log10(gain), label="zero-phase, corrected design (kit)")
-ax.plot(freqs, 20 * np.log10(naive_gain), "--", label="zero-phase, designed at 6 Hz")
-ax.axhline(-3, color="grey", lw=0.8)
-ax.axvline(minus3, color="C0", lw=0.8, ls=":")
-ax.annotate(f"-3 dB at {minus3:.2f} Hz", (minus3, -3), xytext=(minus3 + 2, 0), arrowprops={"arrowstyle": "->"})
-ax.set(xlim=(0, 30), ylim=(-60, 3), xlabel="frequency (Hz)", ylabel="gain (dB)", title="Butterworth low-pass, 120 Hz")
-ax.legend(loc="lower left")
-ax = axes[1]
-t = rec.time - rec.time[0]
-ax.plot(t, raw_speed, color="0.6", lw=0.7, label="from raw positions")
-ax.plot(t, smooth_speed, color="C3", label="after the 6-Hz low-pass")
-ax.set(
-    xlabel="time (s)",
-    ylabel="M2 tangential speed (cm/s)",
-    title=f"{first['file']} ({first['group']}, {first['target']})",
-)
-ax.legend()
-fig.tight_layout()
-ctx.save_figure(
-    fig,
-    "figure_filter_response",
-    caption="Frequency response of the 6-Hz zero-phase filter and an example M2 speed before and after it",
-)
+# %%
+# NBVAL_CHECK_OUTPUT
+print(f"{first['file']}: the written-out filter equals lowpass to 1e-9 cm on all {len(rec.time)} samples")
+print(f"cut-off {try_cutoff_hz:g} Hz: peak M2 speed {smooth_speed.max():.1f} cm/s (raw: {raw_speed.max():.1f}), "
+      f"at rest {smooth_speed[at_rest].mean():.2f} cm/s (raw: {raw_speed[at_rest].mean():.2f})")
+print(f"onset frame {smooth_seg.onset}, offset frame {smooth_seg.offset}")
+
+# %% [markdown]
+# > **Try it.** Set `try_cutoff_hz = 3.0` in the cell before last and run both cells, then `12.0`. The assert still
+# > holds: the written-out filter follows the cut-off like the library. At 3 Hz the fast control reach is flattened:
+# > its peak speed falls from 125.4 to 117.3 cm/s and the onset moves 2 frames earlier (frame 109 instead of 111).
+# > At 12 Hz more tracker noise passes: the speed at rest rises from 0.16 to 0.42 cm/s (1.28 cm/s unfiltered). The
+# > 6-Hz choice of the thesis sits between the two. A reach of a subject with stroke is slower and hardly changes
+# > (for `g4_INMPsS1T7PRE` the peak is 48.6, 48.8 and 48.8 cm/s at 3, 6 and 12 Hz).
+
+# %%
+designs = {"zero-phase, corrected design (kit)": gain, "zero-phase, designed at 6 Hz": naive_gain}
+fig = plot_filter_response(freqs, designs, minus3, rec.time - rec.time[0],
+                           {"from raw positions": raw_speed, f"after the {try_cutoff_hz:g}-Hz low-pass": smooth_speed},
+                           title=f"{first['file']} ({first['group']}, {first['target']})")
+ctx.save_figure(fig, "figure_filter_response",
+                caption="Frequency response of the 6-Hz zero-phase filter and an example M2 speed before and after it")
 plt.show()
+
+# %% [markdown]
+# What to look for. Left: the kit's design (solid) crosses -3 dB at 6.00 Hz, the design at 6 Hz (dashed) at 4.83 Hz.
+# Right: differentiating positions amplifies the tracker's noise (0.2 cm RMS, Appendix A2) by the sampling rate, so
+# the raw speed at rest is about 1.3 cm/s of noise; after the filter it is about 0.2 cm/s, far below the 10 %
+# threshold of a reach (about 12 cm/s for this trial), and the threshold crossings become clean.
 
 # %% [markdown]
 # ## 5. Segmentation
 #
-# Onset and offset: first and last sample of the run, around the peak, where the M2 (forearm) speed is at least 10 %
-# of its peak. Split: the most prominent local minimum of the M3 (upper-arm) speed between them, where the raise of
-# the arm turns into the reach forward. Dotted lines mark the ground truth of the synthetic cohort.
+# The speed of a sensor is the length of its velocity vector, from central differences of the filtered positions
+# $p_k$ (cm) at $\Delta t = 1/120$ s:
+#
+# $$v_k = \left\lVert \frac{p_{k+1} - p_{k-1}}{2\,\Delta t} \right\rVert \ \mathrm{cm/s}
+#   \qquad (\text{one-sided differences at the first and last sample}).$$
+#
+# The thesis writes that the tangential velocity was computed "by differentiating position samples and averaging
+# linear velocity components"; an average of the components is not a speed (it can be negative, and it depends on
+# the direction of the movement), so the kit takes the Euclidean norm, the usual definition.
+#
+# With $k^\ast$ the frame of the peak M2 (forearm) speed, onset and offset are the ends of the run around the peak
+# in which that speed stays at or above 10 % of its peak:
+#
+# $$k_\mathrm{on} = \min\{k \le k^\ast : v_j \ge 0.1\, v_{k^\ast} \text{ for } k \le j \le k^\ast\}, \qquad
+#   k_\mathrm{off} = \max\{k \ge k^\ast : v_j \ge 0.1\, v_{k^\ast} \text{ for } k^\ast \le j \le k\} .$$
+#
+# The split, where the raise of the arm turns into the reach forward, is the local minimum of the M3 (upper-arm)
+# speed between onset and offset with the largest prominence (`scipy.signal.find_peaks`).
+#
+# ### The 10 % rule written out
+
+# %%
+def onset_offset(speed, fraction=0.10):
+    """First and last frame of the run around the peak in which speed >= fraction * peak."""
+    peak = int(np.argmax(speed))
+    threshold = fraction * speed[peak]
+    below = speed < threshold
+    before = np.flatnonzero(below[:peak])  # samples below the threshold before the peak
+    after = np.flatnonzero(below[peak:])  # ... and from the peak on
+    if before.size == 0 or after.size == 0:
+        raise ValueError("the movement is not fully inside the recording")
+    onset = int(before[-1]) + 1  # the first sample of the run around the peak
+    offset = peak + int(after[0]) - 1  # its last sample
+    return onset, offset
+
+
+# %% [markdown]
+# Why "the run around the peak" and not simply the first and last samples above the threshold: a small movement
+# before the reach (a shift of the hand at rest) or after it (a correction after the grasp) would otherwise stretch
+# the segment. When the speed is above the threshold at the first or last sample, the movement is not complete in
+# the recording; the library raises `SegmentationError` and the batch lists the trial at the `segmentation` stage.
+#
+# The check runs it on the first five analysed trials of every subject, against the library's `segment_reach` on
+# the same speeds and against the frames the batch step stored in `ch3_trial_measures.csv`.
+
+# %%
+try_fraction = ONSET_FRACTION  # Try it: 0.05 or 0.20
+checked = analysed.groupby("subject").head(5)
+durations = []
+for row in checked.itertuples():
+    speeds = reach_speeds(example_recording(row.file))
+    onset, offset = onset_offset(speeds[:, 0], try_fraction)
+    seg = segment_reach(speeds[:, 0], speeds[:, 1], fraction=try_fraction)
+    assert (onset, offset) == (seg.onset, seg.offset), f"{row.file}: differs from segment_reach"
+    if try_fraction == ONSET_FRACTION:
+        assert (onset, offset) == (row.onset_frame, row.offset_frame), f"{row.file}: differs from the batch"
+    durations.append({"group": row.group, "movement_time_s": (offset - onset) / fs})
+durations = pd.DataFrame(durations)
+
+# %%
+# NBVAL_CHECK_OUTPUT
+print(f"onset_offset = segment_reach on {len(checked)} trials (threshold {try_fraction:.0%} of the peak)")
+print("mean movement time (s):", durations.groupby("group")["movement_time_s"].mean().round(3).to_dict())
+
+# %% [markdown]
+# > **Try it.** Set `try_fraction = 0.05` in the cell before last and run both cells, then `0.20`. The movement time,
+# > one of the measures of Table 1, depends on the threshold: the mean over the checked trials is 0.69 s for the
+# > controls and 1.91 s for the subjects with stroke at 10 %, 0.82 s and 2.08 s at 5 %, 0.45 s and 1.68 s at 20 %
+# > (quick mode, 40 trials). The offset is the sensitive end. At 20 % it can fall into the dip between the two
+# > sub-movements (the first control trial of the figure below, `g4_ILKOvS1T1PRE`: 0.33 s instead of 0.63 s); at 5 %
+# > it can run on into a later corrective movement (`g4_ILXBbS1T1PRE`: 1.72 s instead of 1.38 s).
+
+# %% [markdown] nbgrader={"grade": false, "grade_id": "ex02_speed_prompt", "locked": true, "schema_version": 3, "solution": false, "task": false}
+# ### Exercise 2 (2 points): the tangential speed
+#
+# Write `tangential_speed(positions, fs)`. It takes the positions of one sensor, an array of shape (N, 3) in cm
+# sampled at `fs` Hz, and returns its speed $v_k$ (shape (N,), cm/s) as defined above: central differences inside
+# the recording, one-sided differences at the first and the last sample (`np.gradient` does both), and the
+# Euclidean norm of the velocity. The cell after yours compares it with the library's `reach_speeds` (M2 and M3
+# after the 6-Hz low-pass) on the four example trials of the figure below, and checks a straight line travelled
+# at 50 cm/s.
+
+# %% nbgrader={"grade": false, "grade_id": "ex02_speed", "locked": false, "schema_version": 3, "solution": true, "task": false}
+def tangential_speed(positions, fs):
+    """Speed (N,) in cm/s of positions (N, 3) in cm sampled at fs Hz."""
+    ### BEGIN SOLUTION
+    velocity = np.gradient(np.asarray(positions, dtype=float), 1.0 / fs, axis=0)
+    return np.linalg.norm(velocity, axis=1)
+    ### END SOLUTION
+
+
+# %% nbgrader={"grade": true, "grade_id": "ex02_speed_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false}
+for _, row in examples.iterrows():
+    example = example_recording(row["file"])
+    filtered = lowpass(example.positions[:, 1:3], fs)
+    library_speeds = reach_speeds(example)
+    for j, sensor in enumerate(("M2", "M3")):
+        mine = tangential_speed(filtered[:, j], fs)
+        assert np.shape(mine) == (len(example.time),), f"{sensor}: the speed must have one value per sample"
+        assert np.allclose(mine, library_speeds[:, j]), f"{row['file']} {sensor}: differs from reach_speeds"
+line = np.outer(np.arange(240) / fs, [30.0, 40.0, 0.0])  # 2 s at (30, 40, 0) cm/s
+assert np.allclose(tangential_speed(line, fs), 50.0), "a straight line at 50 cm/s must give 50 cm/s everywhere"
+print(f"tangential_speed matches reach_speeds on {len(examples)} trials and the straight line")
+
+# %% [markdown]
+# ### The library on the example trials
+#
+# Four trials, the first and a middle one of each group: the speeds with the detected onset, split and offset
+# (wide pale lines) and, for the synthetic cohort, the true frames (thin dashed lines on top; where they coincide
+# with the detected ones only the dashes show the difference).
 
 # %%
 truth_by_file = truth.set_index("file") if synthetic else None
-fig, axes = plt.subplots(2, 2, figsize=(12, 7), sharey=False)
-for ax, (_, row) in zip(axes.ravel(), examples.iterrows()):
-    rec = example_recording(row["file"])
-    speeds = reach_speeds(rec)
-    seg = segment_reach(speeds[:, 0], speeds[:, 1])
-    t = rec.time - rec.time[0]
-    ax.plot(t, speeds[:, 0], color="C0", label="M2 (forearm)")
-    ax.plot(t, speeds[:, 1], color="C2", label="M3 (upper arm)")
-    ax.axhline(seg.threshold, color="C0", lw=0.7, ls="--", label="10 % of M2 peak")
-    for frame, name, colour in ((seg.onset, "onset", "k"), (seg.split, "split", "C1"), (seg.offset, "offset", "C3")):
-        if frame is not None:
-            ax.axvline(t[frame], color=colour, lw=1.2, label=name)
-        if truth_by_file is not None and truth_by_file.loc[row["file"], f"{name}_frame"] >= 0:
-            ax.axvline(t[int(truth_by_file.loc[row["file"], f"{name}_frame"])], color=colour, lw=1.0, ls=":")
-    margin = int(0.5 * fs)
-    ax.set_xlim(t[max(seg.onset - margin, 0)], t[min(seg.offset + margin, len(t) - 1)])
-    ax.set(
-        xlabel="time (s)", ylabel="tangential speed (cm/s)", title=f"{row['file']} ({row['group']}, {row['target']})"
-    )
-axes[0, 0].legend(fontsize=8)
-fig.tight_layout()
-ctx.save_figure(
-    fig,
-    "figure_segmentation_examples",
-    caption="Speed profiles of example trials with the detected onset, split and offset (dotted: ground truth)",
-)
+panels = []
+for _, row in examples.iterrows():
+    example = example_recording(row["file"])
+    speeds = reach_speeds(example)
+    true_frames = None
+    if truth_by_file is not None:
+        true_frames = {name: int(truth_by_file.loc[row["file"], f"{name}_frame"])
+                       for name in ("onset", "split", "offset")}
+    panels.append(SegmentationPanel(f"{row['file']} ({row['group']}, {row['target']})", example.time - example.time[0],
+                                    speeds[:, 0], speeds[:, 1], segment_reach(speeds[:, 0], speeds[:, 1]), true_frames))
+fig = plot_segmentation_examples(panels)
+ctx.save_figure(fig, "figure_segmentation_examples",
+                caption="Speed profiles of example trials with the detected onset, split and offset "
+                "(dashed: ground truth)")
 plt.show()
 
 # %% [markdown]
@@ -321,13 +601,16 @@ plt.show()
 if synthetic:
     errors = segmentation_errors(result.measures, truth)
     accuracy = segmentation_accuracy(errors, tolerance_frames=3)
-    ctx.save_table(
-        accuracy.round(2),
-        "table_segmentation_accuracy",
-        caption="Share of trials with onset, split and offset within 3 frames of the ground truth, and mean absolute errors",
-        data_source="synthetic",
-    )
+    ctx.save_table(accuracy.round(2), "table_segmentation_accuracy", data_source="synthetic", caption="Share of "
+                   "trials with onset, split and offset within 3 frames of the ground truth, and mean absolute errors")
     print(accuracy.round(1).to_string())
+
+# %% [markdown]
+# Onset and offset meet the target in both groups. The split is less sure for the subjects with stroke, whose M3
+# speed has several shallow minima between onset and offset (the lower panels of the figure); it is found within 3
+# frames on 88.8 % of their trials in quick mode and 86.1 % in full mode. Nothing downstream uses the split: the
+# thesis reports it as part of the segmentation, and both the thesis's models (3.5) and the kit's (notebook 04)
+# cover the whole reach from onset to offset. It is kept in `ch3_trial_measures.csv` for analyses of the two sub-movements.
 
 # %% [markdown]
 # ## 6. Movement measures
@@ -337,10 +620,15 @@ if synthetic:
 
 # %%
 # NBVAL_CHECK_OUTPUT
-overview = result.measures.groupby(["group", "target"])[
-    ["movement_time_s", "final_EE_deg", "trunk_displacement_cm"]
-].mean()
+measures = ["movement_time_s", "final_EE_deg", "trunk_displacement_cm"]
+overview = result.measures.groupby(["group", "target"])[measures].mean()
 print(overview.round(1).to_string())
+
+# %% [markdown]
+# The stroke reaches take about three times as long as the controls' and move the trunk forward by several
+# centimetres more, the direction of the group differences that thesis 3.7 reports (5.1 to 6.4 cm more trunk
+# displacement for the subjects with stroke). Notebook 03 shows how the angles are computed from the sensor frames;
+# notebook 05 tests these differences with mixed models against Table 1.
 
 # %%
 accuracy_text = ""
