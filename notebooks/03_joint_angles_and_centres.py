@@ -86,7 +86,7 @@ if ctx.quick:
 
 if ctx.data_dir is None:
     dataset = synthetic_dataset(
-        ctx.out_dir, seed=ctx.seed, subjects=list(QUICK_SUBJECTS) if ctx.quick else None
+        ctx.out_dir, seed=ctx.seed, subjects=list(QUICK_SUBJECTS) if ctx.quick else None, progress=not ctx.quick
     )
     data_source = "synthetic"
 else:
@@ -728,7 +728,8 @@ print("grnn matches grnn_resample on the example trial for two kernel widths")
 # example subjects). The stroke subject's reaches are slower, more variable and less smooth, as thesis 3.7 says.
 
 # %%
-batch = load_or_process(ctx.data_dir, ctx.out_dir, n_points=n_points, seed=ctx.seed, quick=ctx.quick)
+batch = load_or_process(ctx.data_dir, ctx.out_dir, n_points=n_points, seed=ctx.seed, quick=ctx.quick,
+                        progress=not ctx.quick)
 traj = batch.trajectories
 fig = plot_trajectories(traj, {"control": control_row["subject_id"], "stroke": stroke_row["subject_id"]}, joint="EE")
 ctx.save_figure(fig, "ee_trajectories_scaled", caption="Elbow extension by time per target for a control "
