@@ -769,7 +769,7 @@ if cal_dir is not None:
         f"{printed.loc['Total error [cm]', 'Elbow center']:.2f} cm: the model has no soft-tissue motion. The joint "
         "centres are not used further, in the thesis or in the kit.\n"
     )
-ctx.note(
+_ = ctx.note(
     "## Joint angles and joint centres\n"
     + angles_note
     + centres_note
