@@ -8,8 +8,12 @@
 * :class:`TileCoder` - tile coding (asymmetric offsets), dense grids or hashing;
 * :func:`mountain_car_curve` - the learner on Mountain Car (Sutton and Barto's Figure 12.10 setup);
 * :func:`run_static_as`, :func:`run_dynamic_as` - the two action-space strategies of the adaptation task;
+* :class:`AdaptationSettings` - every choice of the experiment the thesis leaves open, the kit's reading
+  (:data:`DEFAULT_SETTINGS`) and its variants (:data:`SETTINGS_VARIANTS`);
 * :func:`run_experiment` - the experiment of thesis 4.3 (goals x algorithms x runs, validated in PyBullet);
 * :func:`means_beside_thesis`, :func:`hypotheses_table` - trials beside Table B4.1 and hypotheses H1, H2;
+* :func:`run_sensitivity`, :func:`sensitivity_table` - the trials under every variant, beside Table B4.1;
+* :func:`pairing_summary`, :func:`pairing_test` - whether run r of the two algorithms are independent;
 * :func:`analyse_rl_trials`, :func:`thesis_tables` - the ANOVA procedure of 4.3.5 and Tables B5.1-B8.2.
 """
 
@@ -40,6 +44,7 @@ from .experiment import (
     ProcedureOutcome,
     flange_position,
     outcomes_table,
+    procedure_arguments,
     procedure_seed,
     run_experiment,
     run_procedure,
@@ -47,7 +52,7 @@ from .experiment import (
     table_b4_1,
     trials_long_format,
 )
-from .jit import JIT_ENABLED, PLAIN_REASON, kernel_cache_dir
+from .jit import JIT_ENABLED, PLAIN_REASON, kernel_cache_dir, source_digest
 from .kernel import (
     EPSILON_FIXED,
     EPSILON_PER_STEP,
@@ -71,8 +76,25 @@ from .procedure import (
     find_interaction_goals,
     fit_trials_anova,
 )
-from .reachability import closest_approach, reachability_table, single_joint_reach
+from .pairing import PairingTest, paired_differences, pairing_summary, pairing_test
+from .reachability import (
+    cartesian_non_principal,
+    closest_approach,
+    grouping_table,
+    reachability_table,
+    single_joint_reach,
+    swapped_non_principal,
+)
 from .sarsa import TRACE_KINDS, SarsaLambda
+from .sensitivity import SENSITIVITY_COLUMNS, THESIS_ROW, cell_label, closest_variant, run_sensitivity, sensitivity_table
+from .settings import (
+    DEFAULT_SETTINGS,
+    DYNAMIC_ONLY_FIELDS,
+    SETTINGS_VARIANTS,
+    THESIS_TABLE_2_MOC,
+    AdaptationSettings,
+    start_return,
+)
 from .tables import ThesisTable, between_subjects_table, thesis_tables
 from .tile_coding import TileCoder
 from .trials_table import TRIALS_COLUMNS, read_trials_table, validate_trials_table
@@ -81,6 +103,7 @@ __all__ = [
     "JIT_ENABLED",
     "PLAIN_REASON",
     "kernel_cache_dir",
+    "source_digest",
     "Learner",
     "new_learner",
     "RandomStream",
@@ -121,6 +144,7 @@ __all__ = [
     "ExperimentSetup",
     "ProcedureOutcome",
     "procedure_seed",
+    "procedure_arguments",
     "run_procedure",
     "run_procedures",
     "outcomes_table",
@@ -131,6 +155,25 @@ __all__ = [
     "closest_approach",
     "reachability_table",
     "single_joint_reach",
+    "swapped_non_principal",
+    "cartesian_non_principal",
+    "grouping_table",
+    "AdaptationSettings",
+    "DEFAULT_SETTINGS",
+    "SETTINGS_VARIANTS",
+    "DYNAMIC_ONLY_FIELDS",
+    "THESIS_TABLE_2_MOC",
+    "start_return",
+    "SENSITIVITY_COLUMNS",
+    "THESIS_ROW",
+    "cell_label",
+    "run_sensitivity",
+    "sensitivity_table",
+    "closest_variant",
+    "PairingTest",
+    "paired_differences",
+    "pairing_summary",
+    "pairing_test",
     "THESIS_NON_PRINCIPAL_GOALS",
     "mean_trials",
     "means_beside_thesis",

@@ -165,6 +165,9 @@ class AdaptiveEpsilon:
     value_unit : float
         Unit in which ``|dQ|`` enters the fraction of eq. 4.2 (``|dQ| / value_unit``); e.g. 1000 to express
         values accumulated from rewards in mm in metres.
+    floor_share : float
+        ε is kept at or above ``floor_share * sum_{J_i in A} MoC(J_i)`` (and always in
+        ``[EPSILON_FLOOR, 1 - floor]``); 0 leaves only :data:`EPSILON_FLOOR`.
     """
 
     def __init__(
@@ -175,6 +178,7 @@ class AdaptiveEpsilon:
         epsilon0: float = 0.1,
         delta: float = 0.3,
         value_unit: float = 1.0,
+        floor_share: float = 0.0,
     ) -> None:
         moc_arr = np.asarray(moc, dtype=float)
         if moc_arr.shape != (N_JOINTS,) or np.any(moc_arr < 0) or not np.all(np.isfinite(moc_arr)):
@@ -190,9 +194,12 @@ class AdaptiveEpsilon:
             raise ValueError(f"delta must be in (0, 1), got {delta}")
         if not value_unit > 0:
             raise ValueError(f"value_unit must be > 0, got {value_unit}")
+        if not 0.0 <= floor_share < 0.5:
+            raise ValueError(f"floor_share must be in [0, 0.5), got {floor_share}")
         self.moc = moc_arr
         self.delta = float(delta)
         self.value_unit = float(value_unit)
+        self.floor_share = float(floor_share)
         self.value = float(epsilon0)
         self.active_moc = 0.0
         self.set_active(active_joints)
@@ -201,9 +208,14 @@ class AdaptiveEpsilon:
         """Set the joints of the action space; ``active_moc`` becomes their summed MoC."""
         self.active_moc = float(self.moc[list(_check_joints(active_joints, "active_joints"))].sum())
 
+    @property
+    def floor(self) -> float:
+        """Lower bound of ε with the current action space: ``max(EPSILON_FLOOR, floor_share * active_moc)``."""
+        return max(EPSILON_FLOOR, self.floor_share * self.active_moc)
+
     def rule(self, kind: int = EPSILON_PER_TRIAL) -> EpsilonRule:
         """The rule as the compiled kernel applies it (``kind``: when; see :mod:`stgmm_lib.rl.kernel`)."""
-        return EpsilonRule(int(kind), self.delta, self.active_moc, self.value_unit, EPSILON_FLOOR)
+        return EpsilonRule(int(kind), self.delta, self.active_moc, self.value_unit, self.floor)
 
     def information(self, q_change: float) -> float:
         """``f_{t+1}`` of eq. 4.2 for a value change ``q_change`` with the current action space."""

@@ -53,7 +53,8 @@ from stgmm_lib.robot.trajectory import minimum_jerk
 from . import kernel
 from .action_space import N_JOINTS, AdaptiveEpsilon, JointActions, PlateauDetector, expansion_order
 from .jit import notice_if_plain
-from .lattice import DHChain, Lattice, TrialOutcome, greedy_rollout, learning_trial
+from .lattice import DHChain, Lattice, TrialOutcome, greedy_rollout, lattice_fits_key, learning_trial
+from .settings import THESIS_PARAMETERS, start_return
 from .tile_coding import TileCoder
 
 __all__ = [
@@ -69,9 +70,6 @@ __all__ = [
 
 ALGORITHMS = ("Dynamic_AS", "Static_AS")
 
-THESIS_PARAMETERS = {"alpha": 0.5, "lam": 0.9, "gamma": 0.9, "static_epsilon": 0.1, "abort_after": 2000,
-                     "delta": 0.3, "C": 150.0}
-"""Parameters of thesis section 4.3.4."""
 
 
 def joint_label(joints: Iterable[int]) -> str:
@@ -143,7 +141,7 @@ class AdaptationTask:
     joint_limits: np.ndarray
     step_deg: float = 1.0
     tolerance_mm: float = 10.0
-    max_steps: int = 50
+    max_steps: int = 200
     stable_trials: int = 10
     tile_mm: float = 30.0
     n_tilings: int = 8
@@ -176,6 +174,11 @@ class AdaptationTask:
         """End posture of the unadapted trajectory, radians (6,)."""
         return self.trajectory[-1]
 
+    @property
+    def start_distance_mm(self) -> float:
+        """``d0``: distance from the goal of the unadapted grasp point (the start of every trial), mm."""
+        return self.end_error_mm(np.zeros(N_JOINTS))
+
     def end_error_mm(self, offset_rad: np.ndarray) -> float:
         """Distance from the goal of the flange at the end of the adapted trajectory, mm."""
         position = self.fk_position((self.end_posture + np.asarray(offset_rad, dtype=float))[None, :])[0]
@@ -192,10 +195,11 @@ class AdaptationTask:
         step = JointActions(self.step_deg).step_rad
         q_end = self.end_posture
         low, high = self.joint_limits[:, 0], self.joint_limits[:, 1]
-        return Lattice(chain=self.fk_position, q_end=q_end.copy(), step_rad=step,
-                       k_low=np.ceil((low - q_end) / step - 1e-9).astype(np.int64),
-                       k_high=np.floor((high - q_end) / step + 1e-9).astype(np.int64),
-                       goal_mm=self.goal_mm.copy(), tolerance_mm=float(self.tolerance_mm), max_steps=int(self.max_steps))
+        k_low = np.ceil((low - q_end) / step - 1e-9).astype(np.int64)
+        k_high = np.floor((high - q_end) / step + 1e-9).astype(np.int64)
+        return Lattice(chain=self.fk_position, q_end=q_end.copy(), step_rad=step, k_low=k_low, k_high=k_high,
+                       goal_mm=self.goal_mm.copy(), tolerance_mm=float(self.tolerance_mm), max_steps=int(self.max_steps),
+                       track_cycles=lattice_fits_key(k_low, k_high))
 
 
 @dataclass
@@ -248,11 +252,13 @@ class AdaptationResult:
 class _Learner:
     """Shared trial loop of both algorithms: one compiled call per trial and one per greedy check.
 
-    All random numbers (exploration, ties, the joints Static_AS adds) come from one stream, in order.
+    The random numbers of the learning trials (exploration, ties, the joints Static_AS adds) come from ``stream``,
+    in order; those of the greedy checks (ties) from ``greedy_stream``, which may be the same stream.
     """
 
     def __init__(self, task: AdaptationTask, initial_joints: Iterable[int], *, alpha: float, lam: float,
-                 gamma: float, trace: str, stream: kernel.RandomStream, initial_value: float = 0.0) -> None:
+                 gamma: float, trace: str, stream: kernel.RandomStream, greedy_stream: kernel.RandomStream,
+                 initial_value: float) -> None:
         notice_if_plain()
         self.task = task
         self.active = _check_initial(initial_joints)
@@ -266,6 +272,7 @@ class _Learner:
                                         alpha=alpha / task.n_tilings, gamma=gamma, lam=lam, trace=trace,
                                         initial_value=self.initial_value)
         self.stream = stream
+        self.greedy_stream = greedy_stream
         self.returns: list[float] = []
         self.steps: list[int] = []
         self.end_errors: list[float] = []
@@ -277,8 +284,16 @@ class _Learner:
         self.greedy_offset = np.zeros(N_JOINTS)
         self.greedy_error = float("nan")
 
-    def add_joint(self, joint: int, trial: int, description: str) -> None:
-        """Add a 0-based joint to the action space after ``trial``, recording ``description`` as an event."""
+    def add_joint(self, joint: int, trial: int, description: str, *, inherit: bool = False) -> None:
+        """Add a 0-based joint to the action space after ``trial``, recording ``description`` as an event.
+
+        With ``inherit`` the new joint's two actions start from what was learned: each of their weights is the
+        largest weight of the actions allowed so far on that feature, so that in every state their value is at
+        least the state's greedy value (otherwise they keep the initial value).
+        """
+        if inherit:
+            learned = self.state.weights[self.allowed].max(axis=0)
+            self.state.weights[JointActions.allowed([joint])] = learned
         self.active = sorted(self.active + [int(joint)])
         self.allowed = JointActions.allowed(self.active)
         self.events.append((trial, description))
@@ -302,7 +317,7 @@ class _Learner:
 
     def greedy(self) -> bool:
         """Roll the greedy policy out from the unadapted trajectory (no learning); True if it reaches the goal."""
-        uniforms = self.stream.reserve(2 * self.task.max_steps)
+        uniforms = self.greedy_stream.reserve(2 * self.task.max_steps)
         reached, distance = greedy_rollout(self.state, self.grid, self.lattice, self.allowed, uniforms, self._k)
         self.greedy_offset, self.greedy_error = self._k * self.lattice.step_rad, float(distance)
         return bool(reached)
@@ -334,18 +349,34 @@ def _check_initial(initial_joints: Iterable[int]) -> list[int]:
     return joints
 
 
+def _streams(random_state: int | np.random.SeedSequence | np.random.Generator | None,
+             greedy_random_state: int | np.random.SeedSequence | np.random.Generator | None,
+             ) -> tuple[kernel.RandomStream, kernel.RandomStream]:
+    """The stream of the learning trials and the stream of the greedy checks (the same one when no seed of its own
+    is given)."""
+    stream = kernel.RandomStream(random_state)
+    return stream, stream if greedy_random_state is None else kernel.RandomStream(greedy_random_state)
+
+
+def _initial_value(task: AdaptationTask, initial_value: float | None, gamma: float) -> float:
+    """``Q0``: as given, or (None) ``-d0 / (1 - γ)`` of the task (:func:`stgmm_lib.rl.settings.start_return`)."""
+    return start_return(task.start_distance_mm, gamma) if initial_value is None else float(initial_value)
+
+
 def run_static_as(
     task: AdaptationTask,
     *,
     initial_joints: Iterable[int],
-    random_state: int | np.random.Generator | None = None,
+    random_state: int | np.random.SeedSequence | np.random.Generator | None = None,
     alpha: float = 0.5,
     lam: float = 0.9,
     gamma: float = 0.9,
     epsilon: float = 0.1,
     abort_after: int = 2000,
     max_trials: int = 20_000,
-    trace: str = "replacing",
+    trace: str = "accumulating",
+    initial_value: float | None = None,
+    greedy_random_state: int | np.random.SeedSequence | np.random.Generator | None = None,
 ) -> AdaptationResult:
     """Static_AS: abort-and-re-learn action space decomposition (Zhang, Zhang and Parker 2015).
 
@@ -354,7 +385,7 @@ def run_static_as(
     task : AdaptationTask
     initial_joints : iterable of int
         0-based non-principal joints forming the first action space.
-    random_state : int or numpy.random.Generator, optional
+    random_state : int, numpy.random.SeedSequence or numpy.random.Generator, optional
         Seed of exploration and of the random choice of added joints.
     alpha : float
         Step size (divided by the number of tilings internally).
@@ -366,7 +397,11 @@ def run_static_as(
         Trials without convergence after which learning restarts from scratch with one more random joint.
     max_trials : int
         Give up (not converged) after this many trials in total.
-    trace : {"replacing", "accumulating"}
+    trace : {"accumulating", "replacing"}
+    initial_value : float, optional
+        ``Q0`` of every action value, mm (also after an abort); None: ``-d0 / (1 - γ)`` of the task.
+    greedy_random_state : int, numpy.random.SeedSequence or numpy.random.Generator, optional
+        Seed of the greedy checks' tie-breaking; None: they read ``random_state``'s stream too.
 
     Returns
     -------
@@ -374,8 +409,9 @@ def run_static_as(
     """
     if int(abort_after) < 1 or int(max_trials) < 1:
         raise ValueError(f"abort_after and max_trials must be >= 1, got {abort_after} and {max_trials}")
-    stream = kernel.RandomStream(random_state)
-    learner = _Learner(task, initial_joints, alpha=alpha, lam=lam, gamma=gamma, trace=trace, stream=stream)
+    stream, greedy_stream = _streams(random_state, greedy_random_state)
+    learner = _Learner(task, initial_joints, alpha=alpha, lam=lam, gamma=gamma, trace=trace, stream=stream,
+                       greedy_stream=greedy_stream, initial_value=_initial_value(task, initial_value, gamma))
     rule = kernel.fixed_epsilon()
     in_phase = 0
     for trial in range(1, int(max_trials) + 1):
@@ -392,12 +428,19 @@ def run_static_as(
     return learner.result("Static_AS", False)
 
 
+EPSILON_TIMINGS = {"per_step": kernel.EPSILON_PER_STEP, "per_trial": kernel.EPSILON_PER_TRIAL}
+"""When Dynamic_AS applies eq. 4.1 (``epsilon_timing``): after every SARSA update or once per trial."""
+
+ADDED_JOINT_VALUES = ("learned", "initial")
+"""Where the action values of a joint Dynamic_AS adds start (``added_joint_value``)."""
+
+
 def run_dynamic_as(
     task: AdaptationTask,
     *,
     initial_joints: Iterable[int],
     moc: Sequence[float],
-    random_state: int | np.random.Generator | None = None,
+    random_state: int | np.random.SeedSequence | np.random.Generator | None = None,
     alpha: float = 0.5,
     lam: float = 0.9,
     gamma: float = 0.9,
@@ -405,9 +448,15 @@ def run_dynamic_as(
     delta: float = 0.3,
     window: int = 150,
     band: float = 150.0,
-    value_unit_mm: float = 1000.0,
+    value_unit_mm: float | None = None,
+    epsilon_timing: str = "per_step",
+    epsilon_floor_share: float = 0.1,
+    order: Sequence[int] | None = None,
+    added_joint_value: str = "learned",
     max_trials: int = 20_000,
-    trace: str = "replacing",
+    trace: str = "accumulating",
+    initial_value: float | None = None,
+    greedy_random_state: int | np.random.SeedSequence | np.random.Generator | None = None,
 ) -> AdaptationResult:
     """Dynamic_AS: dynamically growing action space with adaptive ε (thesis 4.2).
 
@@ -417,8 +466,9 @@ def run_dynamic_as(
     initial_joints : iterable of int
         0-based non-principal joints forming the first action space.
     moc : sequence of 6 floats
-        Magnitude of contribution per joint (fractions or percentages); orders the added joints and scales ε.
-    random_state : int or numpy.random.Generator, optional
+        Magnitude of contribution per joint (fractions or percentages); scales ε and, unless ``order`` is given,
+        orders the added joints (highest ``mu = 1 - MoC`` first).
+    random_state : int, numpy.random.SeedSequence or numpy.random.Generator, optional
         Seed of exploration.
     alpha : float
         Step size (divided by the number of tilings internally).
@@ -432,12 +482,29 @@ def run_dynamic_as(
         Trials over which the accumulated reward must be static before a joint is added.
     band : float
         The constant C: largest change (mm of accumulated reward) that counts as static.
-    value_unit_mm : float
-        Unit of the value change in the fraction of eq. 4.2, mm (1000: metres). With values in mm the fraction
-        saturates at 1 for any change above a few mm, so ε would stay at the summed MoC of the action space.
+    value_unit_mm : float, optional
+        Unit of the value change in the fraction of eq. 4.2, mm; None: the task's starting distance ``d0``. With
+        values in mm (1) the fraction saturates at 1 for any change above a few mm.
+    epsilon_timing : {"per_step", "per_trial"}
+        Eq. 4.1 after every SARSA update (from that update's change of the updated pair's value) or once per trial
+        (from the change the trial made to the value of its first pair).
+    epsilon_floor_share : float
+        ε is kept at or above ``epsilon_floor_share * sum_{J in A} MoC(J)`` (0: only above
+        :data:`~stgmm_lib.rl.action_space.EPSILON_FLOOR`). Without a positive floor ε decays geometrically once the
+        values stop changing, and learning can stall short of the goal for good.
+    order : sequence of int, optional
+        0-based joints in the order they enter (those outside ``initial_joints``); None: from ``moc``.
+    added_joint_value : {"learned", "initial"}
+        Where the values of an added joint's actions start: at what was learned (each weight the largest weight
+        of the actions allowed so far on that feature, so their value is at least the state's greedy value) or at
+        the initial value ``Q0``.
     max_trials : int
         Give up (not converged) after this many trials.
-    trace : {"replacing", "accumulating"}
+    trace : {"accumulating", "replacing"}
+    initial_value : float, optional
+        ``Q0`` of every action value, mm (a joint added later starts there too); None: ``-d0 / (1 - γ)``.
+    greedy_random_state : int, numpy.random.SeedSequence or numpy.random.Generator, optional
+        Seed of the greedy checks' tie-breaking; None: they read ``random_state``'s stream too.
 
     Returns
     -------
@@ -445,19 +512,39 @@ def run_dynamic_as(
     """
     if int(max_trials) < 1:
         raise ValueError(f"max_trials must be >= 1, got {max_trials}")
-    learner = _Learner(task, initial_joints, alpha=alpha, lam=lam, gamma=gamma, trace=trace,
-                       stream=kernel.RandomStream(random_state))
-    queue = list(expansion_order(moc, learner.active))
-    adaptive = AdaptiveEpsilon(moc, learner.active, epsilon0=epsilon0, delta=delta, value_unit=value_unit_mm)
+    if epsilon_timing not in EPSILON_TIMINGS:
+        raise ValueError(f"epsilon_timing must be one of {tuple(EPSILON_TIMINGS)}, got {epsilon_timing!r}")
+    if added_joint_value not in ADDED_JOINT_VALUES:
+        raise ValueError(f"added_joint_value must be one of {ADDED_JOINT_VALUES}, got {added_joint_value!r}")
+    stream, greedy_stream = _streams(random_state, greedy_random_state)
+    learner = _Learner(task, initial_joints, alpha=alpha, lam=lam, gamma=gamma, trace=trace, stream=stream,
+                       greedy_stream=greedy_stream, initial_value=_initial_value(task, initial_value, gamma))
+    queue = _entrance_queue(moc, learner.active, order)
+    unit = task.start_distance_mm if value_unit_mm is None else float(value_unit_mm)
+    adaptive = AdaptiveEpsilon(moc, learner.active, epsilon0=epsilon0, delta=delta, value_unit=unit,
+                               floor_share=epsilon_floor_share)
     plateau = PlateauDetector(window=window, band=band)
+    kind = EPSILON_TIMINGS[epsilon_timing]
     for trial in range(1, int(max_trials) + 1):
-        outcome = learner.trial(adaptive.value, adaptive.rule())
+        outcome = learner.trial(adaptive.value, adaptive.rule(kind))
         adaptive.value = outcome.epsilon
         if learner.converged():
             return learner.result("Dynamic_AS", True)
         if plateau.update(outcome.accumulated_reward, outcome.reached or learner.solved) and queue:
             added = queue.pop(0)
-            learner.add_joint(added, trial, f"J{added + 1} added")
+            learner.add_joint(added, trial, f"J{added + 1} added", inherit=added_joint_value == "learned")
             adaptive.set_active(learner.active)
             plateau.reset()
     return learner.result("Dynamic_AS", False)
+
+
+def _entrance_queue(moc: Sequence[float], active: Sequence[int], order: Sequence[int] | None) -> list[int]:
+    """The joints Dynamic_AS will add, in order: ``order`` (checked) or highest ``mu = 1 - MoC`` first."""
+    if order is None:
+        return list(expansion_order(moc, active))
+    queue = [int(j) for j in order]
+    outside = sorted(set(range(N_JOINTS)) - set(active))
+    if sorted(queue) != outside:
+        raise ValueError(f"order must list each joint outside the initial action space once (0-based {outside}), "
+                         f"got {list(order)}")
+    return queue

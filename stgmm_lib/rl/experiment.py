@@ -20,6 +20,7 @@ from tqdm.auto import tqdm
 
 from stgmm_lib.robot import LEARNING_GOALS, RV2F
 
+from .action_space import expansion_order
 from .adaptation import (
     ALGORITHMS,
     THESIS_PARAMETERS,
@@ -31,6 +32,7 @@ from .adaptation import (
     run_static_as,
 )
 from .lattice import rv2f_chain
+from .settings import DEFAULT_SETTINGS, THESIS_TABLE_2_MOC, AdaptationSettings
 
 if TYPE_CHECKING:
     from stgmm_lib.skill.latent import SkillModel
@@ -41,6 +43,7 @@ __all__ = [
     "ExperimentSetup",
     "ProcedureOutcome",
     "procedure_seed",
+    "procedure_arguments",
     "run_procedure",
     "run_procedures",
     "outcomes_table",
@@ -92,12 +95,19 @@ class ExperimentSetup:
         return cls(model.generalized_q_rad(dt), dt, np.asarray(model.moc_percent, dtype=float),
                    tuple(int(j) for j in model.non_principal))
 
-    def task(self, goal: str) -> AdaptationTask:
-        """The adaptation task of one learning goal of Table B3.1."""
+    def task(self, goal: str, settings: AdaptationSettings = DEFAULT_SETTINGS) -> AdaptationTask:
+        """The adaptation task of one learning goal of Table B3.1 (trial end and convergence test of ``settings``)."""
         if goal not in LEARNING_GOALS:
             raise ValueError(f"unknown learning goal {goal!r}; choose from {list(LEARNING_GOALS)}")
         robot = RV2F()
-        return AdaptationTask(self.trajectory, LEARNING_GOALS[goal], flange_position, robot.joint_limits, name=goal)
+        return AdaptationTask(self.trajectory, LEARNING_GOALS[goal], flange_position, robot.joint_limits, name=goal,
+                              max_steps=settings.max_steps, tolerance_mm=settings.tolerance_mm,
+                              stable_trials=settings.stable_trials)
+
+    def entrance_order(self, settings: AdaptationSettings = DEFAULT_SETTINGS) -> tuple[int, ...]:
+        """0-based joints in the order Dynamic_AS adds them: by the MoC of thesis Table 2 or of this model."""
+        moc = THESIS_TABLE_2_MOC if settings.entrance_order == "thesis" else self.moc
+        return expansion_order(moc, self.non_principal)
 
 
 @dataclass(frozen=True)
@@ -130,10 +140,36 @@ class ProcedureOutcome:
                 "pybullet_error_mm": self.pybullet_error_mm, "pybullet_reached": self.pybullet_reached}
 
 
-def procedure_seed(seed: int, goal: str, algorithm: str, run: int) -> np.random.SeedSequence:
+def procedure_seed(seed: int, goal: str, algorithm: str, run: int, *, common: bool = False) -> np.random.SeedSequence:
     """Seed of one learning procedure: ``SeedSequence([seed, goal, algorithm, run])`` (goal index in Table B3.1,
-    algorithm index in :data:`~stgmm_lib.rl.adaptation.ALGORITHMS`)."""
-    return np.random.SeedSequence([int(seed), list(LEARNING_GOALS).index(goal), ALGORITHMS.index(algorithm), int(run)])
+    algorithm index in :data:`~stgmm_lib.rl.adaptation.ALGORITHMS`); with ``common``, ``SeedSequence([seed, goal,
+    run])``, the same for both algorithms (common random numbers)."""
+    goal_index = list(LEARNING_GOALS).index(goal)
+    if algorithm not in ALGORITHMS:
+        raise ValueError(f"unknown algorithm {algorithm!r}; choose from {ALGORITHMS}")
+    if common:
+        return np.random.SeedSequence([int(seed), goal_index, int(run)])
+    return np.random.SeedSequence([int(seed), goal_index, ALGORITHMS.index(algorithm), int(run)])
+
+
+def procedure_arguments(setup: ExperimentSetup, task: AdaptationTask, algorithm: str,
+                        settings: AdaptationSettings = DEFAULT_SETTINGS) -> dict[str, object]:
+    """Keyword arguments of :func:`~stgmm_lib.rl.adaptation.run_dynamic_as` or
+    :func:`~stgmm_lib.rl.adaptation.run_static_as` for one task: the thesis parameters and the ``settings``
+    (random states excepted)."""
+    p = THESIS_PARAMETERS
+    d0 = task.start_distance_mm
+    common = dict(initial_joints=setup.non_principal, alpha=p["alpha"], lam=p["lam"], gamma=p["gamma"],
+                  trace=settings.trace, initial_value=settings.initial_value_mm(d0, p["gamma"]))
+    if algorithm == "Static_AS":
+        return dict(common, epsilon=p["static_epsilon"], abort_after=p["abort_after"])
+    if algorithm != "Dynamic_AS":
+        raise ValueError(f"unknown algorithm {algorithm!r}; choose from {ALGORITHMS}")
+    return dict(common, moc=setup.moc, delta=p["delta"], window=settings.plateau_window,
+                band=settings.plateau_band_mm, value_unit_mm=settings.epsilon_unit_mm(d0),
+                epsilon_timing=settings.epsilon_timing, epsilon_floor_share=settings.epsilon_floor_share,
+                order=setup.entrance_order(settings),
+                added_joint_value=settings.added_joint_value)
 
 
 def run_procedure(
@@ -144,6 +180,7 @@ def run_procedure(
     *,
     seed: int = 0,
     validate: bool = True,
+    settings: AdaptationSettings = DEFAULT_SETTINGS,
 ) -> ProcedureOutcome:
     """Run one learning procedure with the thesis parameters and execute the learned trajectory in PyBullet.
 
@@ -159,23 +196,20 @@ def run_procedure(
         Experiment seed.
     validate : bool
         Execute the learned trajectory in PyBullet (otherwise the PyBullet fields are NaN / False).
+    settings : AdaptationSettings
+        The open choices of the experiment.
 
     Returns
     -------
     ProcedureOutcome
     """
-    if algorithm not in ALGORITHMS:
-        raise ValueError(f"unknown algorithm {algorithm!r}; choose from {ALGORITHMS}")
     if int(run) < 1:
         raise ValueError(f"run numbers start at 1, got {run}")
-    task = setup.task(goal)
-    rng = np.random.default_rng(procedure_seed(seed, goal, algorithm, run))
-    p = THESIS_PARAMETERS
-    common = dict(initial_joints=setup.non_principal, random_state=rng, alpha=p["alpha"], lam=p["lam"], gamma=p["gamma"])
-    if algorithm == "Dynamic_AS":
-        result = run_dynamic_as(task, moc=setup.moc, delta=p["delta"], window=int(p["C"]), band=p["C"], **common)
-    else:
-        result = run_static_as(task, epsilon=p["static_epsilon"], abort_after=p["abort_after"], **common)
+    task = setup.task(goal, settings)
+    arguments = procedure_arguments(setup, task, algorithm, settings)
+    learning, greedy = procedure_seed(seed, goal, algorithm, run, common=settings.common_random_numbers).spawn(2)
+    run_algorithm = run_dynamic_as if algorithm == "Dynamic_AS" else run_static_as
+    result = run_algorithm(task, random_state=learning, greedy_random_state=greedy, **arguments)
     error, reached = float("nan"), False
     if validate:
         from stgmm_lib.robot.simulate import execute_trajectory
@@ -197,6 +231,7 @@ def run_procedures(
     setup: ExperimentSetup,
     validate: bool = True,
     progress: bool = True,
+    settings: AdaptationSettings = DEFAULT_SETTINGS,
 ) -> list[ProcedureOutcome]:
     """Run every (goal, algorithm, run) learning procedure and keep the learning curves.
 
@@ -212,7 +247,8 @@ def run_procedures(
     jobs = [(g, a, r) for g in goals for a in algorithms for r in range(1, int(n_runs) + 1)]
     # longest procedures first so the workers stay busy
     jobs.sort(key=lambda job: job[1] != "Static_AS")
-    calls = (delayed(run_procedure)(setup, g, a, r, seed=seed, validate=validate) for g, a, r in jobs)
+    calls = (delayed(run_procedure)(setup, g, a, r, seed=seed, validate=validate, settings=settings)
+             for g, a, r in jobs)
     outcomes = Parallel(n_jobs=n_jobs, return_as="generator")(calls)
     done = list(tqdm(outcomes, total=len(jobs), desc="learning procedures", disable=not progress))
     goal_rank = {g: i for i, g in enumerate([g for g in GOAL_ORDER if g in goals] + [g for g in goals if g not in GOAL_ORDER])}
@@ -235,6 +271,7 @@ def run_experiment(
     setup: ExperimentSetup,
     validate: bool = True,
     progress: bool = True,
+    settings: AdaptationSettings = DEFAULT_SETTINGS,
 ) -> pd.DataFrame:
     """Run every (goal, algorithm, run) learning procedure of the experiment (thesis 4.3.4; 100 procedures).
 
@@ -257,6 +294,8 @@ def run_experiment(
         Execute every learned trajectory in PyBullet.
     progress : bool
         Show a tqdm progress bar.
+    settings : AdaptationSettings
+        The open choices of the experiment (default: the kit's reading).
 
     Returns
     -------
@@ -266,7 +305,7 @@ def run_experiment(
         ``pybullet_error_mm`` and ``pybullet_reached``.
     """
     return outcomes_table(run_procedures(goals, algorithms, n_runs, seed, n_jobs, setup=setup, validate=validate,
-                                         progress=progress))
+                                         progress=progress, settings=settings))
 
 
 def table_b4_1(results: pd.DataFrame) -> pd.DataFrame:

@@ -56,6 +56,7 @@ __all__ = [
     "draw",
     "action_value",
     "choose_action",
+    "greedy_pick",
     "clear_traces",
     "learn",
     "start",
@@ -322,6 +323,15 @@ def choose_action(learner: Learner, features: np.ndarray, allowed: np.ndarray, e
     if explore:  # a uniformly random allowed action
         action = allowed[min(int(pick * n), n - 1)]
         return action, action_value(learner, action, features)
+    action, value, _ = greedy_pick(learner, features, allowed, pick)
+    return action, value
+
+
+@njit
+def greedy_pick(learner: Learner, features: np.ndarray, allowed: np.ndarray, pick: float) -> tuple[int, float, int]:
+    """The allowed action of largest value, ties broken by the uniform number ``pick``; returns ``(a, Q(s, a),
+    number of tied actions)``."""
+    n = allowed.size
     values = np.empty(n)
     for k in range(n):
         values[k] = action_value(learner, allowed[k], features)
@@ -334,9 +344,9 @@ def choose_action(learner: Learner, features: np.ndarray, allowed: np.ndarray, e
     for k in range(n):
         if values[k] == top:
             if chosen == 0:
-                return allowed[k], top
+                return allowed[k], top, n_tied
             chosen -= 1
-    return allowed[0], values[0]  # not reached unless a value is NaN
+    return allowed[0], values[0], n_tied  # not reached unless a value is NaN
 
 
 @njit

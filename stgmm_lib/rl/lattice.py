@@ -20,6 +20,7 @@ from .jit import njit
 from .kernel import EPSILON_PER_STEP, EPSILON_PER_TRIAL, EpsilonRule, Learner, TileGrid, Uniforms
 
 __all__ = ["DHChain", "Lattice", "rv2f_chain", "flange_position", "observe", "move", "learning_trial",
+           "lattice_key", "lattice_fits_key",
            "greedy_rollout", "TrialOutcome"]
 
 
@@ -90,6 +91,9 @@ class Lattice(NamedTuple):
         Distance at which the goal counts as reached.
     max_steps : int
         Actions per trial before a time-out.
+    track_cycles : bool
+        Whether a greedy rollout may stop at a cycle (needs the number of lattice points to fit an int64 key,
+        :func:`lattice_key`; :func:`lattice_fits_key`).
     """
 
     chain: DHChain
@@ -100,6 +104,15 @@ class Lattice(NamedTuple):
     goal_mm: np.ndarray
     tolerance_mm: float
     max_steps: int
+    track_cycles: bool
+
+
+def lattice_fits_key(k_low: np.ndarray, k_high: np.ndarray) -> bool:
+    """Whether every lattice point of the ranges ``k_low..k_high`` has its own int64 :func:`lattice_key`."""
+    points = 1
+    for low, high in zip(k_low.tolist(), k_high.tolist(), strict=True):
+        points *= int(high) - int(low) + 1
+    return points < 2**62
 
 
 class TrialOutcome(NamedTuple):
@@ -206,21 +219,51 @@ def learning_trial(learner: Learner, grid: TileGrid, lattice: Lattice, allowed: 
 
 
 @njit
+def lattice_key(lattice: Lattice, k: np.ndarray) -> int:
+    """One integer per lattice point: ``k - k_low`` in the mixed radix of the lattice's ranges (the RV-2F's six
+    ranges in 1-degree steps multiply to about 10^15 points, well within int64)."""
+    key = 0
+    for j in range(6):
+        key = key * (lattice.k_high[j] - lattice.k_low[j] + 1) + (k[j] - lattice.k_low[j])
+    return key
+
+
+@njit
 def greedy_rollout(learner: Learner, grid: TileGrid, lattice: Lattice, allowed: np.ndarray, uniforms: Uniforms,
                    k: np.ndarray) -> tuple[bool, float]:
     """The greedy policy (ε = 0, ties at random, no learning) from ``k = 0``; returns (reached, distance in mm).
 
-    ``k`` holds the lattice point where the rollout ended.
+    ``k`` holds the lattice point where the rollout ended. While no tie has been broken the policy is a fixed
+    function of the lattice point, so a point visited twice means an endless cycle: the rollout stops there (it
+    would not reach the goal within ``lattice.max_steps`` actions either).
     """
     k[:] = 0
     features = np.empty(grid.n_tilings, dtype=np.int64)
     distance = observe(lattice, grid, k, features)
     reached = distance <= lattice.tolerance_mm
-    for _ in range(lattice.max_steps):
+    visited = np.empty(lattice.max_steps + 1, dtype=np.int64)
+    visited[0] = lattice_key(lattice, k)
+    deterministic = True
+    for step in range(lattice.max_steps):
         if reached:
             break
-        action, _ = kernel.choose_action(learner, features, allowed, 0.0, uniforms)
+        kernel.draw(uniforms)  # the exploration number of an ε-greedy choice (ε = 0: never explores)
+        action, _, n_tied = kernel.greedy_pick(learner, features, allowed, kernel.draw(uniforms))
+        deterministic = deterministic and n_tied == 1
         move(lattice, k, action)
         distance = observe(lattice, grid, k, features)
         reached = distance <= lattice.tolerance_mm
+        key = lattice_key(lattice, k)
+        if lattice.track_cycles and deterministic and not reached and _seen(visited, step + 1, key):
+            break
+        visited[step + 1] = key
     return reached, distance
+
+
+@njit
+def _seen(visited: np.ndarray, n: int, key: int) -> bool:
+    """Whether ``key`` is among the first ``n`` entries of ``visited`` (most recent first: cycles are short)."""
+    for i in range(n - 1, -1, -1):
+        if visited[i] == key:
+            return True
+    return False

@@ -4,7 +4,15 @@ statistics, and the reproduction report that sets the kit's results beside the p
 
 from __future__ import annotations
 
-from .errata import centre_error_printed, gaussian_integral_on_grid, gmr_printed_forms, totals_below_coordinates
+from .errata import (
+    CHAPTER_4_ERRATA,
+    Erratum,
+    centre_error_printed,
+    epsilon_lemma_numbers,
+    gaussian_integral_on_grid,
+    gmr_printed_forms,
+    totals_below_coordinates,
+)
 from .reference import load_reference, load_thesis_b9, load_thesis_rl_trials
 from .report import DEFAULT_TOLERANCE, TableComparison, compare_table, write_report
 from .rl_checks import (
@@ -24,6 +32,9 @@ __all__ = [
     "gmr_printed_forms",
     "centre_error_printed",
     "totals_below_coordinates",
+    "Erratum",
+    "CHAPTER_4_ERRATA",
+    "epsilon_lemma_numbers",
     "printed_table_values",
     "compare_with_printed",
     "check_text_claims",

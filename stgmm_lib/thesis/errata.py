@@ -1,21 +1,26 @@
-"""The printed forms of thesis eqs. 2.2, 2.5-2.7 and A3.4, kept to measure what the corrections change, and the
-consistency check of the printed Table A3.1.
+"""The printed forms of thesis eqs. 2.2, 2.5-2.7 and A3.4, kept to measure what the corrections change, the
+consistency check of the printed Table A3.1, and the errata of chapter 4.
 
 The library's :mod:`stgmm_lib.mixture`, :mod:`stgmm_lib.gmr` and :mod:`stgmm_lib.stroke.joint_centers` use the
 corrected equations; the functions here switch individual printed forms back on, so notebooks 01 and 03 can show
 numerically what each erratum does.
+:data:`CHAPTER_4_ERRATA` lists what chapter 4 (with section 2.4.2) prints wrongly and what the kit does instead;
+:func:`epsilon_lemma_numbers` computes the numbers that refute the lemma of section 4.2.2 (notebook 07).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from stgmm_lib.mixture import GMM
+from stgmm_lib.rl.action_space import EPSILON_FLOOR, AdaptiveEpsilon
 
-__all__ = ["gaussian_integral_on_grid", "gmr_printed_forms", "centre_error_printed", "totals_below_coordinates"]
+__all__ = ["gaussian_integral_on_grid", "gmr_printed_forms", "centre_error_printed", "totals_below_coordinates",
+           "Erratum", "CHAPTER_4_ERRATA", "epsilon_lemma_numbers"]
 
 
 def gaussian_integral_on_grid(n_space: int, *, printed: bool) -> float:
@@ -164,3 +169,86 @@ def totals_below_coordinates(table: pd.DataFrame, *, total_row: str = "Total err
         "coordinate": coordinates.idxmax(),
         "total below a coordinate": values.loc[total_row] < largest,
     })
+
+
+@dataclass(frozen=True)
+class Erratum:
+    """One place where the thesis prints something wrong.
+
+    Attributes
+    ----------
+    where : str
+        Equation or section.
+    printed : str
+        What the thesis says.
+    correct : str
+        What holds (and what the kit implements).
+    consequence : str
+        What it changes for the results.
+    """
+
+    where: str
+    printed: str
+    correct: str
+    consequence: str
+
+
+CHAPTER_4_ERRATA: tuple[Erratum, ...] = (
+    Erratum("eq. 2.11 and the text after eq. 2.12",
+            "eq. 2.11 discounts Q(S_{t+1}, A_{t+1}) with λ; the text calls λ the discount factor and γ the trace decay",
+            "γ discounts and λ decays the traces, as in eq. 2.14, section 4.3.4 and Sutton and Barto",
+            "none for the numbers (γ = λ = 0.9); the kernel follows eq. 2.14"),
+    Erratum("section 4.2.2, lemma: 0 < f(x) < 1",
+            "f(x) = (1 - e^{-|x|}) / (1 + e^{-|x|}) lies strictly between 0 and 1, so 0 < ε_{t+1} < 1",
+            "f(x) = tanh(|x| / 2) is 0 at x = 0: once the values stop changing, eq. 4.1 multiplies ε by 1 - δ = 0.7 "
+            "per update, so the ε of all later updates sum to a finite number and exploration stops (only finitely "
+            "many random actions, almost surely), contrary to the 'infinitely many visits' the proof needs",
+            "learning can stall for good on a path that does not reach the goal; the kit keeps ε at or above "
+            "0.1 x the summed MoC (settings field epsilon_floor_share; 0 is the printed rule)"),
+    Erratum("section 4.2.2, lemma: conditions on α",
+            "with 0 < α < 1 constant, sum α_t = ∞ and sum α_t^2 < ∞ both hold",
+            "a constant α gives sum α_t^2 = ∞: the second (Robbins-Monro) condition fails",
+            "none for the runs (α = 0.5 constant, as in the literature), but the lemma's convergence claim is void"),
+    Erratum("section 4.2.2, lemma: the cited result",
+            "Melo and Ribeiro (2007) make gradient-descent SARSA with the adaptive ε converge",
+            "the cited result covers Q-learning with fixed exploration; on-policy SARSA with tile coding and an ε "
+            "that changes with the values is not covered",
+            "no convergence guarantee for Dynamic_AS; the kit measures convergence (greedy policy at the goal)"),
+    Erratum("sections 4.2.1 and 4.3.4: the constant C",
+            "4.2.1: the accumulated reward 'does not change by more than ±C'; 4.3.4: 'C = 150 (number of trials "
+            "before adding more DoF)'",
+            "one constant named for two quantities (a band of accumulated reward and a number of trials)",
+            "the kit uses 150 for both (settings fields plateau_band_mm, plateau_window); the sensitivity table "
+            "varies each"),
+)
+"""Errata of chapter 4 and section 2.4.2, shown in notebook 07."""
+
+
+def epsilon_lemma_numbers(*, delta: float = 0.3, epsilon0: float = 0.1, alpha: float = 0.5,
+                          steps: int = 10_000) -> dict[str, float]:
+    """Numbers behind the errata of the lemma of section 4.2.2, computed with the kit's eqs. 4.1-4.2.
+
+    Parameters
+    ----------
+    delta, epsilon0 : float
+        δ and the starting ε of eq. 4.1 (thesis: 0.3 and 0.1).
+    alpha : float
+        The constant step size (thesis: 0.5).
+    steps : int
+        Updates summed.
+
+    Returns
+    -------
+    dict
+        ``f(0)`` (eq. 4.2 at a zero value change, all six joints in the action space), ``epsilon after steps``
+        (ε after ``steps`` updates with no value change, above the kit's numerical floor), ``sum of epsilon`` (the
+        expected number of random actions over those updates; the limit is ``epsilon0 (1 - δ) / δ``),
+        ``sum of epsilon limit``, ``sum of alpha squared`` (``steps α²``, growing without bound).
+    """
+    rule = AdaptiveEpsilon(np.full(6, 1.0 / 6.0), range(6), epsilon0=epsilon0, delta=delta)
+    total = 0.0
+    for _ in range(int(steps)):
+        total += rule.update(0.0)
+    return {"f(0)": rule.information(0.0), "epsilon after steps": rule.value, "floor": EPSILON_FLOOR,
+            "sum of epsilon": total, "sum of epsilon limit": epsilon0 * (1.0 - delta) / delta,
+            "sum of alpha squared": int(steps) * alpha**2}
