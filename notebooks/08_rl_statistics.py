@@ -483,3 +483,40 @@ else:
     ctx.note(f"## Chapter 4 statistics\n\nComputed from {data_source} trials ({trials_source}); goal(s) excluded "
              f"for the interaction: {excluded or 'none'}. The thesis's printed values come from its own robot runs.")
     print("no comparison with the printed values: the data are not the thesis's Table B4.1")
+
+# %% [markdown]
+# ## Paired runs: were the two algorithms run independently?
+#
+# Run r of Dynamic_AS and run r of Static_AS are separate learning procedures. Run independently, the difference
+# Static_AS − Dynamic_AS of the same run number would scatter like the difference of any two runs of the goal
+# (the two algorithms' SDs combined: 164-198 trials on B1, B2, C1, C2). Table B4.1 behaves otherwise: on many runs
+# the difference is 6000 trials almost exactly, three aborts of 2000 trials plus the paired Dynamic_AS count (15 of
+# the 40 runs of B1, B2, C1, C2 within ±7, where independent runs give 1.7 on average), the SD of the differences on
+# B2 and C2 is 39 and 50 trials with a correlation of 0.98 and 0.92 between the algorithms' runs, and at A2 every
+# difference is within ±9 trials. The table below lists the differences per goal; the test counts the
+# runs of B1, B2, C1, C2 within 6000 ± 7 and compares the count with every other pairing of the same goal's runs
+# (the expected count for independent runs) and with random re-pairings (the p-value).
+
+# %%
+# NBVAL_CHECK_OUTPUT
+from stgmm_lib.rl import paired_differences, pairing_summary, pairing_test
+
+b4_1 = load_thesis_rl_trials()
+pairs = paired_differences(b4_1)
+print(pairs["difference"].unstack("goal").astype(int).to_string())
+print(pairing_summary(b4_1).round(2).to_string())
+band = pairing_test(b4_1, ["B1", "B2", "C1", "C2"], value=6000, tolerance=7, n_permutations=2000, seed=ctx.seed)
+print(f"runs of B1, B2, C1, C2 with Static_AS - Dynamic_AS within 6000 ± 7: {band.observed} of {band.runs}; "
+      f"independent runs would give {band.expected_independent:.1f} on average (permutation p = {band.p_value:.4f})")
+a2 = pairs.loc["A2", "difference"]
+print(f"A2: every difference within ±{int(a2.abs().max())} trials (SDs of the two algorithms: "
+      f"{b4_1.query('learning_goal == \"A2\"').groupby('algorithm')['trials'].std().round(1).to_dict()})")
+
+# %% [markdown]
+# What it implies. A Static_AS run that is "three aborts plus the Dynamic_AS run of the same number" can only come
+# from the two algorithms sharing their random numbers (common random numbers), or from the Static_AS count being
+# computed from the Dynamic_AS one; either way the 20 runs of a goal are 10 pairs, not 20 independent observations,
+# and a two-way ANOVA that treats them as independent (Appendix B5) misstates the error term. It also explains A2's
+# tiny SDs (2.5 and 4.7 trials against 90-150 elsewhere): if both algorithms take the same path whenever no abort
+# happens, A2's 20 runs hardly differ. Notebook 07 runs the kit's experiment with common random numbers as a
+# variant (`common_random_numbers=True`) and reports whether that brings the A2 spread down.
