@@ -27,6 +27,7 @@ quick = False
 seed = 0
 data_dir = None  # not used: the skill model comes from out_dir/data (notebook 06) or is rebuilt
 n_jobs = -1  # joblib workers for the experiment and the Mountain Car sweep
+sensitivity_runs = 3  # runs per goal, algorithm and variant of the sensitivity table (full mode)
 
 # %%
 import matplotlib.pyplot as plt
@@ -34,27 +35,38 @@ import numpy as np
 
 from stgmm_lib.notebook import setup_notebook
 from stgmm_lib.rl import (
+    DEFAULT_SETTINGS,
     GOAL_ORDER,
+    SETTINGS_VARIANTS,
+    THESIS_ROW,
+    THESIS_TABLE_2_MOC,
     THESIS_NON_PRINCIPAL_GOALS,
     THESIS_PARAMETERS,
     ExperimentSetup,
     adapted_trajectory,
+    cartesian_non_principal,
+    closest_variant,
     expansion_order,
     flange_position,
+    grouping_table,
     hypotheses_table,
     hypothesis_verdicts,
     joint_label,
     means_beside_thesis,
     mountain_car_sweep,
     outcomes_table,
+    pairing_summary,
     reachability_table,
+    run_sensitivity,
+    sensitivity_table,
     single_joint_reach,
+    swapped_non_principal,
     table_b4_1,
     trials_long_format,
 )
 from stgmm_lib.robot import LEARNING_GOALS, RV2F, execute_trajectory, render_image
 from stgmm_lib.skill import magnitude_of_contribution
-from stgmm_lib.thesis import load_thesis_b9, load_thesis_rl_trials
+from stgmm_lib.thesis import CHAPTER_4_ERRATA, epsilon_lemma_numbers, load_thesis_b9, load_thesis_rl_trials
 from stgmm_lib.workflow import load_or_build_skill_model, load_or_run_procedures
 
 ctx = setup_notebook("07_rl_adaptation", out_dir=out_dir, quick=quick, seed=seed, data_dir=data_dir)
@@ -139,10 +151,11 @@ outside = [g for g in GOAL_ORDER if g not in inside]
 
 # %%
 # NBVAL_CHECK_OUTPUT
-entrance_order = [f"J{j + 1}" for j in expansion_order(setup.moc, non_principal)]
+entrance_order = [f"J{j + 1}" for j in setup.entrance_order(DEFAULT_SETTINGS)]
+model_order = [f"J{j + 1}" for j in expansion_order(setup.moc, non_principal)]
 print("MoC (%):", ", ".join(f"{j} {v:.2f}" for j, v in zip(model.joint_names, model.moc_percent, strict=True)))
-print("non-principal joints:", joint_label(non_principal), "| Dynamic_AS entrance order (highest mu first):",
-      ", ".join(entrance_order))
+print("non-principal joints:", joint_label(non_principal), "| Dynamic_AS entrance order (thesis Table 2, highest mu "
+      "first):", ", ".join(entrance_order), "| by the regenerated MoC:", ", ".join(model_order))
 print(single.round(0).to_string())
 print(reach.round(0).to_string())
 print(f"within the non-principal joints (closest approach <= {tolerance:g} mm): {inside}; need principal joints: {outside}")
@@ -168,8 +181,13 @@ ctx.note(
 # ## The experiment (thesis 4.3.4): every goal x algorithm x run, executed in PyBullet
 #
 # Both algorithms use the thesis parameters (printed below; α is divided by the 8 tilings). A trial is one episode
-# of at most 50 one-degree joint increments starting from the generalized trajectory; reward −‖s* − s_t‖ (mm);
-# learning has converged when the greedy policy has reached the goal (≤ 10 mm) after 10 consecutive trials.
+# of at most 200 one-degree joint increments starting from the generalized trajectory; reward −‖s* − s_t‖ (mm);
+# learning has converged when the greedy policy has reached the goal (≤ 10 mm) after 10 consecutive trials. What
+# the thesis leaves open is the kit's default reading (`DEFAULT_SETTINGS`, printed below; every field with the
+# thesis line it reads in `environment_docs/rl_adaptation_task.md`): every action value starts at the realistic
+# `Q0 = −d0 / (1 − γ)` (d0 the starting distance from the goal, mm: the return of standing still), accumulating
+# traces (eq. 2.12), the thesis's entrance order J2, J5, J3 (Table 2), and the adaptive ε of eqs. 4.1–4.2 applied
+# after every SARSA step with the value change in units of d0.
 # Every learned trajectory is then executed in PyBullet. Further below: learning curves of run 1 of every goal. The
 # procedures are cached in `out_dir/cache/rl/`, keyed by the skill model, the settings and the learner's code, so a
 # re-run with the same inputs reads them instead of learning again.
@@ -177,6 +195,9 @@ ctx.note(
 # %%
 # NBVAL_CHECK_OUTPUT
 print("thesis parameters:", ", ".join(f"{k} = {v:g}" for k, v in THESIS_PARAMETERS.items()))
+print("open choices (default):", ", ".join(f"{k} = {v}" for k, v in DEFAULT_SETTINGS.as_dict().items()))
+print("starting distance d0 and Q0 per goal (mm):",
+      ", ".join(f"{g} {setup.task(g).start_distance_mm:.0f} / {DEFAULT_SETTINGS.initial_value_mm(setup.task(g).start_distance_mm, THESIS_PARAMETERS['gamma']):.0f}" for g in goals))
 
 # %%
 outcomes = load_or_run_procedures(setup, goals=goals, n_runs=n_runs, seed=ctx.seed, n_jobs=n_jobs,
@@ -303,6 +324,127 @@ print(f"H1 (Dynamic_AS needs fewer trials where principal joints are needed): {'
 print(f"H2 (goals needing principal joints cost more trials): {'supported' if h2 else 'not supported'}")
 
 # %% [markdown]
+# ## The adaptive ε at work (eqs. 4.1–4.2)
+#
+# Dynamic_AS updates ε after every SARSA step, `ε ← (1 − δ) ε + δ f`, with `f = tanh(x / 2) · Σ_{J∈A} MoC(J)` and
+# `x` the change that step made to the updated value, in units of the starting distance d0. While the values move
+# by a sizeable share of d0, f is large; as they settle, f and ε fall towards the floor `0.1 · Σ_{J∈A} MoC(J)`. When
+# a joint is added, the MoC factor (and the floor) grows and the new actions change the values again, so ε rises.
+# The figure shows ε at the end of every trial of run 1 per goal; dotted lines mark the expansions.
+
+# %%
+fig, ax = plt.subplots(figsize=(8, 4.2))
+for goal in labels:
+    r = run1[(goal, "Dynamic_AS")]
+    line, = ax.plot(np.arange(1, r.trials + 1), r.epsilons, lw=1, label=f"{goal} ({r.trials} trials)")
+    for trial, text in r.events:
+        ax.axvline(trial, color=line.get_color(), ls=":", lw=1)
+        ax.annotate(text.split()[0], (trial, 0.5), color=line.get_color(), fontsize=7, rotation=90,
+                    textcoords="offset points", xytext=(2, 0))
+ax.set_yscale("log")
+ax.set_xlabel("trial")
+ax.set_ylabel("ε at the end of the trial (log scale)")
+ax.set_title("Dynamic_AS, run 1: adaptive ε per trial (dotted: a joint is added)", fontsize=9)
+ax.legend(fontsize=7)
+fig.tight_layout()
+ctx.save_figure(fig, "figure_rl_epsilon", caption="Adaptive ε of Dynamic_AS per trial (eqs. 4.1-4.2 after every SARSA step), expansions of the action space marked")
+plt.show()
+
+# %%
+# NBVAL_CHECK_OUTPUT
+for goal in labels:
+    r = run1[(goal, "Dynamic_AS")]
+    rises = [f"{text}: median {np.median(r.epsilons[max(0, t - 50):t]):.3f} before, largest "
+             f"{r.epsilons[t:t + 50].max():.3f} after" for t, text in r.events]
+    print(f"{goal}: ε {r.epsilons[0]:.3f} after trial 1, {r.epsilons[-1]:.3f} at convergence;",
+          "; ".join(rises) or "no expansion")
+
+# %% [markdown]
+# ## The open choices: trials under every reading (`table_rl_sensitivity`)
+#
+# Every variant of `SETTINGS_VARIANTS` changes one open choice of the default (`"previous"` is the kit's reading
+# before: zero initial values, ε once per trial on values in metres, 50 actions per trial, the regenerated entrance
+# order, replacing traces). Each runs `sensitivity_runs` runs per goal and algorithm (1 in quick mode, and fewer
+# variants), learning only; the default's runs are the experiment's above, and a variant that changes only what
+# Dynamic_AS reads shares the default's Static_AS runs. The trials are cached in `out_dir/cache/rl_sensitivity`
+# (keyed by the skill model, the settings, the runs and the learner's source). `cells within x2`: cells whose mean
+# lies within a factor of 2 of Table B4.1's; `mean |log2 ratio|`: 0 is the thesis, 1 a factor of 2 on average. H1
+# and H2 are judged with the simulation's own grouping of the goals (the thesis row with the thesis's).
+
+# %%
+variant_names = ["default", "previous", "zero Q0", "common random numbers"] if ctx.quick else list(SETTINGS_VARIANTS)
+variants = {name: SETTINGS_VARIANTS[name] for name in variant_names}
+sensitivity_trials = run_sensitivity(setup, variants=variants, goals=goals, n_runs=1 if ctx.quick else sensitivity_runs,
+                                     seed=ctx.seed, n_jobs=n_jobs, cache_dir=ctx.out_dir / "cache" / "rl_sensitivity",
+                                     default_results=results)
+sensitivity = sensitivity_table(sensitivity_trials, thesis, needs_principal=outside, variants=variants)
+ctx.save_table(sensitivity.round(1), "table_rl_sensitivity",
+               caption="Mean and SD of trials to convergence per goal and algorithm under every reading of the open choices, beside Table B4.1",
+               data_source="synthetic")
+closest = closest_variant(sensitivity)
+
+# %%
+# NBVAL_CHECK_OUTPUT
+mean_columns = [c for c in sensitivity.columns if c.endswith(" mean")]
+print(sensitivity[mean_columns].round(0).to_string())
+print(sensitivity[["cells within x2", "mean |log2 ratio|", "not converged", "H1", "H2"]].round(2).to_string())
+print(f"closest to the thesis's means: {closest!r}; the default has {int(sensitivity.loc['default', 'cells within x2'])} "
+      f"of {len(mean_columns)} cells within a factor of 2")
+
+# %% [markdown]
+# Common random numbers: with `common_random_numbers=True`, run r of both algorithms reads the same random stream.
+# Where Static_AS never aborts (the goals inside the non-principal space) the two algorithms then take nearly the same
+# path; the table compares the spread and the paired differences with independent runs (notebook 08 shows the
+# thesis's Table B4.1 behaving like common random numbers).
+
+# %%
+# NBVAL_CHECK_OUTPUT
+for name in ("default", "common random numbers"):
+    print(name)
+    print(pairing_summary(sensitivity_trials[sensitivity_trials["variant"] == name]).round(1).to_string())
+
+# %% [markdown]
+# ## The goal grouping under other readings of "non-principal"
+#
+# The kit's grouping (above) follows from Table B2.1's kinematics. Two readings would give the thesis's grouping
+# instead: Table 2 with J1 and J2 relabelled (then J2, J4, J6 are the non-principal joints), and "non-principal" as
+# the *Cartesian* directions a PCA of the demonstrations' flange positions discards, the demonstrations being planar
+# as eq. B2.1 maps x and y only (z held). The table gives the closest approach (mm) to every goal under each reading.
+
+# %%
+demonstration_positions = np.concatenate([flange_position(np.radians(np.asarray(d))) for d in model.demonstrations_deg])
+grouping = grouping_table(
+    end_posture, {g: LEARNING_GOALS[g] for g in GOAL_ORDER}, flange_position, robot.joint_limits,
+    joint_readings={"kit (regenerated MoC)": non_principal,
+                    "thesis Table 2 with J1 <-> J2": swapped_non_principal(THESIS_TABLE_2_MOC, 0, 1)},
+    direction_readings={"Cartesian PCA of the demonstrations": cartesian_non_principal(demonstration_positions),
+                        "Cartesian PCA, planar demonstrations (eq. B2.1)":
+                            cartesian_non_principal(demonstration_positions, planar=True)},
+    tolerance_mm=tolerance)
+ctx.save_table(grouping.round(1), "table_rl_grouping_readings",
+               caption="Closest approach (mm) to each goal under several readings of the non-principal space",
+               data_source="synthetic")
+
+# %%
+# NBVAL_CHECK_OUTPUT
+print(grouping.round(1).to_string())
+
+# %% [markdown]
+# ## Errata of chapter 4
+#
+# What section 2.4.2 and chapter 4 print wrongly, what holds, and what it changes here. The numbers after the table
+# are computed with the kit's eqs. 4.1–4.2: f(0) = 0, so once the values stop changing ε shrinks by 1 − δ per update
+# and the ε of all later updates sum to a finite number (a finite expected number of random actions, against the
+# lemma's "infinitely many visits"), while a constant α gives Σ α² growing without bound.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+for erratum in CHAPTER_4_ERRATA:
+    print(f"- {erratum.where}\n  printed: {erratum.printed}\n  correct: {erratum.correct}\n  consequence: {erratum.consequence}")
+lemma = epsilon_lemma_numbers()
+print({k: (round(v, 6) if isinstance(v, float) else v) for k, v in lemma.items()})
+
+# %% [markdown]
 # The closing note compares the pattern with the thesis. The quantities it quotes are computed here: the trials of
 # the goals inside the non-principal space, the thesis's Static_AS − Dynamic_AS difference per goal (in units of
 # the 2000-trial abort, on the goals the thesis says need principal joints), the thesis's entrance order (from the MoC of its Tables B9.1–B9.2) and the summed MoC of
@@ -316,7 +458,7 @@ inside_trials = results.loc[results["goal"].isin(inside), "trials"]
 thesis_means = thesis.groupby(["learning_goal", "algorithm"])["trials"].mean().unstack()
 static_extra = (thesis_means["Static_AS"] - thesis_means["Dynamic_AS"]).drop(list(THESIS_NON_PRINCIPAL_GOALS))
 abort_after = THESIS_PARAMETERS["abort_after"]
-two_added = list(non_principal) + list(expansion_order(setup.moc, non_principal)[:2])
+two_added = list(non_principal) + list(setup.entrance_order(DEFAULT_SETTINGS)[:2])
 epsilon_two_added = float(setup.moc[two_added].sum()) / 100.0
 
 # %%
@@ -345,20 +487,25 @@ ctx.note(
     "**Where the simulation disagrees with the thesis, and why.** (1) The grouping of goals is reversed: here "
     f"{', '.join(inside)} are reached with the non-principal joints and {', '.join(outside)} need principal joints "
     "(kinematic argument above); the thesis has A2 as the only non-principal goal. (2) Goals inside the "
-    f"non-principal space converge in {inside_trials.min()}-{inside_trials.max()} trials (optimistic zero initial "
-    "values drive a systematic search of a small action space), not "
-    f"{h.loc['Dynamic_AS | non-principal goals', 'thesis']:.0f} as A2 in B4.1; the thesis does not define a trial or "
-    "the convergence test, so absolute trial counts are not comparable, only their pattern. (3) Static_AS costs "
-    f"{abort_after} trials per abort; which joint it adds is random, so its count varies with the number of aborts "
-    f"(up to {len(principal)}, one per principal joint, until a joint that reaches the goal is drawn), whereas the thesis's Static_AS means exceed "
+    f"non-principal space converge in {inside_trials.min()}-{inside_trials.max()} trials, not the thesis's "
+    f"{h.loc['Dynamic_AS | non-principal goals', 'thesis']:.0f} (A2 in B4.1): a joint rotation of about 8 deg is "
+    "found quickly even from the realistic initial value Q0 = -d0 / (1 - γ); the thesis does not define a trial or "
+    "the convergence test, so absolute trial counts are comparable only under a reading of them "
+    f"(`table_rl_sensitivity`: the default has {int(sensitivity.loc['default', 'cells within x2'])} of "
+    f"{len(mean_columns)} cells within a factor of 2 of B4.1; closest to the thesis's means: {closest!r}). "
+    f"(3) Static_AS costs {abort_after} trials per abort; which joint it adds is random, so its count varies with "
+    f"the number of aborts (up to {len(principal)}, one per principal joint, until a joint that reaches the goal is "
+    "drawn), whereas the thesis's Static_AS means exceed "
     f"its Dynamic_AS means by {static_extra.min() / abort_after:.2f}-{static_extra.max() / abort_after:.2f} aborts "
     f"on every goal that needs principal joints ({', '.join(static_extra.index)}), which a random choice of joint "
-    "does not produce. (4) The regenerated MoC gives the entrance "
-    f"order {', '.join(entrance_order)} (thesis B9: {', '.join(thesis_order)}); where the first added joint cannot "
-    f"raise the tool {rise_mm:.0f} mm, Dynamic_AS grows once more. (5) The fraction of eq. 4.2 is evaluated with the "
-    "value change in metres (rewards are in mm): with millimetres it saturates at 1 and ε stays at the summed MoC "
-    f"of the action space ({epsilon_two_added:.2f} once {joint_label(two_added)} are in), too much exploration for "
-    f"the goals that need two added joints. (6) C = {THESIS_PARAMETERS['C']:g} is used both as the reward band "
-    f"(±{THESIS_PARAMETERS['C']:g} mm of accumulated reward, section 4.2.1) and as the window "
-    f"({THESIS_PARAMETERS['C']:g} trials, section 4.3.4)."
+    "does not produce; notebook 08 shows that Static_AS - Dynamic_AS of the same run number is 6000 ± 7 trials on "
+    "15 of those 40 runs, as if the two algorithms had shared their random numbers. (4) The default enters the "
+    f"joints in the thesis's order {', '.join(entrance_order)} (Table 2); the regenerated MoC would give "
+    f"{', '.join(model_order)} (a near tie of J2 and J5). (5) The adaptive ε acts: applied after every SARSA step "
+    "with the value change in units of d0, it rises after every expansion and falls as learning settles (figure "
+    "`figure_rl_epsilon`); the printed rule lets it decay geometrically once the values stop changing (erratum of "
+    "the lemma), so the kit keeps it at or above 0.1 x the summed MoC of the action space "
+    f"({epsilon_two_added:.2f} once {joint_label(two_added)} are in). (6) C = {THESIS_PARAMETERS['C']:g} is used "
+    f"both as the reward band (±{THESIS_PARAMETERS['C']:g} mm of accumulated reward, section 4.2.1) and as the "
+    f"window ({THESIS_PARAMETERS['C']:g} trials, section 4.3.4)."
 )

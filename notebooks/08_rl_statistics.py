@@ -509,8 +509,8 @@ band = pairing_test(b4_1, ["B1", "B2", "C1", "C2"], value=6000, tolerance=7, n_p
 print(f"runs of B1, B2, C1, C2 with Static_AS - Dynamic_AS within 6000 ± 7: {band.observed} of {band.runs}; "
       f"independent runs would give {band.expected_independent:.1f} on average (permutation p = {band.p_value:.4f})")
 a2 = pairs.loc["A2", "difference"]
-print(f"A2: every difference within ±{int(a2.abs().max())} trials (SDs of the two algorithms: "
-      f"{b4_1.query('learning_goal == \"A2\"').groupby('algorithm')['trials'].std().round(1).to_dict()})")
+a2_sd = b4_1[b4_1["learning_goal"] == "A2"].groupby("algorithm")["trials"].std().round(1).to_dict()
+print(f"A2: every difference within ±{int(a2.abs().max())} trials (SDs of the two algorithms: {a2_sd})")
 
 # %% [markdown]
 # What it implies. A Static_AS run that is "three aborts plus the Dynamic_AS run of the same number" can only come

@@ -156,3 +156,14 @@ def test_sensitivity_table_beside_the_thesis(setup, tmp_path):
     assert table.loc["default", "C1 D mean"] == trials.query("variant == 'default' and "
                                                              "algorithm == 'Dynamic_AS'")["trials"].mean()
     assert closest_variant(table) in variants
+
+
+def test_epsilon_lemma_numbers_refute_the_printed_bounds():
+    from stgmm_lib.thesis import CHAPTER_4_ERRATA, epsilon_lemma_numbers
+
+    numbers = epsilon_lemma_numbers(steps=2000)
+    assert numbers["f(0)"] == 0.0
+    assert numbers["epsilon after steps"] == pytest.approx(numbers["floor"])
+    assert numbers["sum of epsilon"] == pytest.approx(numbers["sum of epsilon limit"], abs=1e-6)
+    assert numbers["sum of alpha squared"] == 2000 * 0.25
+    assert any("2.11" in e.where for e in CHAPTER_4_ERRATA)
