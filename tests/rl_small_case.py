@@ -26,13 +26,20 @@ NON_PRINCIPAL = (0, 3, 5)
 ABORT_AFTER = 300
 WINDOW = 40
 BAND_MM = 150.0
+MAX_STEPS = 50
+LEARNER_READING = {"trace": "replacing", "initial_value": 0.0}
+"""The reading the numpy learner ran with: replacing traces, optimistic zero values (50 actions per trial)."""
+DYNAMIC_READING = {**LEARNER_READING, "value_unit_mm": 1000.0, "epsilon_timing": "per_trial",
+                   "epsilon_floor_share": 0.0, "added_joint_value": "initial"}
+"""Dynamic_AS as the numpy learner ran it: ε once per trial on values in metres, no floor, added joints at 0."""
 
 
 def tasks() -> dict[str, AdaptationTask]:
     """The adaptation task of every goal of the case."""
     robot = RV2F()
     trajectory = np.linspace(robot.home, robot.ik(LEARNING_GOALS["A1"], orientation="down"), 60)
-    return {goal: AdaptationTask(trajectory, LEARNING_GOALS[goal], flange_position, robot.joint_limits, name=goal)
+    return {goal: AdaptationTask(trajectory, LEARNING_GOALS[goal], flange_position, robot.joint_limits, name=goal,
+                                 max_steps=MAX_STEPS)
             for goal in GOALS}
 
 

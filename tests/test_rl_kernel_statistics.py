@@ -23,12 +23,13 @@ DATA = Path(__file__).parent / "data"
 
 def run_dynamic(task, seed):
     result = run_dynamic_as(task, initial_joints=case.NON_PRINCIPAL, moc=case.MOC, random_state=seed,
-                            window=case.WINDOW, band=case.BAND_MM)
+                            window=case.WINDOW, band=case.BAND_MM, **case.DYNAMIC_READING)
     return result.trials, result.converged
 
 
 def run_static(task, seed):
-    result = run_static_as(task, initial_joints=case.NON_PRINCIPAL, random_state=seed, abort_after=case.ABORT_AFTER)
+    result = run_static_as(task, initial_joints=case.NON_PRINCIPAL, random_state=seed, abort_after=case.ABORT_AFTER,
+                           **case.LEARNER_READING)
     return result.trials, result.converged
 
 
