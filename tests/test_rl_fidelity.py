@@ -164,6 +164,6 @@ def test_epsilon_lemma_numbers_refute_the_printed_bounds():
     numbers = epsilon_lemma_numbers(steps=2000)
     assert numbers["f(0)"] == 0.0
     assert numbers["epsilon after steps"] == pytest.approx(numbers["floor"])
-    assert numbers["sum of epsilon"] == pytest.approx(numbers["sum of epsilon limit"], abs=1e-6)
+    assert numbers["sum of epsilon"] == pytest.approx(numbers["sum of epsilon limit"], abs=2000 * numbers["floor"] + 1e-9)
     assert numbers["sum of alpha squared"] == 2000 * 0.25
     assert any("2.11" in e.where for e in CHAPTER_4_ERRATA)

@@ -235,7 +235,8 @@ def greedy_rollout(learner: Learner, grid: TileGrid, lattice: Lattice, allowed: 
 
     ``k`` holds the lattice point where the rollout ended. While no tie has been broken the policy is a fixed
     function of the lattice point, so a point visited twice means an endless cycle: the rollout stops there (it
-    would not reach the goal within ``lattice.max_steps`` actions either).
+    would not reach the goal within ``lattice.max_steps`` actions either) and skips the random numbers of the steps
+    it leaves out, so that the stream is read as if it had gone on (two numbers per action).
     """
     k[:] = 0
     features = np.empty(grid.n_tilings, dtype=np.int64)
@@ -255,6 +256,7 @@ def greedy_rollout(learner: Learner, grid: TileGrid, lattice: Lattice, allowed: 
         reached = distance <= lattice.tolerance_mm
         key = lattice_key(lattice, k)
         if lattice.track_cycles and deterministic and not reached and _seen(visited, step + 1, key):
+            uniforms.position[0] += 2 * (lattice.max_steps - step - 1)
             break
         visited[step + 1] = key
     return reached, distance
