@@ -27,7 +27,7 @@ quick = False
 seed = 0
 data_dir = None  # not used: the skill model comes from out_dir/data (notebook 06) or is rebuilt
 n_jobs = -1  # joblib workers for the experiment and the Mountain Car sweep
-sensitivity_runs = 3  # runs per goal, algorithm and variant of the sensitivity table (full mode)
+sensitivity_runs = 2  # runs per goal, algorithm and variant of the sensitivity table (full mode)
 
 # %%
 import matplotlib.pyplot as plt
