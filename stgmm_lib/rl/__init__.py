@@ -52,7 +52,7 @@ from .experiment import (
     table_b4_1,
     trials_long_format,
 )
-from .jit import JIT_ENABLED, PLAIN_REASON, kernel_cache_dir, source_digest
+from .jit import JIT_ENABLED, PLAIN_REASON, kernel_cache_dir
 from .kernel import (
     EPSILON_FIXED,
     EPSILON_PER_STEP,
@@ -103,7 +103,6 @@ __all__ = [
     "JIT_ENABLED",
     "PLAIN_REASON",
     "kernel_cache_dir",
-    "source_digest",
     "Learner",
     "new_learner",
     "RandomStream",

@@ -27,7 +27,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
 
-__all__ = ["JIT_ENABLED", "PLAIN_REASON", "njit", "kernel_cache_dir", "notice_if_plain", "source_digest"]
+__all__ = ["JIT_ENABLED", "PLAIN_REASON", "njit", "kernel_cache_dir", "notice_if_plain"]
 
 _F = TypeVar("_F", bound=Callable)
 _OFF = {"0", "false", "no", "off"}
@@ -54,12 +54,6 @@ def _source_key() -> str:
     for path in sorted(Path(__file__).parent.glob("*.py")):
         digest.update(path.name.encode() + b"\0" + path.read_bytes())
     return digest.hexdigest()[:16]
-
-
-def source_digest() -> str:
-    """Digest of the numba version and the sources of this package (the key of the kernel cache folder); caches of
-    results computed with the package can include it, so that a changed learner never reads stale results."""
-    return _source_key()
 
 
 def _writable(folder: Path) -> bool:

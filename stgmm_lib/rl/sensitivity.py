@@ -3,7 +3,7 @@
 
 :func:`run_sensitivity` runs every variant (fewer runs than the experiment itself; no PyBullet check) and caches
 each variant's trials per algorithm in a CSV file keyed by everything that decides them (the skill model's
-trajectory and MoC, the settings, goals, runs, seed and the source of this package). A variant that changes only
+trajectory and MoC, the settings, goals, runs, seed and the source of the RL and robot code). A variant that changes only
 what Dynamic_AS reads (:data:`~stgmm_lib.rl.settings.DYNAMIC_ONLY_FIELDS`) gives Static_AS exactly the default's
 trials, so those are taken from the default instead of being run again. :func:`sensitivity_table` turns the
 trials into ``table_rl_sensitivity``: mean and SD per goal and algorithm, how close each variant comes to the
@@ -20,12 +20,11 @@ import pandas as pd
 from joblib import Parallel, delayed
 from tqdm.auto import tqdm
 
-from stgmm_lib.cache import content_key, read_entry, write_entry
+from stgmm_lib.cache import content_key, read_entry, source_digest, write_entry
 
 from .adaptation import ALGORITHMS
 from .comparison import THESIS_NON_PRINCIPAL_GOALS, hypotheses_table, hypothesis_verdicts
 from .experiment import GOAL_ORDER, ExperimentSetup, run_procedure
-from .jit import source_digest
 from .settings import DEFAULT_SETTINGS, DYNAMIC_ONLY_FIELDS, SETTINGS_VARIANTS, AdaptationSettings
 
 __all__ = ["SENSITIVITY_COLUMNS", "THESIS_ROW", "run_sensitivity", "sensitivity_table", "closest_variant",
@@ -54,7 +53,8 @@ def _cache_path(cache_dir: Path | None, setup: ExperimentSetup, settings: Adapta
     if cache_dir is None:
         return None
     key = content_key(setup.trajectory, np.asarray(setup.moc, dtype=float), list(setup.non_principal),
-                      settings.as_dict(), algorithm, list(goals), int(n_runs), int(seed), source_digest())
+                      settings.as_dict(), algorithm, list(goals), int(n_runs), int(seed),
+                      source_digest("stgmm_lib.rl", "stgmm_lib.robot"))
     return Path(cache_dir) / f"rl_sensitivity_{key}.csv"
 
 
