@@ -27,7 +27,7 @@ from __future__ import annotations
 import os
 import string
 import warnings
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Iterable, Sequence
 
@@ -596,6 +596,176 @@ def _joint_centre_truth(subject: _Subject) -> list[dict]:
 
 
 # ------------------------------------------------------------------------------------------------------- cohort
+@dataclass
+class _CohortPlan:
+    """What a cohort write shares between its subjects: the request, cohort-wide draws and the growing tables."""
+
+    out: Path
+    seed: int
+    noise: bool
+    file_format: str
+    trials_per_target: int
+    n_sets: int
+    all_subjects: pd.DataFrame  # the full Table A1.1 cohort (draws are made for it, whatever the subset)
+    mas_mean: float
+    fma_mean: float
+    effects: pd.DataFrame
+    name_errors: dict[str, tuple[str, int]]
+    sequences: list[np.ndarray]  # the two fixed random target orders of a set
+    xlsx_slots: set[int]  # running trial numbers written as .xlsx
+    taken_initials: set[str]
+    counter: int = 0  # running trial number
+    tables: dict[str, list[dict]] = field(default_factory=lambda: {
+        name: [] for name in ("trials", "truth", "file_names", "static_centres", "joint_centres", "targets")})
+
+
+def _plan_cohort(out: Path, table: pd.DataFrame, *, seed: int, noise: bool, file_format: str,
+                 trials_per_target: int, n_sets: int, n_xlsx: int) -> _CohortPlan:
+    """Cohort-wide draws: subject effects, file-name errors, target orders and the ``.xlsx`` trial slots."""
+    all_subjects = make_subjects(seed)
+    strokes = all_subjects[all_subjects["group"] == "stroke"]
+    order_rng = np.random.default_rng([seed, 3])
+    xlsx_rng = np.random.default_rng([seed, 4])
+    n_trials_total = len(table) * n_sets * 4 * trials_per_target
+    xlsx_slots = set(xlsx_rng.choice(n_trials_total, size=min(n_xlsx, n_trials_total), replace=False)) \
+        if (noise and file_format == "csv") else set()
+    return _CohortPlan(
+        out=out, seed=seed, noise=noise, file_format=file_format, trials_per_target=trials_per_target, n_sets=n_sets,
+        all_subjects=all_subjects,
+        mas_mean=float(np.mean([MAS_GRADES[m] for m in strokes["mas_biceps"]])),
+        fma_mean=float(strokes["fma_arm56"].astype(float).mean()),
+        effects=_subject_effects(all_subjects, seed),
+        name_errors=_name_error_plan(all_subjects, seed) if noise else {},
+        sequences=[order_rng.permutation(np.repeat(np.arange(4), 10)) for _ in range(2)],
+        xlsx_slots=xlsx_slots, taken_initials=set(all_subjects["initials"]))
+
+
+def _exclusion_reason(subject: _Subject) -> str:
+    """The experimenter's note on a trial (empty: kept), drawn at the discard rates of thesis 3.7."""
+    group = subject.row["group"]
+    u = subject.rng.random()
+    failure = TASK_FAILURE_RATE[group]
+    other = DISCARD_RATE[group] - failure - DAMAGED_RATE
+    if u < failure:
+        return str(subject.rng.choice(_TASK_FAILURES))
+    if u < failure + other:
+        return str(subject.rng.choice(_OTHER_EXCLUSIONS))
+    return ""
+
+
+def _dropped_mask(subject: _Subject, n: int, reason: str, noise: bool) -> tuple[np.ndarray, bool]:
+    """Dropped samples of one recording and whether the file is damaged (more than 10 % dropped)."""
+    if not noise:
+        return np.zeros(n, dtype=bool), False
+    group = subject.row["group"]
+    failure = TASK_FAILURE_RATE[group]
+    other = DISCARD_RATE[group] - failure - DAMAGED_RATE
+    rng = subject.noise_rng
+    damaged = not reason and rng.random() < DAMAGED_RATE / (1 - failure - other)
+    if damaged:
+        return _drop_samples(rng, n, rng.uniform(0.12, 0.35)), True
+    if rng.random() < 0.3:
+        return _drop_samples(rng, n, rng.uniform(0.003, 0.03)), False
+    return np.zeros(n, dtype=bool), False
+
+
+def _disk_stem(plan: _CohortPlan, row: pd.Series, set_no: int, trial: int, wrong_initials: str,
+               rng: np.random.Generator) -> tuple[str, str]:
+    """The file's base name on disk and the kind of name error ("" when the name is correct)."""
+    stem = _canonical_stem(row, set_no, trial)
+    error_kind, error_set = plan.name_errors.get(row["subject_id"], (None, 0))
+    if not error_kind or set_no != error_set:
+        return stem, ""
+    if error_kind == "initials" and trial == 3:
+        return f"g4_{row['country']}{row['initials']}S{set_no}TPRE", "missing trial number"
+    if error_kind == "initials" and trial == 17:
+        return f"g4_{row['country']}S{set_no}T{trial}PRE", "missing initials"
+    return _erroneous_stem(row, set_no, trial, error_kind, rng, wrong_initials), error_kind
+
+
+def _write_trial(plan: _CohortPlan, subject: _Subject, style: _SubjectStyle, set_no: int, trial: int, target: str,
+                 wrong_initials: str) -> np.ndarray:
+    """Simulate, record and write one trial; append its rows to the tables. Returns its true angles (N, 8)."""
+    row = subject.row
+    reason = _exclusion_reason(subject)
+    reach, time_s = _trial_plan(subject, style, target, short_hold=reason.startswith("did not wait"))
+    q, pose_right, (onset, split, offset), duration = _simulate_trial(subject, reach, time_s)
+    n = pose_right.positions.shape[0]
+    time = np.arange(n) / FS_HZ
+    data, _ = _record(subject, pose_right, time, plan.noise)
+    dropped, damaged = _dropped_mask(subject, n, reason, plan.noise)
+    data[dropped, 1:] = 0.0
+    ext = ".xlsx" if (plan.file_format == "xlsx" or plan.counter in plan.xlsx_slots) else ".csv"
+    stem = _canonical_stem(row, set_no, trial)
+    disk_stem, kind = _disk_stem(plan, row, set_no, trial, wrong_initials, subject.noise_rng)
+    _write_table(plan.out / "recordings" / f"{disk_stem}{ext}", data, "xlsx" if ext == ".xlsx" else "csv")
+    plan.counter += 1
+    angles = np.column_stack([time, _true_angles(pose_right, q)]).astype(np.float32)
+    plan.tables["trials"].append({"file": stem, "subject_id": row["subject_id"], "session": "PRE", "set": set_no,
+                                  "trial": trial, "target": target, "experimenter_excluded": bool(reason),
+                                  "reason": reason})
+    plan.tables["truth"].append({
+        "file": stem, "disk_file": disk_stem + ext, "subject_id": row["subject_id"], "group": row["group"],
+        "target": target, "set": set_no, "trial": trial, "n_frames": n,
+        "onset_frame": onset, "split_frame": split, "offset_frame": offset,
+        "movement_time_s": (offset - onset) / FS_HZ, "planned_duration_s": duration,
+        "elbow_extension_fa": q["elbow_extension"][offset],
+        "shoulder_abduction_fa": q["shoulder_abduction"][offset],
+        "shoulder_flexion_fa": q["shoulder_flexion"][offset],
+        "trunk_displacement_fa_cm": angles[offset, 7],
+        "faulty_fraction": float(dropped.mean()), "damaged": bool(damaged),
+        "experimenter_excluded": bool(reason), "n_corrections": len(reach.corrections),
+        "endpoint_error_cm": float(np.linalg.norm(pose_right.grasp[-1] - subject.targets[target])),
+    })
+    if disk_stem != stem:
+        plan.tables["file_names"].append({
+            "disk_file": disk_stem + ext, "file": stem, "subject_id": row["subject_id"], "error": kind,
+            "repairable": kind in ("initials", "session", "separator", "case")})
+    return angles
+
+
+def _write_subject(plan: _CohortPlan, row: pd.Series, calibrate: bool, calibration_movement_s: float,
+                   static_s: float, bar) -> None:
+    """All trials of one subject (target order of thesis 3.2.3), its true angles and its calibration files."""
+    number = int(np.flatnonzero(plan.all_subjects["subject_id"].to_numpy() == row["subject_id"])[0])
+    subject = _subject(row, number, plan.seed)
+    style = _style(subject, plan.effects.loc[row["subject_id"]], plan.mas_mean, plan.fma_mean)
+    wrong_initials = _typo(row["initials"], subject.noise_rng, plan.taken_initials)
+    order = (plan.sequences[0], plan.sequences[1]) if number % 2 == 0 else (plan.sequences[1], plan.sequences[0])
+    true_angles = {}
+    for set_no in range(1, plan.n_sets + 1):
+        seq = order[set_no - 1]
+        kept = np.concatenate([np.flatnonzero(seq == k)[:plan.trials_per_target] for k in range(4)])
+        for trial_index in np.sort(kept):
+            trial = int(trial_index) + 1
+            true_angles[_canonical_stem(row, set_no, trial)] = _write_trial(
+                plan, subject, style, set_no, trial, TARGETS[seq[trial_index]], wrong_initials)
+            bar.update()
+    np.savez(plan.out / "ground_truth" / "angles" / f"{row['subject_id']}.npz", **true_angles)
+    if calibrate:
+        plan.tables["static_centres"] += _write_calibration(
+            subject, plan.out / "calibration" / row["subject_id"], plan.noise, calibration_movement_s, static_s,
+            plan.seed)
+        plan.tables["joint_centres"] += _joint_centre_truth(subject)
+    sign = 1.0 if subject.side == "R" else -1.0
+    plan.tables["targets"] += [{"subject_id": row["subject_id"], "target": t, "x": v[0], "y": sign * v[1], "z": v[2]}
+                               for t, v in subject.targets.items()]
+
+
+def _write_tables(plan: _CohortPlan, table: pd.DataFrame) -> None:
+    """``subjects.csv``, ``trials.csv`` and the ground-truth tables."""
+    out, gt_dir, rows = plan.out, plan.out / "ground_truth", plan.tables
+    table.to_csv(out / "subjects.csv", index=False)
+    pd.DataFrame(rows["trials"]).to_csv(out / "trials.csv", index=False)
+    pd.DataFrame(rows["truth"]).to_csv(gt_dir / "trials.csv", index=False, float_format="%.5g")
+    pd.DataFrame(rows["file_names"], columns=["disk_file", "file", "subject_id", "error", "repairable"]).to_csv(
+        gt_dir / "file_names.csv", index=False)
+    pd.DataFrame(rows["static_centres"], columns=["subject_id", "posture", "joint", "x", "y", "z"]).to_csv(
+        gt_dir / "static_centres.csv", index=False, float_format="%.4f")
+    pd.DataFrame(rows["joint_centres"]).to_csv(gt_dir / "joint_centres.csv", index=False, float_format="%.4f")
+    pd.DataFrame(rows["targets"]).to_csv(gt_dir / "targets.csv", index=False, float_format="%.3f")
+
+
 def write_cohort(
     out_dir: str | os.PathLike,
     *,
@@ -622,9 +792,10 @@ def write_cohort(
     subjects : iterable of str, optional
         Subject ids of Table A1.1 (default all 29).
     noise : bool
-        Add G4 tracker errors (0.2 cm, 0.5 deg RMS; a smooth field-distortion error plus jitter), dropped samples, damaged files, file-name errors and ``.xlsx`` files;
-        ``False`` writes the same movements exactly, as ``.csv`` with valid names (for tests of the angle
-        computations). Experimenter exclusions are part of the protocol and written either way.
+        Add G4 tracker errors (0.2 cm, 0.5 deg RMS; a smooth field-distortion error plus jitter), dropped samples,
+        damaged files, file-name errors and ``.xlsx`` files; ``False`` writes the same movements exactly, as ``.csv``
+        with valid names (for tests of the angle computations). Experimenter exclusions are part of the protocol and
+        written either way.
     file_format : {"csv", "xlsx"}
         Format of the recordings; with ``"csv"`` still ``n_xlsx`` trial files are written as ``.xlsx``, as in a real
         dataset that mixes both.
@@ -651,114 +822,16 @@ def write_cohort(
     if not 1 <= trials_per_target <= 10 or not 1 <= n_sets <= 2:
         raise ValueError("trials_per_target must lie in 1..10 and n_sets in 1..2 (protocol: 10 and 2)")
     out = Path(out_dir)
-    rec_dir, gt_dir = out / "recordings", out / "ground_truth"
-    for d in (rec_dir, gt_dir / "angles", out / "calibration"):
+    for d in (out / "recordings", out / "ground_truth" / "angles", out / "calibration"):
         d.mkdir(parents=True, exist_ok=True)
-    all_subjects = make_subjects(seed)
     table = make_subjects(seed, None if subjects is None else list(subjects))
-    strokes = all_subjects[all_subjects["group"] == "stroke"]
-    mas_mean = float(np.mean([MAS_GRADES[m] for m in strokes["mas_biceps"]]))
-    fma_mean = float(strokes["fma_arm56"].astype(float).mean())
-    effects = _subject_effects(all_subjects, seed)
+    plan = _plan_cohort(out, table, seed=seed, noise=noise, file_format=file_format,
+                        trials_per_target=trials_per_target, n_sets=n_sets, n_xlsx=n_xlsx)
     cal_ids = set(table["subject_id"]) if calibration is True else set() if calibration is False else set(calibration)
-    name_errors = _name_error_plan(all_subjects, seed) if noise else {}
-    order_rng = np.random.default_rng([seed, 3])
-    sequences = [order_rng.permutation(np.repeat(np.arange(4), 10)) for _ in range(2)]
-    trial_rows, truth_rows, file_rows, static_truth, centre_truth, target_rows = [], [], [], [], [], []
-
-    xlsx_rng = np.random.default_rng([seed, 4])
     n_trials_total = len(table) * n_sets * 4 * trials_per_target
-    xlsx_slots = set(xlsx_rng.choice(n_trials_total, size=min(n_xlsx, n_trials_total), replace=False)) \
-        if (noise and file_format == "csv") else set()
-    counter = 0
-    taken_initials = set(all_subjects["initials"])
-    bar = tqdm(total=n_trials_total, desc="synthetic cohort", disable=not progress, leave=False, mininterval=10.0)
-    for _, row in table.iterrows():
-        number = int(np.flatnonzero(all_subjects["subject_id"].to_numpy() == row["subject_id"])[0])
-        subject = _subject(row, number, seed)
-        style = _style(subject, effects.loc[row["subject_id"]], mas_mean, fma_mean)
-        group = row["group"]
-        error_kind, error_set = name_errors.get(row["subject_id"], (None, 0))
-        noise_rng = subject.noise_rng
-        wrong_initials = _typo(row["initials"], noise_rng, taken_initials)
-        order = (sequences[0], sequences[1]) if number % 2 == 0 else (sequences[1], sequences[0])
-        true_angles = {}
-        for set_no in range(1, n_sets + 1):
-            seq = order[set_no - 1]
-            kept = np.concatenate([np.flatnonzero(seq == k)[:trials_per_target] for k in range(4)])
-            for trial_index in np.sort(kept):
-                trial = int(trial_index) + 1
-                target = TARGETS[seq[trial_index]]
-                u = subject.rng.random()
-                failure = TASK_FAILURE_RATE[group]
-                other = DISCARD_RATE[group] - failure - DAMAGED_RATE
-                if u < failure:
-                    reason = str(subject.rng.choice(_TASK_FAILURES))
-                elif u < failure + other:
-                    reason = str(subject.rng.choice(_OTHER_EXCLUSIONS))
-                else:
-                    reason = ""
-                plan, time_s = _trial_plan(subject, style, target, short_hold=reason.startswith("did not wait"))
-                q, pose_right, (onset, split, offset), duration = _simulate_trial(subject, plan, time_s)
-                n = pose_right.positions.shape[0]
-                time = np.arange(n) / FS_HZ
-                data, _ = _record(subject, pose_right, time, noise)
-                damaged = noise and not reason and noise_rng.random() < DAMAGED_RATE / (1 - failure - other)
-                if damaged:
-                    dropped = _drop_samples(noise_rng, n, noise_rng.uniform(0.12, 0.35))
-                elif noise and noise_rng.random() < 0.3:
-                    dropped = _drop_samples(noise_rng, n, noise_rng.uniform(0.003, 0.03))
-                else:
-                    dropped = np.zeros(n, dtype=bool)
-                data[dropped, 1:] = 0.0
-                ext = ".xlsx" if (file_format == "xlsx" or counter in xlsx_slots) else ".csv"
-                stem = _canonical_stem(row, set_no, trial)
-                disk_stem, kind = stem, ""
-                if error_kind and set_no == error_set:
-                    disk_stem, kind = _erroneous_stem(row, set_no, trial, error_kind, noise_rng, wrong_initials), error_kind
-                    if error_kind == "initials" and trial in (3, 17):
-                        disk_stem, kind = (f"g4_{row['country']}{row['initials']}S{set_no}TPRE", "missing trial number") \
-                            if trial == 3 else (f"g4_{row['country']}S{set_no}T{trial}PRE", "missing initials")
-                _write_table(rec_dir / f"{disk_stem}{ext}", data, "xlsx" if ext == ".xlsx" else "csv")
-                counter += 1
-                bar.update()
-                true_angles[stem] = np.column_stack([time, _true_angles(pose_right, q)]).astype(np.float32)
-                trial_rows.append({"file": stem, "subject_id": row["subject_id"], "session": "PRE",
-                                   "set": set_no, "trial": trial, "target": target,
-                                   "experimenter_excluded": bool(reason), "reason": reason})
-                end = pose_right.grasp[-1]
-                truth_rows.append({
-                    "file": stem, "disk_file": disk_stem + ext, "subject_id": row["subject_id"], "group": group,
-                    "target": target, "set": set_no, "trial": trial, "n_frames": n,
-                    "onset_frame": onset, "split_frame": split, "offset_frame": offset,
-                    "movement_time_s": (offset - onset) / FS_HZ, "planned_duration_s": duration,
-                    "elbow_extension_fa": q["elbow_extension"][offset],
-                    "shoulder_abduction_fa": q["shoulder_abduction"][offset],
-                    "shoulder_flexion_fa": q["shoulder_flexion"][offset],
-                    "trunk_displacement_fa_cm": true_angles[stem][offset, 7],
-                    "faulty_fraction": float(dropped.mean()), "damaged": bool(damaged),
-                    "experimenter_excluded": bool(reason), "n_corrections": len(plan.corrections),
-                    "endpoint_error_cm": float(np.linalg.norm(end - subject.targets[target])),
-                })
-                if disk_stem != stem:
-                    file_rows.append({"disk_file": disk_stem + ext, "file": stem, "subject_id": row["subject_id"],
-                                      "error": kind, "repairable": kind in ("initials", "session", "separator", "case")})
-        np.savez(gt_dir / "angles" / f"{row['subject_id']}.npz", **true_angles)
-        if row["subject_id"] in cal_ids:
-            static_truth += _write_calibration(subject, out / "calibration" / row["subject_id"], noise,
-                                               calibration_movement_s, static_s, seed)
-            centre_truth += _joint_centre_truth(subject)
-        sign = 1.0 if subject.side == "R" else -1.0
-        target_rows += [{"subject_id": row["subject_id"], "target": t, "x": v[0], "y": sign * v[1], "z": v[2]}
-                        for t, v in subject.targets.items()]
-    bar.close()
-    table.to_csv(out / "subjects.csv", index=False)
-    pd.DataFrame(trial_rows).to_csv(out / "trials.csv", index=False)
-    pd.DataFrame(truth_rows).to_csv(gt_dir / "trials.csv", index=False, float_format="%.5g")
-    pd.DataFrame(file_rows, columns=["disk_file", "file", "subject_id", "error", "repairable"]).to_csv(
-        gt_dir / "file_names.csv", index=False)
-    pd.DataFrame(static_truth, columns=["subject_id", "posture", "joint", "x", "y", "z"]).to_csv(
-        gt_dir / "static_centres.csv", index=False, float_format="%.4f")
-    pd.DataFrame(centre_truth).to_csv(gt_dir / "joint_centres.csv", index=False, float_format="%.4f")
-    pd.DataFrame(target_rows).to_csv(gt_dir / "targets.csv", index=False, float_format="%.3f")
+    with tqdm(total=n_trials_total, desc="synthetic cohort", disable=not progress, leave=False,
+              mininterval=10.0) as bar:
+        for _, row in table.iterrows():
+            _write_subject(plan, row, row["subject_id"] in cal_ids, calibration_movement_s, static_s, bar)
+    _write_tables(plan, table)
     return out
