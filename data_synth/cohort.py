@@ -36,8 +36,21 @@ import pandas as pd
 from scipy.spatial.transform import Rotation
 from tqdm.auto import tqdm
 
-from .arm_model import SENSORS, ArmGeometry, ArmPose, forward_kinematics, mirror
-from .reaching import FS_HZ, ReachPlan, aim_shoulder, reach_trajectory, segment_true, speed
+from .arm_model import SENSORS, ArmPose, forward_kinematics, mirror
+from .movements import (
+    MAS_GRADES,
+    TARGETS,
+    GeneratorParameters,
+    Subject,
+    SubjectStyle,
+    final_postures,
+    make_subject,
+    posture_draws,
+    reach_plan,
+    subject_effects,
+    subject_style,
+)
+from .reaching import FS_HZ, ReachPlan, reach_trajectory, segment_true, speed
 
 __all__ = [
     "TARGETS",
@@ -45,15 +58,10 @@ __all__ = [
     "N_STATIC_POSTURES",
     "RECORDING_COLUMNS",
     "ROW_FORMAT",
-    "TABLE1_TIME_S",
-    "TABLE1_ELBOW_FA_DEG",
     "load_subject_table",
     "make_subjects",
     "write_cohort",
 ]
-
-TARGETS = ("NC", "FC", "FCL", "FIL")
-"""Near centre, far centre, far contralateral, far ipsilateral."""
 
 CALIBRATION_MOVEMENTS = ("FEe", "SPe", "FEw", "ABADw", "ABADs", "FEs", "ROTs")
 """Calibration movements of each session (thesis 3.2.3)."""
@@ -66,18 +74,6 @@ RECORDING_COLUMNS: tuple[str, ...] = ("time_s",) + tuple(
 )
 """Columns of a recording file."""
 
-# Calibration targets: Table 1 (mean movement time, s; mean elbow-extension final angle, deg).
-TABLE1_TIME_S = {
-    "stroke": {"NC": 1.96, "FC": 1.96, "FCL": 1.98, "FIL": 1.84},
-    "control": {"NC": 0.65, "FC": 0.68, "FCL": 0.70, "FIL": 0.67},
-}
-TABLE1_ELBOW_FA_DEG = {
-    "stroke": {"NC": 96.6, "FC": 106.2, "FCL": 106.1, "FIL": 107.8},
-    "control": {"NC": 117.3, "FC": 138.0, "FCL": 110.1, "FIL": 110.1},
-}
-# Section 3.7: stroke trunk forward displacement beyond the controls', cm.
-STROKE_EXTRA_TRUNK_CM = {"NC": 5.08, "FC": 6.35, "FCL": 6.35, "FIL": 6.35}
-CONTROL_TRUNK_CM = 2.0
 # Section 3.7: share of discarded trials and of task failures among all trials; the rest of the discards is split
 # between experimenter notes (did not wait, target misplaced) and damaged files (assumption, see the docs).
 DISCARD_RATE = {"control": 0.09, "stroke": 0.28}
@@ -86,24 +82,8 @@ DAMAGED_RATE = 0.04
 NAME_ERROR_SHARE = 0.15  # thesis 3.3.1: about 15 % of the subjects
 POSITION_NOISE_CM = 0.08 * 2.54  # Appendix A2: 0.08 in RMS
 ORIENTATION_NOISE_DEG = 0.5  # Appendix A2
-MAS_GRADES = {"0": 0.0, "1": 1.0, "1+": 1.5, "2": 2.0, "3": 3.0, "4": 4.0}
-ELBOW_LOSS_PER_MAS_DEG = 4.0
-ELBOW_GAIN_PER_FMA_DEG = 0.3
-# Spastic catch of the elbow extension (reaching.elbow_extension_progress), per Biceps MAS grade (absolute grade, so
-# a subject with MAS 0 extends without a catch): its duration as a share of the extension, the delay of the extension
-# onset after the other joints' (share of the movement) and the trial-to-trial SD of that delay, (1 + grade) times.
-CATCH_HOLD_PER_MAS = 0.3
-CATCH_DELAY_PER_MAS = 0.25
-CATCH_DELAY_SD = 0.03
-CATCH_DELAY_MAX = 0.45
-# A movement whose shoulder and trunk stop during a long catch ends there (10 % rule), before the elbow completes its
-# extension; the planned final elbow angle of a subject with stroke is raised by this much so that the angle at the
-# offset keeps Table 1's stroke means.
-CATCH_EXTENSION_ALLOWANCE_DEG = 14.0
-LATERAL_TARGET_CM = 25.0
 # Appendix A3.3: during SPe the forearm sensor moves only slightly; the calibration records a small effective range.
 SPE_RANGE_DEG = 12.0
-TABLE_GRASP_Z_CM = -2.0  # grasp height: 2 cm above the table top (z = 0, Z axis down)
 _TASK_FAILURES = ("hand collided with the table", "task not completed")
 _OTHER_EXCLUSIONS = ("did not wait after grasping the cone", "target misplaced")
 _SUBJECT_TABLE = Path(__file__).with_name("table_A1_1_subjects.csv")
@@ -250,195 +230,6 @@ def _drop_samples(rng: np.random.Generator, n: int, fraction: float) -> np.ndarr
     return mask
 
 
-# ------------------------------------------------------------------------------------------------------- subjects' arms
-@dataclass(frozen=True)
-class _Subject:
-    row: pd.Series
-    number: int  # 0-based position in Table A1.1
-    geometry: ArmGeometry  # right-arm geometry; the written data are mirrored for a left arm
-    targets: dict[str, np.ndarray]  # right-arm targets, cm
-    rng: np.random.Generator  # movements
-    noise_rng: np.random.Generator  # dropped samples, damaged files, file names
-    g4_errors: "_G4Errors"  # tracker errors of the subject's session
-
-    @property
-    def stroke(self) -> bool:
-        return self.row["group"] == "stroke"
-
-    @property
-    def side(self) -> str:
-        return self.row["affected_side"] or "R"
-
-
-def _nominal_posture(target: str, m: int = 1) -> dict[str, np.ndarray]:
-    trunk = np.degrees(np.arcsin(CONTROL_TRUNK_CM / 35.0))
-    return {
-        "elbow_extension": np.full(m, TABLE1_ELBOW_FA_DEG["control"][target]),
-        "pronation": np.full(m, 20.0),
-        "wrist_flexion": np.full(m, -10.0),
-        "wrist_abduction": np.full(m, 5.0),
-        "trunk_flexion": np.full(m, trunk),
-        "girdle_elevation": np.full(m, 2.0),
-        "girdle_protraction": np.full(m, 3.0),
-    }
-
-
-def _place_targets(geometry: ArmGeometry, lateral_cm: float) -> dict[str, np.ndarray]:
-    """Targets where a control's nominal final posture (Table 1 elbow angles) grasps them at table height.
-
-    NC and FC lie in the mid-sagittal plane, FCL and FIL ``lateral_cm`` to the contralateral and ipsilateral side;
-    each is as far forward as the nominal arm reaches (see the documentation for the resulting distances).
-    """
-    out = {}
-    for target, y in zip(TARGETS, (0.0, 0.0, -lateral_cm, lateral_cm)):
-        post = _nominal_posture(target)
-        pose = forward_kinematics(geometry, {**post, "shoulder_flexion": 0.0})
-        v = np.einsum("nji,nj->ni", pose.rotations[:, 2], pose.grasp - pose.centres["shoulder"])
-        reach = float(np.linalg.norm(v))
-        sh = pose.centres["shoulder"][0]
-        horizontal = reach**2 - (y - sh[1]) ** 2 - (TABLE_GRASP_Z_CM - sh[2]) ** 2
-        out[target] = np.array([sh[0] + np.sqrt(max(horizontal, 25.0)), y, TABLE_GRASP_Z_CM])
-    return out
-
-
-def _subject(row: pd.Series, number: int, seed: int) -> _Subject:
-    rng = np.random.default_rng([seed, 100 + number])
-    stature = rng.normal(174.0, 6.0) if row["gender"] == "M" else rng.normal(161.0, 6.0)
-    geometry = ArmGeometry.for_stature(float(np.clip(stature, 148.0, 195.0)))
-    targets = _place_targets(geometry, LATERAL_TARGET_CM + rng.uniform(-3.0, 3.0))
-    return _Subject(row, number, geometry, targets, rng, np.random.default_rng([seed, 200 + number]),
-                    _G4Errors.draw(np.random.default_rng([seed, 400 + number])))
-
-
-# ------------------------------------------------------------------------------------------------------- trials
-@dataclass(frozen=True)
-class _SubjectStyle:
-    """Subject-level movement parameters (deg, cm, s factors)."""
-
-    time_factor: float
-    elbow_offset: float
-    trunk_cm: dict[str, float]
-    swivel: float
-    girdle_elevation: float
-    rest_elbow: float
-    trial_sd: dict[str, float]
-    n_corrections: float
-    biceps_mas: float = 0.0  # grade as a number; drives the spastic catch of the elbow extension
-
-
-_EFFECTS = ("time", "elbow", "trunk", "swivel", "girdle", "rest_elbow")
-
-
-def _subject_effects(subjects_all: pd.DataFrame, seed: int) -> pd.DataFrame:
-    """Standard-normal subject random effects, centred within each group of the full Table A1.1 cohort.
-
-    Centring calibrates the group means to their targets (Table 1) whatever the seed; drawing them for all 29
-    subjects at once keeps a subject's effects independent of the subset written.
-    """
-    rng = np.random.default_rng([seed, 5])
-    z = pd.DataFrame(rng.normal(size=(len(subjects_all), len(_EFFECTS))), columns=list(_EFFECTS),
-                     index=subjects_all["subject_id"].to_numpy())
-    groups = subjects_all["group"].to_numpy()
-    return z - z.groupby(groups).transform("mean")
-
-
-def _style(subject: _Subject, z: pd.Series, mas_mean: float, fma_mean: float) -> _SubjectStyle:
-    if subject.stroke:
-        grade = MAS_GRADES[subject.row["mas_biceps"]]
-        mas = grade - mas_mean
-        fma = float(subject.row["fma_arm56"]) - fma_mean
-        return _SubjectStyle(
-            time_factor=float(np.exp(0.22 * z["time"] - 0.012 * fma)),
-            elbow_offset=float(-ELBOW_LOSS_PER_MAS_DEG * mas + ELBOW_GAIN_PER_FMA_DEG * fma + 9.0 * z["elbow"]),
-            trunk_cm={t: CONTROL_TRUNK_CM + STROKE_EXTRA_TRUNK_CM[t] + 1.0 * mas + 1.5 * z["trunk"] for t in TARGETS},
-            swivel=float(40.0 + 6.0 * mas + 6.0 * z["swivel"]),
-            girdle_elevation=float(5.0 + 2.0 * mas + 1.5 * z["girdle"]),
-            rest_elbow=float(160.0 + 5.0 * z["rest_elbow"]),
-            trial_sd={"time": 0.14, "elbow": 6.0, "trunk": 1.2, "swivel": 8.0},
-            n_corrections=1.2 + 1.2 * max(mas, 0.0),
-            biceps_mas=grade,
-        )
-    trunk = CONTROL_TRUNK_CM + 0.6 * z["trunk"]
-    return _SubjectStyle(
-        time_factor=float(np.exp(0.17 * z["time"])),
-        elbow_offset=float(7.0 * z["elbow"]),
-        trunk_cm={t: trunk for t in TARGETS},
-        swivel=float(25.0 + 4.0 * z["swivel"]),
-        girdle_elevation=float(2.0 + 1.0 * z["girdle"]),
-        rest_elbow=float(170.0 + 2.5 * z["rest_elbow"]),
-        trial_sd={"time": 0.07, "elbow": 4.0, "trunk": 0.5, "swivel": 4.0},
-        n_corrections=0.0,
-    )
-
-
-def _trial_plan(subject: _Subject, style: _SubjectStyle, target: str, short_hold: bool) -> tuple[ReachPlan, float]:
-    """A reach plan and its requested movement time (s)."""
-    rng = subject.rng
-    group = subject.row["group"]
-    sd = style.trial_sd
-    elbow_f = TABLE1_ELBOW_FA_DEG[group][target] + style.elbow_offset + rng.normal(0.0, sd["elbow"])
-    if subject.stroke:
-        elbow_f += CATCH_EXTENSION_ALLOWANCE_DEG
-    elbow_f = float(np.clip(elbow_f, 60.0, 172.0))
-    trunk_cm = max(0.0, style.trunk_cm[target] + rng.normal(0.0, sd["trunk"]))
-    lean = -1.0 if target == "FCL" else (1.0 if target == "FIL" else 0.0)
-    final = {
-        "trunk_flexion": float(np.degrees(np.arcsin(min(trunk_cm, 20.0) / 35.0))),
-        "trunk_rotation": float(lean * (3.0 if subject.stroke else 2.0) + rng.normal(0.0, 1.0)),
-        "girdle_elevation": style.girdle_elevation + rng.normal(0.0, 0.7),
-        "girdle_protraction": 3.0 + 0.3 * trunk_cm + rng.normal(0.0, 1.0),
-        "elbow_extension": elbow_f,
-        "pronation": rng.normal(30.0 if subject.stroke else 20.0, 8.0),
-        "wrist_flexion": rng.normal(5.0 if subject.stroke else -10.0, 6.0),
-        "wrist_abduction": rng.normal(5.0, 4.0),
-    }
-    post = {k: np.array([v]) for k, v in final.items()}
-    aim = aim_shoulder(subject.geometry, post, subject.targets[target][None, :],
-                       np.array([style.swivel + rng.normal(0.0, sd["swivel"])]))
-    for k in ("shoulder_flexion", "shoulder_abduction", "shoulder_rotation"):
-        final[k] = float(aim[k][0])
-    rest = {
-        "shoulder_flexion": rng.normal(3.0, 1.5),
-        "shoulder_abduction": rng.normal(8.0, 1.5),
-        "shoulder_rotation": rng.normal(0.0, 3.0),
-        "elbow_extension": float(np.clip(style.rest_elbow + rng.normal(0.0, 1.5), 140.0, 176.0)),
-        "pronation": rng.normal(8.0 if subject.stroke else 0.0, 3.0),
-        "wrist_flexion": rng.normal(5.0 if subject.stroke else 0.0, 3.0),
-        "wrist_abduction": rng.normal(0.0, 2.0),
-    }
-    raise_flex = rng.normal(22.0, 5.0) if subject.stroke else rng.normal(18.0, 4.0)
-    mid = {k: rest.get(k, 0.0) + 0.3 * (final[k] - rest.get(k, 0.0)) for k in final}
-    for k in ("shoulder_flexion", "shoulder_abduction", "shoulder_rotation", "girdle_elevation"):
-        mid[k] = rest.get(k, 0.0) + 0.5 * (final[k] - rest.get(k, 0.0))
-    mid["elbow_extension"] = max(55.0, min(rest["elbow_extension"], elbow_f) - raise_flex)
-    mid["trunk_flexion"] = 0.25 * final["trunk_flexion"]
-    corrections = []
-    if subject.stroke:
-        for _ in range(rng.poisson(max(style.n_corrections, 0.2))):
-            width = rng.uniform(0.08, 0.16)
-            centre = rng.uniform(0.45 + width, 1.0 - width)
-            amps = {"elbow_extension": rng.normal(0.0, 4.0), "shoulder_flexion": rng.normal(0.0, 3.0),
-                    "shoulder_abduction": rng.normal(0.0, 3.0)}
-            corrections.append((centre, width, amps))
-    catch = None
-    if subject.stroke and style.biceps_mas > 0.0:
-        grade = style.biceps_mas
-        delay = CATCH_DELAY_PER_MAS * grade + rng.normal(0.0, CATCH_DELAY_SD * (1.0 + grade))
-        hold = CATCH_HOLD_PER_MAS * grade * float(np.exp(rng.normal(0.0, 0.25)))
-        catch = (float(np.clip(delay, 0.0, CATCH_DELAY_MAX)), float(rng.uniform(0.3, 0.6)), float(np.clip(hold, 0.0, 0.7)))
-    time_s = TABLE1_TIME_S[group][target] * style.time_factor * float(np.exp(rng.normal(0.0, sd["time"])))
-    plan = ReachPlan(
-        rest=rest, mid=mid, final=final, duration_s=time_s / 0.8,
-        rest_s=float(rng.uniform(0.6, 1.0)),
-        hold_s=float(rng.uniform(0.12, 0.2) if short_hold else rng.uniform(0.7, 1.1)),
-        raise_fraction=float(rng.uniform(0.47, 0.53) if subject.stroke else rng.uniform(0.48, 0.54)),
-        reach_fraction=float(rng.uniform(0.64, 0.7) if subject.stroke else rng.uniform(0.66, 0.72)),
-        corrections=tuple(corrections),
-        elbow_catch=catch,
-    )
-    return plan, time_s
-
-
 def _true_angles(pose_right: ArmPose, q: dict[str, np.ndarray]) -> np.ndarray:
     """Ground-truth angle table (N, 7) in ``stgmm_lib.stroke.kinematics.ANGLE_COLUMNS`` order, from the joint coordinates
     and (plane angle, trunk displacement) the true right-arm segment frames."""
@@ -453,7 +244,7 @@ def _true_angles(pose_right: ArmPose, q: dict[str, np.ndarray]) -> np.ndarray:
                             q["wrist_flexion"], q["wrist_abduction"], plane, trunk])
 
 
-def _simulate_trial(subject: _Subject, plan: ReachPlan, time_s: float):
+def _simulate_trial(subject: Subject, plan: ReachPlan, time_s: float):
     """Right-arm pose, joint coordinates, true (onset, split, offset) frames and the movement duration (s).
 
     The duration is set so that the movement time measured by the 10 %-of-peak rule equals ``time_s``: the plan is
@@ -551,26 +342,28 @@ def _static_postures(rng: np.random.Generator) -> list[dict[str, float]]:
     return out
 
 
-def _record(subject: _Subject, pose_right: ArmPose, time: np.ndarray, noise: bool) -> tuple[np.ndarray, ArmPose]:
-    pose = mirror(pose_right) if subject.side == "L" else pose_right
+def _record(session: "_Session", pose_right: ArmPose, time: np.ndarray, noise: bool) -> tuple[np.ndarray, ArmPose]:
+    pose = mirror(pose_right) if session.subject.side == "L" else pose_right
     p, r = pose.positions, pose.rotations
     if noise:
-        p, r = subject.g4_errors.apply(p, r)
+        p, r = session.g4_errors.apply(p, r)
     return _sensor_table(time, p, r), pose
 
 
-def _write_calibration(subject: _Subject, folder: Path, noise: bool, movement_s: float, static_s: float,
+def _write_calibration(session: "_Session", folder: Path, noise: bool, movement_s: float, static_s: float,
                        seed: int) -> list[dict]:
+    subject = session.subject
     truth = []
     sid = subject.row["subject_id"]
     for movement in CALIBRATION_MOVEMENTS:
         q = _calibration_coordinates(movement, int(movement_s * FS_HZ))
-        data, _ = _record(subject, forward_kinematics(subject.geometry, q), np.arange(len(q["elbow_extension"])) / FS_HZ, noise)
+        pose = forward_kinematics(subject.geometry, q)
+        data, _ = _record(session, pose, np.arange(len(q["elbow_extension"])) / FS_HZ, noise)
         _write_table(folder / f"{movement}.csv", data, "csv")
     n = int(static_s * FS_HZ)
     for i, posture in enumerate(_static_postures(np.random.default_rng([seed, 300 + subject.number])), start=1):
         q = {k: np.full(n, v) for k, v in posture.items()}
-        data, pose = _record(subject, forward_kinematics(subject.geometry, q), np.arange(n) / FS_HZ, noise)
+        data, pose = _record(session, forward_kinematics(subject.geometry, q), np.arange(n) / FS_HZ, noise)
         _write_table(folder / f"static_{i:02d}.csv", data, "csv")
         for joint, centre in pose.centres.items():
             truth.append({"subject_id": sid, "posture": f"static_{i:02d}", "joint": joint,
@@ -578,7 +371,7 @@ def _write_calibration(subject: _Subject, folder: Path, noise: bool, movement_s:
     return truth
 
 
-def _joint_centre_truth(subject: _Subject) -> list[dict]:
+def _joint_centre_truth(subject: Subject) -> list[dict]:
     """True joint centres in the parent (l) and child (c) sensor frames, pronation 0 (constant for wrist and
     shoulder; the elbow's c moves with pronation since the forearm turns about an axis off the flexion centre)."""
     pose = forward_kinematics(replace(subject.geometry, side=subject.side), {"elbow_extension": 120.0})
@@ -596,71 +389,124 @@ def _joint_centre_truth(subject: _Subject) -> list[dict]:
 
 
 # ------------------------------------------------------------------------------------------------------- cohort
+@dataclass(frozen=True)
+class _Session:
+    """One subject's recording session: the movement model's subject and style, and the tracker and file errors."""
+
+    subject: Subject
+    style: SubjectStyle
+    noise_rng: np.random.Generator  # dropped samples, damaged files, file names
+    g4_errors: _G4Errors  # tracker errors of the session
+
+
+@dataclass(frozen=True)
+class CohortDraws:
+    """Cohort-wide draws of one seed, made for the full Table A1.1 cohort whatever the subset written."""
+
+    seed: int
+    all_subjects: pd.DataFrame  # make_subjects(seed)
+    mas_mean: float  # the stroke group's mean Biceps MAS grade
+    fma_mean: float  # the stroke group's mean FMA
+    effects: pd.DataFrame  # subject effects (data_synth.movements.subject_effects)
+    sequences: list[np.ndarray]  # the two fixed random target orders of a set (thesis 3.2.3)
+
+    def subject(self, subject_id: str) -> tuple[Subject, SubjectStyle]:
+        """The movement model of one subject: arm and targets, and style."""
+        row = self.all_subjects.set_index("subject_id", drop=False).loc[subject_id]
+        number = int(np.flatnonzero(self.all_subjects["subject_id"].to_numpy() == subject_id)[0])
+        subject = make_subject(row, number, self.seed)
+        return subject, subject_style(subject, self.effects.loc[subject_id], self.mas_mean, self.fma_mean)
+
+    def trials(self, subject: Subject, *, n_sets: int = 2, trials_per_target: int = 10) -> list[tuple[int, int, str]]:
+        """(set, trial, target) of a subject's trials in recording order (:func:`protocol_trials`)."""
+        return protocol_trials(subject.number, self.sequences, n_sets=n_sets, trials_per_target=trials_per_target)
+
+
+def cohort_draws(seed: int) -> CohortDraws:
+    """The cohort-wide draws of a seed: subject table, subject effects and target orders."""
+    all_subjects = make_subjects(seed)
+    strokes = all_subjects[all_subjects["group"] == "stroke"]
+    order_rng = np.random.default_rng([seed, 3])
+    return CohortDraws(
+        seed=seed, all_subjects=all_subjects,
+        mas_mean=float(np.mean([MAS_GRADES[m] for m in strokes["mas_biceps"]])),
+        fma_mean=float(strokes["fma_arm56"].astype(float).mean()),
+        effects=subject_effects(all_subjects, seed),
+        sequences=[order_rng.permutation(np.repeat(np.arange(4), 10)) for _ in range(2)])
+
+
 @dataclass
 class _CohortPlan:
     """What a cohort write shares between its subjects: the request, cohort-wide draws and the growing tables."""
 
     out: Path
-    seed: int
+    params: GeneratorParameters
+    draws: CohortDraws
     noise: bool
     file_format: str
     trials_per_target: int
     n_sets: int
-    all_subjects: pd.DataFrame  # the full Table A1.1 cohort (draws are made for it, whatever the subset)
-    mas_mean: float
-    fma_mean: float
-    effects: pd.DataFrame
     name_errors: dict[str, tuple[str, int]]
-    sequences: list[np.ndarray]  # the two fixed random target orders of a set
     xlsx_slots: set[int]  # running trial numbers written as .xlsx
     taken_initials: set[str]
     counter: int = 0  # running trial number
     tables: dict[str, list[dict]] = field(default_factory=lambda: {
         name: [] for name in ("trials", "truth", "file_names", "static_centres", "joint_centres", "targets")})
 
+    @property
+    def seed(self) -> int:
+        return self.draws.seed
 
-def _plan_cohort(out: Path, table: pd.DataFrame, *, seed: int, noise: bool, file_format: str,
-                 trials_per_target: int, n_sets: int, n_xlsx: int) -> _CohortPlan:
+
+def _plan_cohort(out: Path, table: pd.DataFrame, params: GeneratorParameters, *, seed: int, noise: bool,
+                 file_format: str, trials_per_target: int, n_sets: int, n_xlsx: int) -> _CohortPlan:
     """Cohort-wide draws: subject effects, file-name errors, target orders and the ``.xlsx`` trial slots."""
-    all_subjects = make_subjects(seed)
-    strokes = all_subjects[all_subjects["group"] == "stroke"]
-    order_rng = np.random.default_rng([seed, 3])
+    draws = cohort_draws(seed)
     xlsx_rng = np.random.default_rng([seed, 4])
     n_trials_total = len(table) * n_sets * 4 * trials_per_target
     xlsx_slots = set(xlsx_rng.choice(n_trials_total, size=min(n_xlsx, n_trials_total), replace=False)) \
         if (noise and file_format == "csv") else set()
     return _CohortPlan(
-        out=out, seed=seed, noise=noise, file_format=file_format, trials_per_target=trials_per_target, n_sets=n_sets,
-        all_subjects=all_subjects,
-        mas_mean=float(np.mean([MAS_GRADES[m] for m in strokes["mas_biceps"]])),
-        fma_mean=float(strokes["fma_arm56"].astype(float).mean()),
-        effects=_subject_effects(all_subjects, seed),
-        name_errors=_name_error_plan(all_subjects, seed) if noise else {},
-        sequences=[order_rng.permutation(np.repeat(np.arange(4), 10)) for _ in range(2)],
-        xlsx_slots=xlsx_slots, taken_initials=set(all_subjects["initials"]))
+        out=out, params=params, draws=draws, noise=noise, file_format=file_format,
+        trials_per_target=trials_per_target, n_sets=n_sets,
+        name_errors=_name_error_plan(draws.all_subjects, seed) if noise else {},
+        xlsx_slots=xlsx_slots, taken_initials=set(draws.all_subjects["initials"]))
 
 
-def _exclusion_reason(subject: _Subject) -> str:
+def exclusion_reason(group: str, rng: np.random.Generator) -> str:
     """The experimenter's note on a trial (empty: kept), drawn at the discard rates of thesis 3.7."""
-    group = subject.row["group"]
-    u = subject.rng.random()
+    u = rng.random()
     failure = TASK_FAILURE_RATE[group]
     other = DISCARD_RATE[group] - failure - DAMAGED_RATE
     if u < failure:
-        return str(subject.rng.choice(_TASK_FAILURES))
+        return str(rng.choice(_TASK_FAILURES))
     if u < failure + other:
-        return str(subject.rng.choice(_OTHER_EXCLUSIONS))
+        return str(rng.choice(_OTHER_EXCLUSIONS))
     return ""
 
 
-def _dropped_mask(subject: _Subject, n: int, reason: str, noise: bool) -> tuple[np.ndarray, bool]:
+def protocol_trials(number: int, sequences: list[np.ndarray], *, n_sets: int = 2,
+                    trials_per_target: int = 10) -> list[tuple[int, int, str]]:
+    """(set, trial, target) of a subject's trials in recording order: the two fixed target orders of thesis 3.2.3,
+    their order counter-balanced between subjects (by Table A1.1 position ``number``), the first
+    ``trials_per_target`` trials to each target of each set."""
+    order = (sequences[0], sequences[1]) if number % 2 == 0 else (sequences[1], sequences[0])
+    out = []
+    for set_no in range(1, n_sets + 1):
+        seq = order[set_no - 1]
+        kept = np.concatenate([np.flatnonzero(seq == k)[:trials_per_target] for k in range(4)])
+        out += [(set_no, int(i) + 1, TARGETS[seq[i]]) for i in np.sort(kept)]
+    return out
+
+
+def _dropped_mask(session: _Session, n: int, reason: str, noise: bool) -> tuple[np.ndarray, bool]:
     """Dropped samples of one recording and whether the file is damaged (more than 10 % dropped)."""
     if not noise:
         return np.zeros(n, dtype=bool), False
-    group = subject.row["group"]
+    group = session.subject.group
     failure = TASK_FAILURE_RATE[group]
     other = DISCARD_RATE[group] - failure - DAMAGED_RATE
-    rng = subject.noise_rng
+    rng = session.noise_rng
     damaged = not reason and rng.random() < DAMAGED_RATE / (1 - failure - other)
     if damaged:
         return _drop_samples(rng, n, rng.uniform(0.12, 0.35)), True
@@ -683,21 +529,37 @@ def _disk_stem(plan: _CohortPlan, row: pd.Series, set_no: int, trial: int, wrong
     return _erroneous_stem(row, set_no, trial, error_kind, rng, wrong_initials), error_kind
 
 
-def _write_trial(plan: _CohortPlan, subject: _Subject, style: _SubjectStyle, set_no: int, trial: int, target: str,
-                 wrong_initials: str) -> np.ndarray:
+def simulate_reach(subject: Subject, style: SubjectStyle, final: dict[str, float], set_no: int, trial: int):
+    """The experimenter's note and the simulated reach of one trial to its final posture.
+
+    Returns
+    -------
+    reason : str
+    plan : ReachPlan
+    q, pose_right, frames, duration
+        As :func:`_simulate_trial`: joint coordinates, right-arm pose, true (onset, split, offset), duration (s).
+    """
+    reason = exclusion_reason(subject.group, subject.rng(700, set_no, trial))
+    plan = reach_plan(subject, style, final, subject.rng(500, set_no, trial),
+                      short_hold=reason.startswith("did not wait"))
+    return (reason, plan, *_simulate_trial(subject, plan, final["time_s"]))
+
+
+def _write_trial(plan: _CohortPlan, session: _Session, set_no: int, trial: int, target: str,
+                 final: dict[str, float], wrong_initials: str) -> np.ndarray:
     """Simulate, record and write one trial; append its rows to the tables. Returns its true angles (N, 8)."""
+    subject = session.subject
     row = subject.row
-    reason = _exclusion_reason(subject)
-    reach, time_s = _trial_plan(subject, style, target, short_hold=reason.startswith("did not wait"))
-    q, pose_right, (onset, split, offset), duration = _simulate_trial(subject, reach, time_s)
+    reason, reach, q, pose_right, (onset, split, offset), duration = simulate_reach(
+        subject, session.style, final, set_no, trial)
     n = pose_right.positions.shape[0]
     time = np.arange(n) / FS_HZ
-    data, _ = _record(subject, pose_right, time, plan.noise)
-    dropped, damaged = _dropped_mask(subject, n, reason, plan.noise)
+    data, _ = _record(session, pose_right, time, plan.noise)
+    dropped, damaged = _dropped_mask(session, n, reason, plan.noise)
     data[dropped, 1:] = 0.0
     ext = ".xlsx" if (plan.file_format == "xlsx" or plan.counter in plan.xlsx_slots) else ".csv"
     stem = _canonical_stem(row, set_no, trial)
-    disk_stem, kind = _disk_stem(plan, row, set_no, trial, wrong_initials, subject.noise_rng)
+    disk_stem, kind = _disk_stem(plan, row, set_no, trial, wrong_initials, session.noise_rng)
     _write_table(plan.out / "recordings" / f"{disk_stem}{ext}", data, "xlsx" if ext == ".xlsx" else "csv")
     plan.counter += 1
     angles = np.column_stack([time, _true_angles(pose_right, q)]).astype(np.float32)
@@ -724,27 +586,34 @@ def _write_trial(plan: _CohortPlan, subject: _Subject, style: _SubjectStyle, set
     return angles
 
 
+def subject_finals(params: GeneratorParameters, subject: Subject, style: SubjectStyle,
+                   trials: list[tuple[int, int, str]]) -> list[dict[str, float]]:
+    """Final postures and movement times of a subject's trials (see :func:`data_synth.movements.final_postures`)."""
+    draws = posture_draws(subject)
+    index = np.array([(s - 1, t - 1) for s, t, _ in trials])
+    finals = final_postures(params, subject, style, [target for _, _, target in trials],
+                            draws[index[:, 0], index[:, 1]])
+    return [{k: float(v[i]) for k, v in finals.items()} for i in range(len(trials))]
+
+
 def _write_subject(plan: _CohortPlan, row: pd.Series, calibrate: bool, calibration_movement_s: float,
                    static_s: float, bar) -> None:
     """All trials of one subject (target order of thesis 3.2.3), its true angles and its calibration files."""
-    number = int(np.flatnonzero(plan.all_subjects["subject_id"].to_numpy() == row["subject_id"])[0])
-    subject = _subject(row, number, plan.seed)
-    style = _style(subject, plan.effects.loc[row["subject_id"]], plan.mas_mean, plan.fma_mean)
-    wrong_initials = _typo(row["initials"], subject.noise_rng, plan.taken_initials)
-    order = (plan.sequences[0], plan.sequences[1]) if number % 2 == 0 else (plan.sequences[1], plan.sequences[0])
+    subject, style = plan.draws.subject(row["subject_id"])
+    number = subject.number
+    session = _Session(subject, style, np.random.default_rng([plan.seed, 200 + number]),
+                       _G4Errors.draw(np.random.default_rng([plan.seed, 400 + number])))
+    wrong_initials = _typo(row["initials"], session.noise_rng, plan.taken_initials)
+    trials = plan.draws.trials(subject, n_sets=plan.n_sets, trials_per_target=plan.trials_per_target)
     true_angles = {}
-    for set_no in range(1, plan.n_sets + 1):
-        seq = order[set_no - 1]
-        kept = np.concatenate([np.flatnonzero(seq == k)[:plan.trials_per_target] for k in range(4)])
-        for trial_index in np.sort(kept):
-            trial = int(trial_index) + 1
-            true_angles[_canonical_stem(row, set_no, trial)] = _write_trial(
-                plan, subject, style, set_no, trial, TARGETS[seq[trial_index]], wrong_initials)
-            bar.update()
+    for (set_no, trial, target), final in zip(trials, subject_finals(plan.params, subject, style, trials)):
+        true_angles[_canonical_stem(row, set_no, trial)] = _write_trial(
+            plan, session, set_no, trial, target, final, wrong_initials)
+        bar.update()
     np.savez(plan.out / "ground_truth" / "angles" / f"{row['subject_id']}.npz", **true_angles)
     if calibrate:
         plan.tables["static_centres"] += _write_calibration(
-            subject, plan.out / "calibration" / row["subject_id"], plan.noise, calibration_movement_s, static_s,
+            session, plan.out / "calibration" / row["subject_id"], plan.noise, calibration_movement_s, static_s,
             plan.seed)
         plan.tables["joint_centres"] += _joint_centre_truth(subject)
     sign = 1.0 if subject.side == "R" else -1.0
@@ -779,6 +648,7 @@ def write_cohort(
     n_xlsx: int = 4,
     calibration_movement_s: float = 6.0,
     static_s: float = 1.0,
+    parameters: GeneratorParameters | str | os.PathLike | None = None,
     progress: bool = True,
 ) -> Path:
     """Write a synthetic ENHANCE dataset (recordings, calibration, subject and trial tables, ground truth).
@@ -809,6 +679,9 @@ def write_cohort(
         Number of trial files written as ``.xlsx`` when ``file_format == "csv"``.
     calibration_movement_s, static_s : float
         Duration of each calibration movement (two cycles) and of each static posture, s.
+    parameters : GeneratorParameters or path-like, optional
+        The generator's group x target parameters (default: the calibrated ones shipped with the kit,
+        ``data_synth/cohort_parameters.csv``; see :mod:`data_synth.calibrate`).
     progress : bool
         Show a progress bar.
 
@@ -825,7 +698,8 @@ def write_cohort(
     for d in (out / "recordings", out / "ground_truth" / "angles", out / "calibration"):
         d.mkdir(parents=True, exist_ok=True)
     table = make_subjects(seed, None if subjects is None else list(subjects))
-    plan = _plan_cohort(out, table, seed=seed, noise=noise, file_format=file_format,
+    params = parameters if isinstance(parameters, GeneratorParameters) else GeneratorParameters.load(parameters)
+    plan = _plan_cohort(out, table, params, seed=seed, noise=noise, file_format=file_format,
                         trials_per_target=trials_per_target, n_sets=n_sets, n_xlsx=n_xlsx)
     cal_ids = set(table["subject_id"]) if calibration is True else set() if calibration is False else set(calibration)
     n_trials_total = len(table) * n_sets * 4 * trials_per_target

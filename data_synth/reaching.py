@@ -36,6 +36,8 @@ __all__ = [
 ]
 
 FS_HZ = 120.0
+SHOULDER_LIMIT_DEG = 88.5
+"""Largest shoulder flexion and abduction of a trajectory (the arm model's coordinates end at the horizontal)."""
 
 
 @dataclass(frozen=True)
@@ -147,6 +149,8 @@ def reach_trajectory(plan: ReachPlan, *, duration_s: float | None = None) -> dic
         for k, amp in amplitudes.items():
             q[k] = q[k] + amp * bump
     q["elbow_extension"] = np.minimum(q["elbow_extension"], 179.5)
+    for k in ("shoulder_flexion", "shoulder_abduction"):  # corrections never lift the arm over the horizontal
+        q[k] = np.clip(q[k], -SHOULDER_LIMIT_DEG, SHOULDER_LIMIT_DEG)
     return q
 
 
@@ -155,6 +159,8 @@ def aim_shoulder(
     posture: dict[str, np.ndarray],
     target_cm: np.ndarray,
     swivel_deg: np.ndarray,
+    *,
+    check: bool = True,
 ) -> dict[str, np.ndarray]:
     """Shoulder flexion, abduction and rotation that point the grasp point at a target.
 
@@ -173,6 +179,9 @@ def aim_shoulder(
     target_cm : ndarray, shape (M, 3)
         Targets in the global frame.
     swivel_deg : ndarray, shape (M,)
+    check : bool
+        Raise ValueError when a posture would lift the upper arm above the shoulder's horizontal plane (its downward
+        direction cosine below 0.05); False returns such postures too.
 
     Returns
     -------
@@ -205,7 +214,7 @@ def aim_shoulder(
     delta = np.arctan2(np.sum(np.cross(d0p, w) * u, 1), np.sum(d0p * w, 1))
     R_sh = _axis_angle(u, delta) @ R0 @ REST_HUMERUS
     d = -R_sh[:, :, 0]
-    if np.any(d[:, 2] <= 0.05):
+    if check and np.any(d[:, 2] <= 0.05):
         raise ValueError("target direction would lift the upper arm above the shoulder's horizontal plane")
     flexion = np.degrees(np.arctan2(d[:, 0], d[:, 2]))
     abduction = np.degrees(np.arctan2(d[:, 1], d[:, 2]))

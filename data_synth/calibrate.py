@@ -1,0 +1,338 @@
+"""Calibration of the synthetic cohort to the published kinematics by the simulated method of moments.
+
+Targets (``data_synth/calibration_targets.csv``, one row per published cell): Table 1's means and SDs over subjects
+of the final angles (EE, SA, SE) and of the movement time, per group and target, and the stroke group's excess
+forward trunk displacement of thesis 3.7 (5.08 cm to NC, 6.35 cm to the other targets), anchored at the controls'
+2 cm (an assumption: the thesis gives only the excess). Shoulder angles are in the thesis's form
+(``environment_docs/arm_model_and_angles.md``). Nothing else is a target: the KLD, the mixed models, the ordinal
+model and the findings are left to validate the cohort.
+
+Procedure (simulated method of moments, McFadden 1989, Pakes and Pollard 1989; exactly identified): for generator
+parameters theta (:data:`data_synth.movements.PARAMETER_NAMES`, 9 per group and target) the cohort of one seed is
+simulated with common random numbers (the draws do not depend on theta) and its moments m(theta) are computed as
+Table 1 computes them from the recordings (mean per subject over its analysed trials, then mean and SD over the
+group's subjects). theta minimises ``sum(((m(theta) - m*) / tol)**2)`` (``scipy.optimize.least_squares``, trust-region
+reflective with bounds; the moments of a group and target depend only on that cell's parameters, a sparsity that the
+finite-difference Jacobian uses). ``tol`` is each cell's acceptance tolerance (:func:`tolerance`).
+
+The inner loop evaluates m(theta) on the trials' final postures (fast: no trajectories); the angles and times the
+10 %-of-peak rule measures at the movement offset differ from those (e.g. a spastic catch ends a stroke reach before
+the elbow completes its extension). An outer loop therefore simulates the full reaches with the fitted theta,
+measures the moments at the true offsets (as the ground truth does; they match the recordings pipeline's to a few
+tenths of a degree) and refits with the targets shifted by the difference (iterated bias correction), until the
+simulated moments are within tolerance or the iterations run out.
+
+Run ``python -m data_synth.calibrate`` (or ``benchmarks/calibrate_cohort.py``) to refit and rewrite
+``data_synth/cohort_parameters.csv``; ``environment_docs/arm_model_and_angles.md`` gives the run time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import least_squares
+from scipy.sparse import lil_matrix
+
+from .arm_model import forward_kinematics
+from joblib import Parallel, delayed
+
+from .cohort import CohortDraws, cohort_draws, exclusion_reason, simulate_reach, subject_finals
+from .movements import PARAMETER_NAMES, PARAMETERS_FILE, GeneratorParameters, final_postures, posture_draws
+from .reaching import FS_HZ
+
+__all__ = [
+    "TARGETS_FILE",
+    "load_targets",
+    "tolerance",
+    "thesis_shoulder_angle",
+    "trial_outcomes",
+    "cohort_moments",
+    "CalibrationResult",
+    "calibrate",
+]
+
+TARGETS_FILE = Path(__file__).with_name("calibration_targets.csv")
+"""The calibration targets: ``measure, group, target, statistic, value, source``."""
+
+OUTCOMES = {"EE FA": "ee_deg", "SA FA": "sa_deg", "SE FA": "se_deg", "Time": "time_s", "Trunk": "trunk_cm"}
+"""Target measure -> column of :func:`trial_outcomes`."""
+
+RELATIVE_TOLERANCE = 0.15
+NEAR_ZERO_SD_FRACTION = 0.25
+
+BOUNDS = {
+    "elbow_deg": (60.0, 175.0),
+    "elbow_subject_sd_deg": (0.0, 40.0),
+    "time_s": (0.2, 5.0),
+    "time_subject_log_sd": (0.0, 1.0),
+    "swivel_deg": (-90.0, 150.0),
+    "swivel_subject_sd_deg": (0.0, 90.0),
+    "trunk_rotation_deg": (-20.0, 20.0),
+    "trunk_rotation_subject_sd_deg": (0.0, 10.0),
+    "trunk_cm": (0.0, 18.0),
+}
+"""Bounds of the parameters during the fit."""
+
+def thesis_shoulder_angle(angle_deg):
+    """The thesis's form of a shoulder projection angle: 90 deg minus the kit's (``stgmm_lib`` kinematics)."""
+    return 90.0 - np.asarray(angle_deg, dtype=float)
+
+# ------------------------------------------------------------------------------------------------------- targets
+def load_targets(path: str | Path | None = None) -> pd.DataFrame:
+    """The calibration targets with their tolerance (column ``tolerance``, see :func:`tolerance`)."""
+    path = Path(path) if path is not None else TARGETS_FILE
+    targets = pd.read_csv(path, dtype={"value": float})
+    missing = {"measure", "group", "target", "statistic", "value", "source"} - set(targets.columns)
+    if missing:
+        raise ValueError(f"{path}: missing columns {sorted(missing)}")
+    unknown = sorted(set(targets["measure"]) - set(OUTCOMES))
+    if unknown:
+        raise ValueError(f"{path}: unknown measure(s) {unknown}; expected {sorted(OUTCOMES)}")
+    targets["tolerance"] = tolerance(targets)
+    return targets
+
+def tolerance(targets: pd.DataFrame) -> np.ndarray:
+    """Acceptance tolerance of each target: 15 % of its value, or a quarter of the published SD where a mean is near
+    0 (smaller than its SD, where 15 % of the mean would be a needlessly strict band)."""
+    value = targets["value"].to_numpy(float)
+    tol = RELATIVE_TOLERANCE * np.abs(value)
+    sd = targets.set_index(["measure", "group", "target", "statistic"])["value"]
+    for i, row in enumerate(targets.itertuples(index=False)):
+        if row.statistic == "mean" and (row.measure, row.group, row.target, "SD") in sd.index:
+            published_sd = float(sd.loc[(row.measure, row.group, row.target, "SD")])
+            if abs(row.value) < published_sd:
+                tol[i] = max(tol[i], NEAR_ZERO_SD_FRACTION * published_sd)
+    return tol
+
+# ------------------------------------------------------------------------------------------------------- outcomes
+class _FastCohort:
+    """The parameter-independent part of a cohort (subjects, styles, trials, draws, exclusions), kept for repeated
+    evaluations of the planned outcomes."""
+
+    def __init__(self, seed: int, trials_per_target: int, subjects=None) -> None:
+        draws = cohort_draws(seed)
+        ids = list(draws.all_subjects["subject_id"]) if subjects is None else list(subjects)
+        self.items = []
+        for sid in ids:
+            subject, style = draws.subject(sid)
+            trials = draws.trials(subject, trials_per_target=trials_per_target)
+            index = np.array([(s - 1, t - 1) for s, t, _ in trials])
+            excluded = [bool(exclusion_reason(subject.group, subject.rng(700, s, t))) for s, t, _ in trials]
+            rest = forward_kinematics(subject.geometry, {"elbow_extension": 170.0})
+            self.items.append((subject, style, trials, posture_draws(subject)[index[:, 0], index[:, 1]],
+                               np.array(excluded), rest.positions[0, 4], rest.rotations[0, 4, :, 0]))
+
+    def outcomes(self, params: GeneratorParameters) -> pd.DataFrame:
+        """Per-trial planned outcomes (columns of :func:`trial_outcomes`)."""
+        parts = []
+        for subject, style, trials, draws, excluded, rest_sternum, rest_forward in self.items:
+            targets = [target for _, _, target in trials]
+            final = final_postures(params, subject, style, targets, draws)
+            pose = forward_kinematics(subject.geometry, {"elbow_extension": 170.0,
+                                                         "trunk_flexion": final["trunk_flexion"],
+                                                         "trunk_rotation": final["trunk_rotation"]})
+            parts.append(pd.DataFrame({
+                "subject": subject.row["subject_id"], "group": subject.group, "target": targets,
+                "set": [s for s, _, _ in trials], "trial": [t for _, t, _ in trials], "excluded": excluded,
+                "ee_deg": final["elbow_extension"], "sa_anatomical_deg": final["shoulder_abduction"],
+                "se_anatomical_deg": final["shoulder_flexion"], "time_s": final["time_s"],
+                "trunk_cm": (pose.positions[:, 4] - rest_sternum) @ rest_forward}))
+        return pd.concat(parts, ignore_index=True)
+
+
+def _simulated_outcomes(params: GeneratorParameters, draws: CohortDraws, subject_id: str,
+                        trials_per_target: int) -> list:
+    subject, style = draws.subject(subject_id)
+    trials = draws.trials(subject, trials_per_target=trials_per_target)
+    out = []
+    for (s, t, target), final in zip(trials, subject_finals(params, subject, style, trials)):
+        reason, _, q, pose, (onset, _, offset), _ = simulate_reach(subject, style, final, s, t)
+        sternum = pose.positions[:, 4]
+        out.append({"subject": subject_id, "group": subject.group, "target": target, "set": s, "trial": t,
+                    "excluded": bool(reason), "ee_deg": q["elbow_extension"][offset],
+                    "sa_anatomical_deg": q["shoulder_abduction"][offset],
+                    "se_anatomical_deg": q["shoulder_flexion"][offset], "time_s": (offset - onset) / FS_HZ,
+                    "trunk_cm": float((sternum[offset] - sternum[0]) @ pose.rotations[0, 4, :, 0])})
+    return out
+
+def trial_outcomes(params: GeneratorParameters, *, seed: int = 0, trials_per_target: int = 10,
+                   simulate: bool = False, subjects=None, n_jobs: int = 1) -> pd.DataFrame:
+    """Per-trial outcomes of the cohort a parameter set generates (no files are written).
+
+    Parameters
+    ----------
+    params : GeneratorParameters
+    seed : int
+        Cohort seed (as for :func:`data_synth.cohort.write_cohort`).
+    trials_per_target : int
+        Trials per target and set (10 in the protocol; fewer for a quicker look).
+    simulate : bool
+        False: the planned final posture and requested movement time of every trial (fast). True: simulate each
+        reach and measure at the offset of the 10 %-of-peak rule on the noise-free forearm speed, as the ground
+        truth does.
+    subjects : sequence of str, optional
+        Subject ids (default all 29).
+    n_jobs : int
+        Parallel workers (joblib) for ``simulate=True``.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``subject, group, target, set, trial, excluded`` (experimenter exclusion), ``ee_deg``,
+        ``sa_anatomical_deg``, ``se_anatomical_deg`` (the kit's angles), ``sa_deg``, ``se_deg`` (the thesis's form),
+        ``time_s``, ``trunk_cm``.
+    """
+    if simulate:
+        draws = cohort_draws(seed)
+        ids = list(draws.all_subjects["subject_id"]) if subjects is None else list(subjects)
+        parts = Parallel(n_jobs=n_jobs)(delayed(_simulated_outcomes)(params, draws, sid, trials_per_target)
+                                        for sid in ids)
+        table = pd.DataFrame([row for part in parts for row in part])
+    else:
+        table = _FastCohort(seed, trials_per_target, subjects).outcomes(params)
+    return _with_thesis_angles(table)
+
+
+def _with_thesis_angles(table: pd.DataFrame) -> pd.DataFrame:
+    table["sa_deg"] = thesis_shoulder_angle(table["sa_anatomical_deg"])
+    table["se_deg"] = thesis_shoulder_angle(table["se_anatomical_deg"])
+    return table
+
+def cohort_moments(outcomes: pd.DataFrame, targets: pd.DataFrame) -> np.ndarray:
+    """The cohort's value of every target (in the targets' order), computed as Table 1 is: the mean per subject over
+    its trials that are not excluded, then the mean and SD (ddof 1) over the group's subjects."""
+    kept = outcomes[~outcomes["excluded"]]
+    means = kept.groupby(["group", "target", "subject"])[list(OUTCOMES.values())].mean()
+    stats = {"mean": means.groupby(["group", "target"]).mean(), "SD": means.groupby(["group", "target"]).std()}
+    values = np.empty(len(targets))
+    for i, row in enumerate(targets.itertuples(index=False)):
+        column = OUTCOMES[row.measure]
+        if row.statistic == "mean difference":
+            first, second = (g.strip() for g in row.group.split(" - "))
+            values[i] = stats["mean"].loc[(first, row.target), column] - stats["mean"].loc[(second, row.target), column]
+        else:
+            values[i] = stats[row.statistic].loc[(row.group, row.target), column]
+    return values
+
+# ------------------------------------------------------------------------------------------------------- fit
+@dataclass(frozen=True)
+class CalibrationResult:
+    """Outcome of :func:`calibrate`.
+
+    Attributes
+    ----------
+    params : GeneratorParameters
+        The fitted parameters.
+    table : pandas.DataFrame
+        The targets with ``simulated`` (full simulation, last outer iteration), ``distance`` (simulated - value)
+        and ``within`` (|distance| <= tolerance).
+    history : list of dict
+        Per outer iteration: number of targets within tolerance, inner iterations, seconds.
+    """
+
+    params: GeneratorParameters
+    table: pd.DataFrame
+    history: list
+
+def _sparsity(targets: pd.DataFrame, params: GeneratorParameters) -> lil_matrix:
+    """Which parameters each target depends on: the parameters of its own group(s) and target."""
+    cells = list(params.table.index)
+    n_par = len(PARAMETER_NAMES)
+    pattern = lil_matrix((len(targets), len(cells) * n_par), dtype=int)
+    for i, row in enumerate(targets.itertuples(index=False)):
+        for group in (g.strip() for g in row.group.split(" - ")):
+            j = cells.index((group, row.target))
+            pattern[i, j * n_par:(j + 1) * n_par] = 1
+    return pattern
+
+def _bounds(params: GeneratorParameters) -> tuple[np.ndarray, np.ndarray]:
+    lower = np.tile([BOUNDS[n][0] for n in PARAMETER_NAMES], len(params.table))
+    upper = np.tile([BOUNDS[n][1] for n in PARAMETER_NAMES], len(params.table))
+    return lower, upper
+
+def calibrate(start: GeneratorParameters | None = None, *, seed: int = 0, targets: pd.DataFrame | None = None,
+              trials_per_target: int = 10, outer_iterations: int = 4, inner_max_nfev: int = 200, n_jobs: int = 1,
+              progress: bool = True) -> CalibrationResult:
+    """Fit the generator parameters to the targets (see the module docstring).
+
+    Parameters
+    ----------
+    start : GeneratorParameters, optional
+        Starting values (default: the shipped parameters).
+    seed : int
+        The cohort seed the moments are simulated with (common random numbers).
+    targets : pandas.DataFrame, optional
+        Output of :func:`load_targets` (default: the kit's targets).
+    trials_per_target : int
+        Trials per target and set of the simulated cohort (10 as in the protocol and the shipped cohort).
+    outer_iterations : int
+        Bias-correction iterations (each: one fast fit and one full simulation).
+    inner_max_nfev : int
+        Maximum moment evaluations of one fast fit.
+    n_jobs : int
+        Parallel workers of the full simulations.
+    progress : bool
+        Print one line per outer iteration.
+    """
+    params = start if start is not None else GeneratorParameters.load()
+    targets = load_targets() if targets is None else targets
+    value, tol = targets["value"].to_numpy(float), targets["tolerance"].to_numpy(float)
+    bias = np.zeros(len(targets))
+    lower, upper = _bounds(params)
+    sparsity = _sparsity(targets, params)
+    cohort = _FastCohort(seed, trials_per_target)
+    history, simulated = [], None
+    for iteration in range(outer_iterations):
+        start_time = time.perf_counter()
+
+        def residuals(theta: np.ndarray) -> np.ndarray:
+            moments = cohort_moments(_with_thesis_angles(cohort.outcomes(params.from_vector(theta))), targets)
+            return (moments + bias - value) / tol
+
+        theta0 = np.clip(params.as_vector(), lower, upper)
+        fit = least_squares(residuals, theta0, bounds=(lower, upper), jac_sparsity=sparsity, diff_step=1e-3,
+                            x_scale="jac", max_nfev=inner_max_nfev)
+        params = params.from_vector(fit.x)
+        fast = cohort_moments(_with_thesis_angles(cohort.outcomes(params)), targets)
+        simulated = cohort_moments(trial_outcomes(params, seed=seed, trials_per_target=trials_per_target,
+                                                  simulate=True, n_jobs=n_jobs), targets)
+        bias = simulated - fast
+        within = int(np.sum(np.abs(simulated - value) <= tol))
+        history.append({"iteration": iteration + 1, "within": within, "n_targets": len(targets),
+                        "inner_evaluations": int(fit.nfev), "seconds": time.perf_counter() - start_time})
+        if progress:
+            print(f"outer iteration {iteration + 1}: {within} of {len(targets)} targets within tolerance "
+                  f"({fit.nfev} fast evaluations, {history[-1]['seconds']:.0f} s)", flush=True)
+        if within == len(targets):
+            break
+    table = targets.assign(simulated=simulated, distance=simulated - value,
+                           within=np.abs(simulated - value) <= tol)
+    return CalibrationResult(params, table, history)
+
+def main(argv: list[str] | None = None) -> None:
+    """Command line: refit and write the parameter file and a table of the fit."""
+    parser = argparse.ArgumentParser(description="Calibrate the synthetic cohort to the published kinematics.")
+    parser.add_argument("--out", type=Path, default=PARAMETERS_FILE, help="parameter file to write")
+    parser.add_argument("--table", type=Path, default=None, help="also write the fit, target by target, as CSV")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--outer-iterations", type=int, default=4)
+    parser.add_argument("--n-jobs", type=int, default=1)
+    args = parser.parse_args(argv)
+    start = time.perf_counter()
+    result = calibrate(seed=args.seed, outer_iterations=args.outer_iterations, n_jobs=args.n_jobs)
+    result.params.save(args.out)
+    if args.table is not None:
+        result.table.to_csv(args.table, index=False, float_format="%.4g")
+    within = int(result.table["within"].sum())
+    print(result.table[["measure", "group", "target", "statistic", "value", "simulated", "tolerance", "within"]]
+          .to_string(index=False, float_format=lambda v: f"{v:.3g}"))
+    print(f"{within} of {len(result.table)} targets within tolerance; parameters written to {args.out}; "
+          f"{time.perf_counter() - start:.0f} s")
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,461 @@
+"""Movement model of the synthetic ENHANCE cohort: subjects' arms, their movement styles and the reach of each trial.
+
+Each of the 29 subjects of Table A1.1 gets an arm scaled to a stature drawn for its gender, targets on the table
+placed for that arm (:func:`place_targets`) and standard-normal subject effects (:func:`subject_effects`). A trial's
+final posture (:func:`final_postures`) combines, per joint, the group x target parameter of the generator, the subject
+effect scaled by the group x target subject SD, the clinical effects of a subject with stroke (Biceps MAS, FMA) and a
+trial-to-trial variation; the shoulder is then aimed so that the grasp point points at the target. The reach to that
+posture (:func:`reach_plan`) is two overlapping minimum-jerk sub-movements with corrective sub-movements and, for a
+spastic elbow flexor, the lag and catch of :func:`data_synth.reaching.elbow_extension_progress`.
+
+The group x target parameters (:data:`PARAMETER_NAMES`) are not typed in here: they are fitted by
+:mod:`data_synth.calibrate` to the published kinematics (Table 1, thesis 3.7) and stored in
+``data_synth/cohort_parameters.csv``. Everything else (trial-to-trial SDs, clinical effects, the catch, the
+corrections, the sub-movement timing) is a fixed assumption of the generator, documented in
+``environment_docs/arm_model_and_angles.md``.
+
+Random numbers come from streams keyed by (seed, subject, set, trial), so a trial's movement depends on the seed and
+on nothing else: not on which other subjects or trials are written, and not on the parameter values (the draws are
+standard normal and uniform variates that the parameters scale), which is what the calibration's common random
+numbers need.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .arm_model import ArmGeometry, forward_kinematics
+from .reaching import ReachPlan, aim_shoulder
+
+__all__ = [
+    "TARGETS",
+    "GROUPS",
+    "PARAMETER_NAMES",
+    "PARAMETERS_FILE",
+    "GeneratorParameters",
+    "MAS_GRADES",
+    "Subject",
+    "SubjectStyle",
+    "make_subject",
+    "subject_effects",
+    "subject_style",
+    "posture_draws",
+    "final_postures",
+    "reach_plan",
+]
+
+TARGETS = ("NC", "FC", "FCL", "FIL")
+"""Near centre, far centre, far contralateral, far ipsilateral."""
+
+GROUPS = ("stroke", "control")
+
+PARAMETER_NAMES: tuple[str, ...] = (
+    "elbow_deg",
+    "elbow_subject_sd_deg",
+    "time_s",
+    "time_subject_log_sd",
+    "swivel_deg",
+    "swivel_subject_sd_deg",
+    "trunk_rotation_deg",
+    "trunk_rotation_subject_sd_deg",
+    "trunk_cm",
+)
+"""Generator parameters per group and target, fitted by :mod:`data_synth.calibrate`:
+
+* ``elbow_deg``: planned final elbow extension (deg); for a subject with stroke the movement can end during a
+  spastic catch, before the elbow gets there, so it lies above the angle measured at the movement offset;
+* ``elbow_subject_sd_deg``: SD of the subject effect on it (deg);
+* ``time_s``: movement time (s; the reach is scaled so that the 10 %-of-peak rule measures this time);
+* ``time_subject_log_sd``: SD of the subject effect on the log movement time;
+* ``swivel_deg``: elbow swivel, the angle of the elbow about the shoulder-target line, from below the line
+  (0) toward lateral (90) and above (> 90) (deg);
+* ``swivel_subject_sd_deg``: SD of the subject effect on it (deg);
+* ``trunk_rotation_deg``: trunk axial rotation at the target, positive toward the recorded arm's side (deg);
+* ``trunk_rotation_subject_sd_deg``: SD of the subject effect on it (deg);
+* ``trunk_cm``: forward trunk (sternum) displacement at the target (cm).
+"""
+
+PARAMETERS_FILE = Path(__file__).with_name("cohort_parameters.csv")
+"""The fitted parameters shipped with the kit (columns ``group, target`` and :data:`PARAMETER_NAMES`)."""
+
+MAS_GRADES = {"0": 0.0, "1": 1.0, "1+": 1.5, "2": 2.0, "3": 3.0, "4": 4.0}
+"""Modified Ashworth grades as numbers (1+ = 1.5)."""
+
+LATERAL_TARGET_CM = 25.0
+"""Thesis 3.2.2: FCL and FIL 20-30 cm from the mid-sagittal plane (each subject: 25 +- 3 cm)."""
+TABLE_GRASP_Z_CM = -2.0
+"""Grasp height: 2 cm above the table top (z = 0, Z axis down)."""
+NOMINAL_CONTROL_ELBOW_DEG = {"NC": 117.3, "FC": 138.0, "FCL": 110.1, "FIL": 110.1}
+"""Table 1 control elbow final angles: the targets are placed where a control's nominal posture reaches."""
+CONTROL_TRUNK_CM = 2.0
+"""The controls' forward trunk displacement in the nominal posture (the thesis gives only the stroke excess)."""
+
+ELBOW_LOSS_PER_MAS_DEG = 4.0
+ELBOW_GAIN_PER_FMA_DEG = 0.3
+TIME_LOG_GAIN_PER_FMA = -0.012
+SWIVEL_PER_MAS_DEG = 6.0
+TRUNK_CM_PER_MAS = 1.0
+# Spastic catch of the elbow extension (reaching.elbow_extension_progress), per Biceps MAS grade (absolute grade, so
+# a subject with MAS 0 extends without a catch): its duration as a share of the extension, the delay of the extension
+# onset after the other joints' (share of the movement) and the trial-to-trial SD of that delay, (1 + grade) times.
+CATCH_HOLD_PER_MAS = 0.3
+CATCH_DELAY_PER_MAS = 0.25
+CATCH_DELAY_SD = 0.03
+CATCH_DELAY_MAX = 0.45
+
+TRIAL_SD = {
+    "stroke": {"elbow": 6.0, "trunk": 1.2, "swivel": 8.0, "time": 0.14, "rotation": 1.0},
+    "control": {"elbow": 4.0, "trunk": 0.5, "swivel": 4.0, "time": 0.07, "rotation": 1.0},
+}
+"""Trial-to-trial SDs (deg, cm; log time): subjects with stroke are more variable (thesis 3.7)."""
+SUBJECT_TRUNK_SD_CM = {"stroke": 1.5, "control": 0.6}
+"""SD of the subject effect on the trunk displacement (not published; the thesis gives the group means only)."""
+
+POSTURE_DRAWS = ("elbow", "trunk", "rotation", "girdle_elevation", "girdle_protraction", "pronation",
+                 "wrist_flexion", "wrist_abduction", "swivel", "time")
+"""Standard-normal draws of a trial's final posture and movement time, in the order of :func:`posture_draws`."""
+SUBJECT_EFFECTS = ("time", "elbow", "trunk", "swivel", "rotation", "girdle", "rest_elbow")
+"""Standard-normal subject effects (:func:`subject_effects`)."""
+N_PROTOCOL_SETS, N_PROTOCOL_TRIALS = 2, 40
+MIN_HUMERUS_DOWN = 0.1
+"""The upper arm stays below the shoulder's horizontal plane: its downward direction cosine is at least this."""
+RAISE_SHOULDER_SHARE = 0.35
+"""Share of the shoulder motion in the raising sub-movement (the reach does the rest). With a larger share the
+forearm of a reach whose upper arm ends near the horizontal slows below 10 % of its peak speed between the two
+sub-movements, and the 10 %-of-peak rule would end the movement there."""
+
+
+# ------------------------------------------------------------------------------------------------------- parameters
+@dataclass(frozen=True)
+class GeneratorParameters:
+    """The fitted group x target parameters of the generator.
+
+    Attributes
+    ----------
+    table : pandas.DataFrame
+        Index (group, target) in :data:`GROUPS` x :data:`TARGETS` order, one column per name of
+        :data:`PARAMETER_NAMES`.
+    """
+
+    table: pd.DataFrame
+
+    def __post_init__(self) -> None:
+        cells = pd.MultiIndex.from_product([GROUPS, TARGETS], names=["group", "target"])
+        if not self.table.index.equals(cells) or list(self.table.columns) != list(PARAMETER_NAMES):
+            raise ValueError("parameter table must have index (group, target) over "
+                             f"{GROUPS} x {TARGETS} and the columns {PARAMETER_NAMES}")
+        object.__setattr__(self, "_array", self.table.to_numpy(float))
+        object.__setattr__(self, "_cell", {cell: i for i, cell in enumerate(cells)})
+
+    @classmethod
+    def load(cls, path: str | Path | None = None) -> "GeneratorParameters":
+        """Read a parameter file (default: the kit's :data:`PARAMETERS_FILE`)."""
+        path = Path(path) if path is not None else PARAMETERS_FILE
+        table = pd.read_csv(path)
+        missing = {"group", "target", *PARAMETER_NAMES} - set(table.columns)
+        if missing:
+            raise ValueError(f"{path}: missing columns {sorted(missing)}")
+        table = table.set_index(["group", "target"]).reindex(
+            pd.MultiIndex.from_product([GROUPS, TARGETS], names=["group", "target"]))
+        if table[list(PARAMETER_NAMES)].isna().any().any():
+            raise ValueError(f"{path}: needs one row per group ({', '.join(GROUPS)}) and target "
+                             f"({', '.join(TARGETS)}) with every parameter")
+        return cls(table[list(PARAMETER_NAMES)].astype(float))
+
+    def save(self, path: str | Path) -> Path:
+        """Write the parameters as CSV (atomically); returns the path."""
+        path = Path(path)
+        tmp = path.with_name(f".{path.name}.tmp")
+        self.table.reset_index().to_csv(tmp, index=False, float_format="%.6g")
+        tmp.replace(path)
+        return path
+
+    def values(self, group: str, targets, name: str) -> np.ndarray:
+        """One parameter for a group at a sequence of targets, shape (len(targets),)."""
+        rows = [self._cell[(group, t)] for t in targets]
+        return self._array[rows, PARAMETER_NAMES.index(name)]
+
+    def as_vector(self) -> np.ndarray:
+        """All parameters, group-major then target then :data:`PARAMETER_NAMES` order."""
+        return self._array.ravel().copy()
+
+    def from_vector(self, vector: np.ndarray) -> "GeneratorParameters":
+        """A copy with the values of :meth:`as_vector` replaced."""
+        values = np.asarray(vector, dtype=float).reshape(self.table.shape)
+        return GeneratorParameters(pd.DataFrame(values, index=self.table.index, columns=self.table.columns))
+
+
+# ------------------------------------------------------------------------------------------------------- subjects
+@dataclass(frozen=True)
+class Subject:
+    """One subject's arm and targets.
+
+    Attributes
+    ----------
+    row : pandas.Series
+        The subject's row of the subject table (``subject_id, group, affected_side, fma_arm56, mas_biceps, ...``).
+    number : int
+        0-based position in Table A1.1 (keys the random streams).
+    seed : int
+    geometry : ArmGeometry
+        Right-arm geometry (a left arm is written mirrored).
+    targets : dict of str -> ndarray, shape (3,)
+        Right-arm target grasp points, cm, global frame.
+    """
+
+    row: pd.Series
+    number: int
+    seed: int
+    geometry: ArmGeometry
+    targets: dict[str, np.ndarray]
+
+    @property
+    def group(self) -> str:
+        return str(self.row["group"])
+
+    @property
+    def stroke(self) -> bool:
+        return self.group == "stroke"
+
+    @property
+    def side(self) -> str:
+        return self.row["affected_side"] or "R"
+
+    def rng(self, purpose: int, *keys: int) -> np.random.Generator:
+        """A random stream for one purpose (and optionally one set and trial) of this subject."""
+        return np.random.default_rng([self.seed, purpose, self.number, *keys])
+
+
+def place_targets(geometry: ArmGeometry, lateral_cm: float) -> dict[str, np.ndarray]:
+    """Targets where a control's nominal final posture (Table 1 elbow angles) grasps them at table height.
+
+    NC and FC lie in the mid-sagittal plane, FCL and FIL ``lateral_cm`` to the contralateral and ipsilateral side;
+    each is as far forward as the nominal arm reaches (see the documentation for the resulting distances).
+    """
+    trunk = np.degrees(np.arcsin(CONTROL_TRUNK_CM / 35.0))
+    out = {}
+    for target, y in zip(TARGETS, (0.0, 0.0, -lateral_cm, lateral_cm)):
+        posture = {"elbow_extension": NOMINAL_CONTROL_ELBOW_DEG[target], "pronation": 20.0, "wrist_flexion": -10.0,
+                   "wrist_abduction": 5.0, "trunk_flexion": trunk, "girdle_elevation": 2.0, "girdle_protraction": 3.0}
+        pose = forward_kinematics(geometry, posture)
+        v = np.einsum("nji,nj->ni", pose.rotations[:, 2], pose.grasp - pose.centres["shoulder"])
+        reach = float(np.linalg.norm(v))
+        sh = pose.centres["shoulder"][0]
+        horizontal = reach**2 - (y - sh[1]) ** 2 - (TABLE_GRASP_Z_CM - sh[2]) ** 2
+        out[target] = np.array([sh[0] + np.sqrt(max(horizontal, 25.0)), y, TABLE_GRASP_Z_CM])
+    return out
+
+
+def make_subject(row: pd.Series, number: int, seed: int) -> Subject:
+    """A subject's arm (stature drawn for the gender) and targets."""
+    rng = np.random.default_rng([seed, 100 + number])
+    stature = rng.normal(174.0, 6.0) if row["gender"] == "M" else rng.normal(161.0, 6.0)
+    geometry = ArmGeometry.for_stature(float(np.clip(stature, 148.0, 195.0)))
+    targets = place_targets(geometry, LATERAL_TARGET_CM + rng.uniform(-3.0, 3.0))
+    return Subject(row, number, seed, geometry, targets)
+
+
+def subject_effects(subjects_all: pd.DataFrame, seed: int) -> pd.DataFrame:
+    """Standard-normal subject effects, standardised within each group of the full Table A1.1 cohort.
+
+    Each effect has mean 0 and SD 1 (ddof = 1) over the group's subjects, whatever the seed, so that a parameter's
+    group mean and subject SD are realised exactly in every cohort; drawing them for all 29 subjects at once keeps a
+    subject's effects independent of the subset written.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Index subject_id, columns :data:`SUBJECT_EFFECTS`.
+    """
+    rng = np.random.default_rng([seed, 5])
+    z = pd.DataFrame(rng.normal(size=(len(subjects_all), len(SUBJECT_EFFECTS))), columns=list(SUBJECT_EFFECTS),
+                     index=subjects_all["subject_id"].to_numpy())
+    by_group = z.groupby(subjects_all["group"].to_numpy())
+    return (z - by_group.transform("mean")) / by_group.transform("std")
+
+
+@dataclass(frozen=True)
+class SubjectStyle:
+    """Subject-level movement effects: standard-normal effects and the clinical offsets of a subject with stroke."""
+
+    z: pd.Series  # subject effects (SUBJECT_EFFECTS)
+    elbow_clinical_deg: float  # Biceps MAS (less extension) and FMA (more extension) effects
+    time_clinical_log: float  # slower with lower FMA
+    swivel_clinical_deg: float  # more elbow abduction with higher MAS
+    trunk_clinical_cm: float  # more trunk with higher MAS
+    girdle_elevation_deg: float
+    rest_elbow_deg: float
+    n_corrections: float  # mean number of corrective sub-movements
+    biceps_mas: float = 0.0  # grade as a number; drives the spastic catch of the elbow extension
+
+
+def subject_style(subject: Subject, z: pd.Series, mas_mean: float, fma_mean: float) -> SubjectStyle:
+    """The style of one subject; MAS and FMA enter as deviations from the stroke group's means."""
+    if not subject.stroke:
+        return SubjectStyle(z=z, elbow_clinical_deg=0.0, time_clinical_log=0.0, swivel_clinical_deg=0.0,
+                            trunk_clinical_cm=0.0, girdle_elevation_deg=float(2.0 + 1.0 * z["girdle"]),
+                            rest_elbow_deg=float(170.0 + 2.5 * z["rest_elbow"]), n_corrections=0.0)
+    grade = MAS_GRADES[subject.row["mas_biceps"]]
+    mas = grade - mas_mean
+    fma = float(subject.row["fma_arm56"]) - fma_mean
+    return SubjectStyle(
+        z=z,
+        elbow_clinical_deg=float(-ELBOW_LOSS_PER_MAS_DEG * mas + ELBOW_GAIN_PER_FMA_DEG * fma),
+        time_clinical_log=float(TIME_LOG_GAIN_PER_FMA * fma),
+        swivel_clinical_deg=float(SWIVEL_PER_MAS_DEG * mas),
+        trunk_clinical_cm=float(TRUNK_CM_PER_MAS * mas),
+        girdle_elevation_deg=float(5.0 + 2.0 * mas + 1.5 * z["girdle"]),
+        rest_elbow_deg=float(160.0 + 5.0 * z["rest_elbow"]),
+        n_corrections=1.2 + 1.2 * max(mas, 0.0),
+        biceps_mas=grade,
+    )
+
+
+# ------------------------------------------------------------------------------------------------------- trials
+def posture_draws(subject: Subject) -> np.ndarray:
+    """Standard-normal draws of every protocol trial's final posture, shape (2 sets, 40 trials, len(POSTURE_DRAWS))."""
+    return subject.rng(600).standard_normal((N_PROTOCOL_SETS, N_PROTOCOL_TRIALS, len(POSTURE_DRAWS)))
+
+
+def final_postures(params: GeneratorParameters, subject: Subject, style: SubjectStyle, targets,
+                   draws: np.ndarray) -> dict[str, np.ndarray]:
+    """Final joint coordinates (deg) and movement times (s) of M trials of one subject.
+
+    Parameters
+    ----------
+    params : GeneratorParameters
+    subject : Subject
+    style : SubjectStyle
+    targets : sequence of str, length M
+    draws : ndarray, shape (M, len(POSTURE_DRAWS))
+        The trials' rows of :func:`posture_draws`.
+
+    Returns
+    -------
+    dict of str -> ndarray, shape (M,)
+        Joint coordinates of :data:`data_synth.arm_model.JOINT_COORDINATES` (right arm), ``time_s`` (requested
+        movement time), ``swivel_deg`` (after limiting, see below) and ``reach_gap_cm``.
+    """
+    g, z, sd = subject.group, style.z, TRIAL_SD[subject.group]
+    d = {name: draws[:, i] for i, name in enumerate(POSTURE_DRAWS)}
+
+    def param(name: str) -> np.ndarray:
+        return params.values(g, targets, name)
+
+    stroke = 1.0 if subject.stroke else 0.0
+    elbow = (param("elbow_deg") + param("elbow_subject_sd_deg") * z["elbow"] + style.elbow_clinical_deg
+             + sd["elbow"] * d["elbow"])
+    trunk_cm = np.maximum(0.0, param("trunk_cm") + SUBJECT_TRUNK_SD_CM[g] * z["trunk"] + style.trunk_clinical_cm
+                          + sd["trunk"] * d["trunk"])
+    final = {
+        "trunk_flexion": np.degrees(np.arcsin(np.minimum(trunk_cm, 20.0) / 35.0)),
+        "trunk_rotation": (param("trunk_rotation_deg") + param("trunk_rotation_subject_sd_deg") * z["rotation"]
+                           + sd["rotation"] * d["rotation"]),
+        "girdle_elevation": style.girdle_elevation_deg + 0.7 * d["girdle_elevation"],
+        "girdle_protraction": 3.0 + 0.3 * trunk_cm + 1.0 * d["girdle_protraction"],
+        "elbow_extension": np.clip(elbow, 60.0, 172.0),
+        "pronation": 20.0 + 10.0 * stroke + 8.0 * d["pronation"],
+        "wrist_flexion": -10.0 + 15.0 * stroke + 6.0 * d["wrist_flexion"],
+        "wrist_abduction": 5.0 + 4.0 * d["wrist_abduction"],
+    }
+    swivel = (param("swivel_deg") + param("swivel_subject_sd_deg") * z["swivel"] + style.swivel_clinical_deg
+              + sd["swivel"] * d["swivel"])
+    target_cm = np.stack([subject.targets[t] for t in targets])
+    aim, swivel = _aim_below_horizontal(subject.geometry, final, target_cm, swivel)
+    final.update({k: aim[k] for k in ("shoulder_flexion", "shoulder_abduction", "shoulder_rotation")})
+    final["swivel_deg"] = swivel
+    final["reach_gap_cm"] = aim["reach_gap_cm"]
+    final["time_s"] = param("time_s") * np.exp(param("time_subject_log_sd") * z["time"] + style.time_clinical_log
+                                               + sd["time"] * d["time"])
+    return final
+
+
+def _aim_below_horizontal(geometry: ArmGeometry, posture: dict[str, np.ndarray], target_cm: np.ndarray,
+                          swivel: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """:func:`aim_shoulder`, with each swivel shrunk toward 0 (by bisection) where it would lift the upper arm
+    above the shoulder's horizontal plane (a raised elbow is limited by the shoulder's range)."""
+    def humerus_down(sw: np.ndarray) -> tuple[dict, np.ndarray]:
+        aim = aim_shoulder(geometry, posture_of(np.arange(len(sw))), target_cm, sw, check=False)
+        f, a = np.radians(aim["shoulder_flexion"]), np.radians(aim["shoulder_abduction"])
+        down = 1.0 / np.sqrt(1.0 + np.tan(f) ** 2 + np.tan(a) ** 2)
+        return aim, np.where(np.cos(f) > 0, down, -1.0)
+
+    def posture_of(index: np.ndarray) -> dict[str, np.ndarray]:
+        return {k: np.asarray(v)[index] for k, v in posture.items()}
+
+    swivel = np.asarray(swivel, dtype=float).copy()
+    aim, down = humerus_down(swivel)
+    bad = down < MIN_HUMERUS_DOWN
+    if bad.any():
+        lo, hi = np.zeros(bad.sum()), np.ones(bad.sum())
+        index = np.flatnonzero(bad)
+        for _ in range(20):
+            mid = 0.5 * (lo + hi)
+            sub = aim_shoulder(geometry, posture_of(index), target_cm[index], swivel[index] * mid, check=False)
+            f, a = np.radians(sub["shoulder_flexion"]), np.radians(sub["shoulder_abduction"])
+            ok = 1.0 / np.sqrt(1.0 + np.tan(f) ** 2 + np.tan(a) ** 2) >= MIN_HUMERUS_DOWN
+            lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
+        swivel[index] *= lo
+        aim, down = humerus_down(swivel)
+    return aim, swivel
+
+
+def reach_plan(subject: Subject, style: SubjectStyle, final: dict[str, float], rng: np.random.Generator, *,
+               short_hold: bool) -> ReachPlan:
+    """The reach of one trial to a final posture (one trial's values of :func:`final_postures`).
+
+    ``rng`` is the trial's own stream (rest posture, sub-movement timing, corrections, catch); ``short_hold``:
+    the experimenter noted that the subject did not wait after grasping.
+    """
+    stroke = subject.stroke
+    elbow_f = final["elbow_extension"]
+    posture = {k: float(v) for k, v in final.items() if k not in ("time_s", "swivel_deg", "reach_gap_cm")}
+    rest = {
+        "shoulder_flexion": rng.normal(3.0, 1.5),
+        "shoulder_abduction": rng.normal(8.0, 1.5),
+        "shoulder_rotation": rng.normal(0.0, 3.0),
+        "elbow_extension": float(np.clip(style.rest_elbow_deg + rng.normal(0.0, 1.5), 140.0, 176.0)),
+        "pronation": rng.normal(8.0 if stroke else 0.0, 3.0),
+        "wrist_flexion": rng.normal(5.0 if stroke else 0.0, 3.0),
+        "wrist_abduction": rng.normal(0.0, 2.0),
+    }
+    raise_flex = rng.normal(22.0, 5.0) if stroke else rng.normal(18.0, 4.0)
+    mid = {k: rest.get(k, 0.0) + 0.3 * (posture[k] - rest.get(k, 0.0)) for k in posture}
+    for k in ("shoulder_flexion", "shoulder_abduction", "shoulder_rotation", "girdle_elevation"):
+        mid[k] = rest.get(k, 0.0) + RAISE_SHOULDER_SHARE * (posture[k] - rest.get(k, 0.0))
+    mid["elbow_extension"] = max(55.0, min(rest["elbow_extension"], elbow_f) - raise_flex)
+    mid["trunk_flexion"] = 0.25 * posture["trunk_flexion"]
+    time_s = float(final["time_s"])
+    return ReachPlan(
+        rest=rest, mid=mid, final=posture, duration_s=time_s / 0.8,
+        rest_s=float(rng.uniform(0.6, 1.0)),
+        hold_s=float(rng.uniform(0.12, 0.2) if short_hold else rng.uniform(0.7, 1.1)),
+        raise_fraction=float(rng.uniform(0.47, 0.53) if stroke else rng.uniform(0.48, 0.54)),
+        reach_fraction=float(rng.uniform(0.64, 0.7) if stroke else rng.uniform(0.66, 0.72)),
+        corrections=_corrections(style, rng) if stroke else (),
+        elbow_catch=_elbow_catch(style, rng) if stroke and style.biceps_mas > 0.0 else None,
+    )
+
+
+def _corrections(style: SubjectStyle, rng: np.random.Generator) -> tuple:
+    """Corrective sub-movements of a less smooth reach (Poisson number, mean growing with Biceps MAS)."""
+    out = []
+    for _ in range(rng.poisson(max(style.n_corrections, 0.2))):
+        width = rng.uniform(0.08, 0.16)
+        centre = rng.uniform(0.45 + width, 1.0 - width)
+        amps = {"elbow_extension": rng.normal(0.0, 4.0), "shoulder_flexion": rng.normal(0.0, 3.0),
+                "shoulder_abduction": rng.normal(0.0, 3.0)}
+        out.append((centre, width, amps))
+    return tuple(out)
+
+
+def _elbow_catch(style: SubjectStyle, rng: np.random.Generator) -> tuple[float, float, float]:
+    """(delay, level, hold) of the spastic catch of one reach (see ``reaching.ReachPlan.elbow_catch``)."""
+    grade = style.biceps_mas
+    delay = CATCH_DELAY_PER_MAS * grade + rng.normal(0.0, CATCH_DELAY_SD * (1.0 + grade))
+    hold = CATCH_HOLD_PER_MAS * grade * float(np.exp(rng.normal(0.0, 0.25)))
+    return float(np.clip(delay, 0.0, CATCH_DELAY_MAX)), float(rng.uniform(0.3, 0.6)), float(np.clip(hold, 0.0, 0.7))
