@@ -4,16 +4,19 @@ Targets (``data_synth/calibration_targets.csv``, one row per published cell): Ta
 of the final angles (EE, SA, SE) and of the movement time, per group and target, and the stroke group's excess
 forward trunk displacement of thesis 3.7 (5.08 cm to NC, 6.35 cm to the other targets), anchored at the controls'
 2 cm (an assumption: the thesis gives only the excess). Shoulder angles are in the thesis's form
-(``environment_docs/arm_model_and_angles.md``). Nothing else is a target: the KLD, the mixed models, the ordinal
+(:func:`stgmm_lib.stroke.thesis_shoulder_angle`, ``environment_docs/arm_model_and_angles.md``). Nothing else is a target: the KLD, the mixed models, the ordinal
 model and the findings are left to validate the cohort.
 
 Procedure (simulated method of moments, McFadden 1989, Pakes and Pollard 1989; exactly identified): for generator
-parameters theta (:data:`data_synth.movements.PARAMETER_NAMES`, 9 per group and target) the cohort of one seed is
+parameters theta (:data:`data_synth.movements.PARAMETER_NAMES`, 10 per group and target) the cohort of one seed is
 simulated with common random numbers (the draws do not depend on theta) and its moments m(theta) are computed as
 Table 1 computes them from the recordings (mean per subject over its analysed trials, then mean and SD over the
 group's subjects). theta minimises ``sum(((m(theta) - m*) / tol)**2)`` (``scipy.optimize.least_squares``, trust-region
 reflective with bounds; the moments of a group and target depend only on that cell's parameters, a sparsity that the
-finite-difference Jacobian uses). ``tol`` is each cell's acceptance tolerance (:func:`tolerance`).
+finite-difference Jacobian uses). ``tol`` is each cell's acceptance tolerance (:func:`tolerance`). The parameters are
+fitted in blocks, each to the moments it is named for (:data:`BLOCKS`: elbow -> EE final angle, time -> movement time,
+trunk -> trunk displacement, then elbow swivel, trunk rotation and the spread of trunk use -> SA and SE final
+angles), so that no published quantity is traded for another.
 
 The inner loop evaluates m(theta) on the trials' final postures (fast: no trajectories); the angles and times the
 10 %-of-peak rule measures at the movement offset differ from those (e.g. a spastic catch ends a stroke reach before
@@ -22,34 +25,36 @@ measures the moments at the true offsets (as the ground truth does; they match t
 tenths of a degree) and refits with the targets shifted by the difference (iterated bias correction), until the
 simulated moments are within tolerance or the iterations run out.
 
-Run ``python -m data_synth.calibrate`` (or ``benchmarks/calibrate_cohort.py``) to refit and rewrite
-``data_synth/cohort_parameters.csv``; ``environment_docs/arm_model_and_angles.md`` gives the run time.
+``benchmarks/calibrate_cohort.py`` reruns the fit (``environment_docs/arm_model_and_angles.md`` gives the run
+time); the fitted parameters ship as ``data_synth/cohort_parameters.csv``, so writing a cohort needs no fit.
 """
 
 from __future__ import annotations
 
-import argparse
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from joblib import Parallel, delayed
 from scipy.optimize import least_squares
-from scipy.sparse import lil_matrix
+from scipy.sparse import csr_matrix, lil_matrix
+
+from stgmm_lib.stroke import thesis_shoulder_angle
+from stgmm_lib.thesis import calibration_tolerance
 
 from .arm_model import forward_kinematics
-from joblib import Parallel, delayed
-
 from .cohort import CohortDraws, cohort_draws, exclusion_reason, simulate_reach, subject_finals
-from .movements import PARAMETER_NAMES, PARAMETERS_FILE, GeneratorParameters, final_postures, posture_draws
+from .movements import PARAMETER_NAMES, GeneratorParameters, final_postures, posture_draws
 from .reaching import FS_HZ
 
 __all__ = [
     "TARGETS_FILE",
     "load_targets",
     "tolerance",
-    "thesis_shoulder_angle",
+    "GENERATOR_INPUT_CELLS",
+    "calibrated_cells",
     "trial_outcomes",
     "cohort_moments",
     "CalibrationResult",
@@ -57,13 +62,10 @@ __all__ = [
 ]
 
 TARGETS_FILE = Path(__file__).with_name("calibration_targets.csv")
-"""The calibration targets: ``measure, group, target, statistic, value, source``."""
+"""The calibration targets (see :func:`load_targets`)."""
 
 OUTCOMES = {"EE FA": "ee_deg", "SA FA": "sa_deg", "SE FA": "se_deg", "Time": "time_s", "Trunk": "trunk_cm"}
 """Target measure -> column of :func:`trial_outcomes`."""
-
-RELATIVE_TOLERANCE = 0.15
-NEAR_ZERO_SD_FRACTION = 0.25
 
 BOUNDS = {
     "elbow_deg": (60.0, 175.0),
@@ -73,41 +75,65 @@ BOUNDS = {
     "swivel_deg": (-90.0, 150.0),
     "swivel_subject_sd_deg": (0.0, 90.0),
     "trunk_rotation_deg": (-20.0, 20.0),
-    "trunk_rotation_subject_sd_deg": (0.0, 10.0),
+    "trunk_rotation_subject_sd_deg": (0.0, 15.0),
     "trunk_cm": (0.0, 18.0),
+    "trunk_subject_sd_cm": (0.0, 8.0),
 }
 """Bounds of the parameters during the fit."""
+TRUNK_ROTATION_BOUNDS = {"NC": (-10.0, 10.0), "FC": (-10.0, 10.0), "FCL": (-30.0, 0.0), "FIL": (0.0, 30.0)}
+"""Trunk rotation per target: toward the side of a lateral target (never away from it), little to the centre ones."""
+TRUNK_SPREAD_BOUNDS = {"stroke": (0.0, 8.0), "control": (0.0, 2.0)}
+"""Subject SD of the trunk displacement per group, cm: controls barely use the trunk (thesis 3.7)."""
 
-def thesis_shoulder_angle(angle_deg):
-    """The thesis's form of a shoulder projection angle: 90 deg minus the kit's (``stgmm_lib`` kinematics)."""
-    return 90.0 - np.asarray(angle_deg, dtype=float)
 
 # ------------------------------------------------------------------------------------------------------- targets
 def load_targets(path: str | Path | None = None) -> pd.DataFrame:
-    """The calibration targets with their tolerance (column ``tolerance``, see :func:`tolerance`)."""
+    """The calibration targets with their tolerance (column ``tolerance``, see :func:`tolerance`).
+
+    Columns of the file: ``measure`` (EE FA, SA FA, SE FA, Time, Trunk), ``group`` (stroke, control, or
+    "stroke - control" for a difference), ``target``, ``statistic`` (mean, SD, mean difference), ``value``, and for
+    a published table cell its ``table_id, row, column`` in ``stgmm_lib/thesis/data/thesis_values.csv``, ``source``.
+    """
     path = Path(path) if path is not None else TARGETS_FILE
-    targets = pd.read_csv(path, dtype={"value": float})
-    missing = {"measure", "group", "target", "statistic", "value", "source"} - set(targets.columns)
+    targets = pd.read_csv(path, dtype=str, keep_default_na=False)
+    missing = {"measure", "group", "target", "statistic", "value", "table_id", "row", "column", "source"} - set(
+        targets.columns)
     if missing:
         raise ValueError(f"{path}: missing columns {sorted(missing)}")
     unknown = sorted(set(targets["measure"]) - set(OUTCOMES))
     if unknown:
         raise ValueError(f"{path}: unknown measure(s) {unknown}; expected {sorted(OUTCOMES)}")
+    targets["value"] = targets["value"].astype(float)
     targets["tolerance"] = tolerance(targets)
     return targets
 
+
 def tolerance(targets: pd.DataFrame) -> np.ndarray:
-    """Acceptance tolerance of each target: 15 % of its value, or a quarter of the published SD where a mean is near
-    0 (smaller than its SD, where 15 % of the mean would be a needlessly strict band)."""
-    value = targets["value"].to_numpy(float)
-    tol = RELATIVE_TOLERANCE * np.abs(value)
+    """Acceptance tolerance of each target (:func:`stgmm_lib.thesis.calibration_tolerance`): 15 % of its value, or a
+    quarter of the published SD where a mean is smaller than its SD (near 0)."""
     sd = targets.set_index(["measure", "group", "target", "statistic"])["value"]
+    out = np.empty(len(targets))
     for i, row in enumerate(targets.itertuples(index=False)):
-        if row.statistic == "mean" and (row.measure, row.group, row.target, "SD") in sd.index:
-            published_sd = float(sd.loc[(row.measure, row.group, row.target, "SD")])
-            if abs(row.value) < published_sd:
-                tol[i] = max(tol[i], NEAR_ZERO_SD_FRACTION * published_sd)
-    return tol
+        key = (row.measure, row.group, row.target, "SD")
+        published_sd = float(sd.loc[key]) if row.statistic == "mean" and key in sd.index else None
+        out[i] = calibration_tolerance(float(row.value), published_sd)[0]
+    return out
+
+
+GENERATOR_INPUT_CELLS = {
+    "table_exclusions": [("control", "discarded_pct"), ("control", "task_failure_pct"),
+                         ("stroke", "discarded_pct"), ("stroke", "task_failure_pct")],
+}
+"""Published cells the generator is set to directly (the discard and task-failure rates of thesis 3.7)."""
+
+
+def calibrated_cells(table_id: str, path: str | Path | None = None) -> list[tuple[str, str]]:
+    """The ``(row, column)`` cells of a published table that the synthetic cohort was fitted or set to (for the
+    report's "calibrated" verdict)."""
+    targets = load_targets(path)
+    fitted = targets[targets["table_id"] == table_id]
+    return list(zip(fitted["row"], fitted["column"])) + list(GENERATOR_INPUT_CELLS.get(table_id, []))
+
 
 # ------------------------------------------------------------------------------------------------------- outcomes
 class _FastCohort:
@@ -160,6 +186,7 @@ def _simulated_outcomes(params: GeneratorParameters, draws: CohortDraws, subject
                     "trunk_cm": float((sternum[offset] - sternum[0]) @ pose.rotations[0, 4, :, 0])})
     return out
 
+
 def trial_outcomes(params: GeneratorParameters, *, seed: int = 0, trials_per_target: int = 10,
                    simulate: bool = False, subjects=None, n_jobs: int = 1) -> pd.DataFrame:
     """Per-trial outcomes of the cohort a parameter set generates (no files are written).
@@ -203,6 +230,7 @@ def _with_thesis_angles(table: pd.DataFrame) -> pd.DataFrame:
     table["se_deg"] = thesis_shoulder_angle(table["se_anatomical_deg"])
     return table
 
+
 def cohort_moments(outcomes: pd.DataFrame, targets: pd.DataFrame) -> np.ndarray:
     """The cohort's value of every target (in the targets' order), computed as Table 1 is: the mean per subject over
     its trials that are not excluded, then the mean and SD (ddof 1) over the group's subjects."""
@@ -218,6 +246,7 @@ def cohort_moments(outcomes: pd.DataFrame, targets: pd.DataFrame) -> np.ndarray:
         else:
             values[i] = stats[row.statistic].loc[(row.group, row.target), column]
     return values
+
 
 # ------------------------------------------------------------------------------------------------------- fit
 @dataclass(frozen=True)
@@ -239,25 +268,46 @@ class CalibrationResult:
     table: pd.DataFrame
     history: list
 
-def _sparsity(targets: pd.DataFrame, params: GeneratorParameters) -> lil_matrix:
-    """Which parameters each target depends on: the parameters of its own group(s) and target."""
+
+BLOCKS: tuple[tuple[tuple[str, ...], tuple[str, ...]], ...] = (
+    (("EE FA",), ("elbow_deg", "elbow_subject_sd_deg")),
+    (("Time",), ("time_s", "time_subject_log_sd")),
+    (("Trunk",), ("trunk_cm",)),
+    (("SA FA", "SE FA"), ("swivel_deg", "swivel_subject_sd_deg", "trunk_rotation_deg", "trunk_rotation_subject_sd_deg",
+                          "trunk_subject_sd_cm")),
+)
+"""Measures and the parameters fitted to them: every parameter moves only the moments it is named for, so the fit
+never trades one published quantity for another through a side effect (e.g. a smaller elbow angle for a wider spread
+of shoulder angles). The shoulder block comes last, so it is fitted given the elbow and trunk."""
+
+
+def _sparsity(targets: pd.DataFrame, params: GeneratorParameters, names: tuple[str, ...]) -> csr_matrix:
+    """Which of the parameters ``names`` each target depends on: those of its own group(s) and target."""
     cells = list(params.table.index)
     n_par = len(PARAMETER_NAMES)
+    columns = [PARAMETER_NAMES.index(n) for n in names]
     pattern = lil_matrix((len(targets), len(cells) * n_par), dtype=int)
     for i, row in enumerate(targets.itertuples(index=False)):
         for group in (g.strip() for g in row.group.split(" - ")):
             j = cells.index((group, row.target))
-            pattern[i, j * n_par:(j + 1) * n_par] = 1
-    return pattern
+            for c in columns:
+                pattern[i, j * n_par + c] = 1
+    return pattern.tocsr()
+
 
 def _bounds(params: GeneratorParameters) -> tuple[np.ndarray, np.ndarray]:
-    lower = np.tile([BOUNDS[n][0] for n in PARAMETER_NAMES], len(params.table))
-    upper = np.tile([BOUNDS[n][1] for n in PARAMETER_NAMES], len(params.table))
-    return lower, upper
+    lower = np.tile([BOUNDS[n][0] for n in PARAMETER_NAMES], (len(params.table), 1))
+    upper = np.tile([BOUNDS[n][1] for n in PARAMETER_NAMES], (len(params.table), 1))
+    rotation, spread = PARAMETER_NAMES.index("trunk_rotation_deg"), PARAMETER_NAMES.index("trunk_subject_sd_cm")
+    for i, (group, target) in enumerate(params.table.index):
+        lower[i, rotation], upper[i, rotation] = TRUNK_ROTATION_BOUNDS[target]
+        lower[i, spread], upper[i, spread] = TRUNK_SPREAD_BOUNDS[group]
+    return lower.ravel(), upper.ravel()
+
 
 def calibrate(start: GeneratorParameters | None = None, *, seed: int = 0, targets: pd.DataFrame | None = None,
-              trials_per_target: int = 10, outer_iterations: int = 4, inner_max_nfev: int = 200, n_jobs: int = 1,
-              progress: bool = True) -> CalibrationResult:
+              trials_per_target: int = 10, subjects=None, outer_iterations: int = 4, inner_max_nfev: int = 200,
+              n_jobs: int = 1, progress: bool = True) -> CalibrationResult:
     """Fit the generator parameters to the targets (see the module docstring).
 
     Parameters
@@ -270,6 +320,8 @@ def calibrate(start: GeneratorParameters | None = None, *, seed: int = 0, target
         Output of :func:`load_targets` (default: the kit's targets).
     trials_per_target : int
         Trials per target and set of the simulated cohort (10 as in the protocol and the shipped cohort).
+    subjects : sequence of str, optional
+        Subjects of the simulated cohort (default all 29, as in the shipped cohort).
     outer_iterations : int
         Bias-correction iterations (each: one fast fit and one full simulation).
     inner_max_nfev : int
@@ -282,57 +334,58 @@ def calibrate(start: GeneratorParameters | None = None, *, seed: int = 0, target
     params = start if start is not None else GeneratorParameters.load()
     targets = load_targets() if targets is None else targets
     value, tol = targets["value"].to_numpy(float), targets["tolerance"].to_numpy(float)
+    cohort = _FastCohort(seed, trials_per_target, subjects)
     bias = np.zeros(len(targets))
-    lower, upper = _bounds(params)
-    sparsity = _sparsity(targets, params)
-    cohort = _FastCohort(seed, trials_per_target)
     history, simulated = [], None
     for iteration in range(outer_iterations):
         start_time = time.perf_counter()
-
-        def residuals(theta: np.ndarray) -> np.ndarray:
-            moments = cohort_moments(_with_thesis_angles(cohort.outcomes(params.from_vector(theta))), targets)
-            return (moments + bias - value) / tol
-
-        theta0 = np.clip(params.as_vector(), lower, upper)
-        fit = least_squares(residuals, theta0, bounds=(lower, upper), jac_sparsity=sparsity, diff_step=1e-3,
-                            x_scale="jac", max_nfev=inner_max_nfev)
-        params = params.from_vector(fit.x)
+        params, nfev = _fit_planned(params, cohort, targets, value - bias, tol, inner_max_nfev)
         fast = cohort_moments(_with_thesis_angles(cohort.outcomes(params)), targets)
         simulated = cohort_moments(trial_outcomes(params, seed=seed, trials_per_target=trials_per_target,
-                                                  simulate=True, n_jobs=n_jobs), targets)
+                                                  subjects=subjects, simulate=True, n_jobs=n_jobs), targets)
         bias = simulated - fast
         within = int(np.sum(np.abs(simulated - value) <= tol))
         history.append({"iteration": iteration + 1, "within": within, "n_targets": len(targets),
-                        "inner_evaluations": int(fit.nfev), "seconds": time.perf_counter() - start_time})
+                        "inner_evaluations": nfev, "seconds": time.perf_counter() - start_time})
         if progress:
             print(f"outer iteration {iteration + 1}: {within} of {len(targets)} targets within tolerance "
-                  f"({fit.nfev} fast evaluations, {history[-1]['seconds']:.0f} s)", flush=True)
+                  f"({nfev} fast evaluations, {history[-1]['seconds']:.0f} s)", flush=True)
         if within == len(targets):
             break
     table = targets.assign(simulated=simulated, distance=simulated - value,
                            within=np.abs(simulated - value) <= tol)
     return CalibrationResult(params, table, history)
 
-def main(argv: list[str] | None = None) -> None:
-    """Command line: refit and write the parameter file and a table of the fit."""
-    parser = argparse.ArgumentParser(description="Calibrate the synthetic cohort to the published kinematics.")
-    parser.add_argument("--out", type=Path, default=PARAMETERS_FILE, help="parameter file to write")
-    parser.add_argument("--table", type=Path, default=None, help="also write the fit, target by target, as CSV")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--outer-iterations", type=int, default=4)
-    parser.add_argument("--n-jobs", type=int, default=1)
-    args = parser.parse_args(argv)
-    start = time.perf_counter()
-    result = calibrate(seed=args.seed, outer_iterations=args.outer_iterations, n_jobs=args.n_jobs)
-    result.params.save(args.out)
-    if args.table is not None:
-        result.table.to_csv(args.table, index=False, float_format="%.4g")
-    within = int(result.table["within"].sum())
-    print(result.table[["measure", "group", "target", "statistic", "value", "simulated", "tolerance", "within"]]
-          .to_string(index=False, float_format=lambda v: f"{v:.3g}"))
-    print(f"{within} of {len(result.table)} targets within tolerance; parameters written to {args.out}; "
-          f"{time.perf_counter() - start:.0f} s")
 
-if __name__ == "__main__":
-    main()
+def _fit_planned(params: GeneratorParameters, cohort: _FastCohort, targets: pd.DataFrame, goal: np.ndarray,
+                 tol: np.ndarray, max_nfev: int) -> tuple[GeneratorParameters, int]:
+    """One inner fit, block by block (:data:`BLOCKS`): the parameters whose planned moments are nearest ``goal`` (in
+    tolerances), and the number of moment evaluations."""
+    nfev = 0
+    for measures, names in BLOCKS:
+        rows = targets["measure"].isin(measures).to_numpy()
+        if rows.any():
+            params, n = _fit_block(params, cohort, targets[rows], goal[rows], tol[rows], names, max_nfev)
+            nfev += n
+    return params, nfev
+
+
+def _fit_block(params: GeneratorParameters, cohort: _FastCohort, targets: pd.DataFrame, goal: np.ndarray,
+               tol: np.ndarray, names: tuple[str, ...], max_nfev: int) -> tuple[GeneratorParameters, int]:
+    """Least squares over the parameters ``names`` of the cells the targets belong to, the others fixed."""
+    lower, upper = _bounds(params)
+    sparsity = _sparsity(targets, params, names)
+    active = np.flatnonzero(np.asarray(sparsity.sum(axis=0)).ravel() > 0)
+    theta = np.clip(params.as_vector(), lower, upper)
+
+    def residuals(free: np.ndarray) -> np.ndarray:
+        full = theta.copy()
+        full[active] = free
+        moments = cohort_moments(_with_thesis_angles(cohort.outcomes(params.from_vector(full))), targets)
+        return (moments - goal) / tol
+
+    fit = least_squares(residuals, theta[active], bounds=(lower[active], upper[active]),
+                        jac_sparsity=sparsity[:, active], diff_step=1e-3, x_scale="jac", max_nfev=max_nfev)
+    theta[active] = fit.x
+    theta = np.where(np.isclose(theta, lower, atol=1e-6), lower, theta)  # least_squares keeps off the bounds
+    return params.from_vector(theta), int(fit.nfev)

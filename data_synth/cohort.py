@@ -24,6 +24,7 @@ The realised values are measured from the written data by the tests and by noteb
 
 from __future__ import annotations
 
+import hashlib
 import os
 import string
 import warnings
@@ -39,6 +40,7 @@ from tqdm.auto import tqdm
 from .arm_model import SENSORS, ArmPose, forward_kinematics, mirror
 from .movements import (
     MAS_GRADES,
+    PARAMETERS_FILE,
     TARGETS,
     GeneratorParameters,
     Subject,
@@ -60,6 +62,7 @@ __all__ = [
     "ROW_FORMAT",
     "load_subject_table",
     "make_subjects",
+    "generator_fingerprint",
     "write_cohort",
 ]
 
@@ -88,6 +91,17 @@ _TASK_FAILURES = ("hand collided with the table", "task not completed")
 _OTHER_EXCLUSIONS = ("did not wait after grasping the cone", "target misplaced")
 _SUBJECT_TABLE = Path(__file__).with_name("table_A1_1_subjects.csv")
 ROW_FORMAT = "%.6f" + (",%.3f,%.3f,%.3f,%.2f,%.2f,%.2f" * len(SENSORS))
+
+
+def generator_fingerprint() -> str:
+    """A hash of everything that shapes a written cohort besides the request (the generator's code, the subject
+    table and the calibrated parameters), so that a cohort written by another version is never taken for this one's."""
+    digest = hashlib.sha256()
+    here = Path(__file__).parent
+    for name in ("arm_model.py", "reaching.py", "movements.py", "cohort.py", _SUBJECT_TABLE.name, PARAMETERS_FILE.name):
+        digest.update(name.encode())
+        digest.update((here / name).read_bytes())
+    return digest.hexdigest()[:16]
 
 
 # ------------------------------------------------------------------------------------------------------- subjects

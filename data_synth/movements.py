@@ -63,6 +63,7 @@ PARAMETER_NAMES: tuple[str, ...] = (
     "trunk_rotation_deg",
     "trunk_rotation_subject_sd_deg",
     "trunk_cm",
+    "trunk_subject_sd_cm",
 )
 """Generator parameters per group and target, fitted by :mod:`data_synth.calibrate`:
 
@@ -76,7 +77,9 @@ PARAMETER_NAMES: tuple[str, ...] = (
 * ``swivel_subject_sd_deg``: SD of the subject effect on it (deg);
 * ``trunk_rotation_deg``: trunk axial rotation at the target, positive toward the recorded arm's side (deg);
 * ``trunk_rotation_subject_sd_deg``: SD of the subject effect on it (deg);
-* ``trunk_cm``: forward trunk (sternum) displacement at the target (cm).
+* ``trunk_cm``: forward trunk (sternum) displacement at the target (cm);
+* ``trunk_subject_sd_cm``: SD of the subject effect on it (cm; the thesis gives only group means: the spread is
+  fitted with the shoulder angles, since leaning the trunk forward takes shoulder flexion off a reach).
 """
 
 PARAMETERS_FILE = Path(__file__).with_name("cohort_parameters.csv")
@@ -87,8 +90,9 @@ MAS_GRADES = {"0": 0.0, "1": 1.0, "1+": 1.5, "2": 2.0, "3": 3.0, "4": 4.0}
 
 LATERAL_TARGET_CM = 25.0
 """Thesis 3.2.2: FCL and FIL 20-30 cm from the mid-sagittal plane (each subject: 25 +- 3 cm)."""
-TABLE_GRASP_Z_CM = -2.0
-"""Grasp height: 2 cm above the table top (z = 0, Z axis down)."""
+TABLE_GRASP_Z_CM = 2.0
+"""Grasp height (global z, down): 2 cm above the table top, which lies 28 cm below the shoulder of the 170 cm
+reference subject (a standard 73 cm table and 45 cm chair; the thesis does not give the table height)."""
 NOMINAL_CONTROL_ELBOW_DEG = {"NC": 117.3, "FC": 138.0, "FCL": 110.1, "FIL": 110.1}
 """Table 1 control elbow final angles: the targets are placed where a control's nominal posture reaches."""
 CONTROL_TRUNK_CM = 2.0
@@ -112,8 +116,6 @@ TRIAL_SD = {
     "control": {"elbow": 4.0, "trunk": 0.5, "swivel": 4.0, "time": 0.07, "rotation": 1.0},
 }
 """Trial-to-trial SDs (deg, cm; log time): subjects with stroke are more variable (thesis 3.7)."""
-SUBJECT_TRUNK_SD_CM = {"stroke": 1.5, "control": 0.6}
-"""SD of the subject effect on the trunk displacement (not published; the thesis gives the group means only)."""
 
 POSTURE_DRAWS = ("elbow", "trunk", "rotation", "girdle_elevation", "girdle_protraction", "pronation",
                  "wrist_flexion", "wrist_abduction", "swivel", "time")
@@ -349,8 +351,8 @@ def final_postures(params: GeneratorParameters, subject: Subject, style: Subject
     stroke = 1.0 if subject.stroke else 0.0
     elbow = (param("elbow_deg") + param("elbow_subject_sd_deg") * z["elbow"] + style.elbow_clinical_deg
              + sd["elbow"] * d["elbow"])
-    trunk_cm = np.maximum(0.0, param("trunk_cm") + SUBJECT_TRUNK_SD_CM[g] * z["trunk"] + style.trunk_clinical_cm
-                          + sd["trunk"] * d["trunk"])
+    trunk_cm = np.maximum(0.0, param("trunk_cm") + param("trunk_subject_sd_cm") * z["trunk"]
+                          + style.trunk_clinical_cm + sd["trunk"] * d["trunk"])
     final = {
         "trunk_flexion": np.degrees(np.arcsin(np.minimum(trunk_cm, 20.0) / 35.0)),
         "trunk_rotation": (param("trunk_rotation_deg") + param("trunk_rotation_subject_sd_deg") * z["rotation"]

@@ -81,7 +81,7 @@ from stgmm_lib.stroke import (
     zero_phase_gain,
 )
 from stgmm_lib.thesis import load_reference
-from stgmm_lib.workflow import load_or_process, synthetic_dataset
+from stgmm_lib.workflow import calibrated_cells, load_or_process, synthetic_dataset
 
 ctx = setup_notebook("02_recordings_and_segmentation", out_dir=out_dir, quick=quick, seed=seed, data_dir=data_dir)
 pd.set_option("display.width", 140)
@@ -258,7 +258,8 @@ print(f"parse_name agrees with parse_g4_name on all {len(stems)} file names ({n_
 # task not completed: "task failure" in thesis 3.7) and other exclusions (did not wait after grasping, target
 # misplaced); when the file is damaged (more than 10 % dropped samples), unreadable, unnamed or not segmentable. Section 3.7 reports 9 % discarded trials for the controls (0.7 % task
 # failure) and 28 % for the subjects with stroke (15 % task failure); those published values are shown beside the
-# counts (from the kit's reference file).
+# counts (from the kit's reference file). The synthetic cohort is generated at these rates, so for it they are inputs,
+# not results: the reproduction report lists them as "calibrated".
 #
 # A dropped sample is a row in which all 30 sensor values (5 sensors, 3 positions and 3 angles each) are zero: the
 # hub did not deliver it (thesis 3.3.2). With $N$ samples in a file, the file is damaged when
@@ -282,6 +283,7 @@ ctx.save_table(
     "table_exclusions",
     caption="Discarded trials per group: counts per reason and percentages of all trials (thesis 3.7 beside)",
     data_source=data_source,
+    calibrated=calibrated_cells("table_exclusions", ctx.data_dir),
 )
 print(exclusions.round(1).T.to_string())
 

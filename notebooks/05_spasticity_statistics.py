@@ -77,7 +77,7 @@ from stgmm_lib.stroke import (
     table_a6_1,
     table_a6_2,
 )
-from stgmm_lib.workflow import load_ch3_tables
+from stgmm_lib.workflow import calibrated_cells, load_ch3_tables
 
 ctx = setup_notebook("05_spasticity_statistics", out_dir=out_dir, quick=quick, seed=seed, data_dir=data_dir)
 data_source = "synthetic" if ctx.data_dir is None and trajectories is None else "user"
@@ -145,12 +145,18 @@ if singular_notes(models):
 # Mean and SD over subjects of each subject's score or mean measure per target. `group sig` is the significance of
 # the main effect of group in the measure's group x target model (thesis codes: `***` < .001, `**` < .01, `*` < .05,
 # `°` < .1). The thesis prints only the rows of the published table; trunk displacement (cm) is added, since 3.7
-# reports it in the text.
+# reports it in the text. Shoulder final angles are in the thesis's form, 90 deg with the arm hanging (SE from the
+# trunk's forward axis, SA from its lateral axis; see `environment_docs/arm_model_and_angles.md`).
+#
+# With the synthetic cohort, the final-angle and time cells are what the cohort's generator was calibrated to
+# (`data_synth.calibrate`): their agreement is by construction, and the reproduction report lists them as
+# "calibrated". The KLD rows, the significance codes and everything below are held out.
 
 # %%
 # NBVAL_CHECK_OUTPUT
 t1 = table_1(table, models)
-ctx.save_table(t1, "table_1", data_source=data_source, caption="Mean estimates per target and group: mean (SD) over subjects")
+ctx.save_table(t1, "table_1", data_source=data_source, calibrated=calibrated_cells("table_1", ctx.data_dir),
+               caption="Mean estimates per target and group: mean (SD) over subjects")
 shown = pd.DataFrame({TARGET_NAMES[t]: t1[f"{TARGET_NAMES[t]} mean"].map("{:.2f}".format) + " ("
                       + t1[f"{TARGET_NAMES[t]} SD"].map("{:.2f}".format) + ")" for t in TARGETS})
 shown["group effect"] = t1["group sig"]

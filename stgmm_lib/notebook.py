@@ -25,6 +25,7 @@ from __future__ import annotations
 import json
 import os
 import re
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -120,6 +121,7 @@ class NotebookContext:
         data_source: str = "synthetic",
         tolerance: float | None = None,
         display: pd.DataFrame | None = None,
+        calibrated: Iterable[tuple[str, str]] | None = None,
     ) -> Path:
         """Write a table as CSV, Markdown and JSON metadata.
 
@@ -139,6 +141,9 @@ class NotebookContext:
         display : pandas.DataFrame, optional
             The same table formatted for reading (e.g. at the thesis's printed precision), used for the Markdown
             copy. The CSV keeps ``table`` at full precision, so the report compares unrounded values.
+        calibrated : iterable of (row, column), optional
+            Cells whose published values the data were fitted to (the synthetic cohort's calibration targets); the
+            report lists them as "calibrated", apart from the held-out cells.
 
         Returns
         -------
@@ -172,6 +177,7 @@ class NotebookContext:
             "quick": self.quick,
             "seed": self.seed,
             "tolerance": tolerance,
+            "calibrated_cells": [[str(r), str(c)] for r, c in (calibrated or ())],
         }
         (self.tables_dir / f"{output_id}.json").write_text(json.dumps(meta, indent=2) + "\n")
         return path

@@ -30,7 +30,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from data_synth.cohort import write_cohort
+from data_synth.calibrate import calibrated_cells as _calibrated_cells
+from data_synth.cohort import generator_fingerprint, write_cohort
 from data_synth.demonstrations import write_synthetic_demonstrations
 from stgmm_lib.cache import (
     atomic_write,
@@ -65,7 +66,7 @@ from stgmm_lib.stroke import (
 )
 from stgmm_lib.thesis import load_thesis_rl_trials
 
-__all__ = ["write_synthetic_dataset", "synthetic_dataset", "SYNTH_MANIFEST", "load_or_process", "BATCH_MANIFEST",
+__all__ = ["calibrated_cells", "write_synthetic_dataset", "synthetic_dataset", "SYNTH_MANIFEST", "load_or_process", "BATCH_MANIFEST",
            "BATCH_FILES", "load_ch3_tables", "load_or_build_skill_model", "load_or_run_procedures",
            "load_trials_source"]
 
@@ -159,7 +160,15 @@ def _generate(folder: Path, record: dict, generate: Callable[[Path], object]) ->
 
 def _synth_record(seed: int, subjects: list[str] | None, **options) -> dict:
     request = {"seed": int(seed), "subjects": sorted(subjects) if subjects is not None else None, **options}
-    return {"request": request, "key": content_key(request, source_digest(*_SYNTH_CODE))}
+    return {"request": request,
+            "key": content_key(request, source_digest(*_SYNTH_CODE), generator_fingerprint())}
+
+
+def calibrated_cells(table_id: str, data_dir: str | os.PathLike | None) -> list[tuple[str, str]]:
+    """The published cells of a table that the synthetic cohort was fitted or set to, for
+    :meth:`stgmm_lib.notebook.NotebookContext.save_table`'s ``calibrated``; none for a user's own data
+    (``data_dir`` given)."""
+    return [] if data_dir is not None else _calibrated_cells(table_id)
 
 
 def write_synthetic_dataset(folder: str | os.PathLike, *, seed: int = 0, subjects: list[str] | None = None,

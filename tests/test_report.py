@@ -57,3 +57,38 @@ def test_write_report(tmp_path, monkeypatch):
     path = write_report(tmp_path, header={"mode": "quick"}, timings=[("99_example", 1.0, "ok")], reference_path=ref_path)
     text = path.read_text()
     assert "**mode**: quick" in text and "| table_t | thesis | reproduced exactly |" in text and "a finding" in text
+
+
+def test_calibrated_cells_are_apart_from_held_out_ones():
+    ref = _reference([
+        ("t", "g | FA", "NC mean", "100.0", 1), ("t", "g | FA", "NC SD", "10.0", 1),
+        ("t", "g | SE", "NC mean", "10.6", 1), ("t", "g | SE", "NC SD", "10.9", 1),
+        ("t", "g | KLD", "NC mean", "14.8", 1),
+    ])
+    regen = pd.DataFrame({"NC mean": [104.0, 13.0, 90.0], "NC SD": [13.0, 10.9, None]},
+                         index=["g | FA", "g | SE", "g | KLD"])
+    fitted = [("g | FA", "NC mean"), ("g | FA", "NC SD"), ("g | SE", "NC mean"), ("g | SE", "NC SD")]
+    result = compare_table(regen, ref, table_id="t", calibrated=fitted)
+    cells = result.cells.set_index(["row", "column"])
+    assert (cells.loc[fitted, "verdict"] == "calibrated").all()
+    assert cells.loc[("g | FA", "NC mean"), "distance"] == "+4.0 % (within 15 %)"
+    assert cells.loc[("g | FA", "NC SD"), "distance"] == "+30.0 % (outside 15 %)"
+    assert cells.loc[("g | SE", "NC mean"), "distance"] == "+0.22 SD (within 0.25 SD)"  # mean below its SD
+    assert cells.loc[("g | KLD", "NC mean"), "verdict"] == "differs"
+    assert result.verdict == "differs"  # the held-out cell decides
+    assert result.summary() == "4 calibrated (3 within calibration tolerance); held out: 1 differs"
+    only_fitted = compare_table(regen.loc[["g | FA"]], ref[ref["row"] == "g | FA"], table_id="t", calibrated=fitted)
+    assert only_fitted.verdict == "calibrated"
+
+
+def test_report_lists_calibrated_cells_separately(tmp_path, monkeypatch):
+    monkeypatch.delenv("STGMM_OUT_DIR", raising=False)
+    ctx = setup_notebook("99_example", out_dir=tmp_path, quick=True)
+    table = pd.DataFrame({"x": [1.0], "y": [5.0]}, index=["a"])
+    ctx.save_table(table, "table_t", caption="demo", data_source="synthetic", calibrated=[("a", "x")])
+    ref_path = tmp_path / "ref.csv"
+    _reference([("table_t", "a", "x", "1.1", 1), ("table_t", "a", "y", "9.0", 1)]).to_csv(ref_path, index=False)
+    text = write_report(tmp_path, header={}, reference_path=ref_path).read_text()
+    assert "| table_t | synthetic | differs | 1 calibrated (1 within calibration tolerance); held out: 1 differs |" in text
+    held, calibrated = text.index("Held-out cells"), text.index("Calibrated cells")
+    assert held < calibrated and "-9.1 % (within 15 %)" in text[calibrated:]

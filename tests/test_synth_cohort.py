@@ -6,11 +6,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from data_synth.calibrate import load_targets
 from data_synth.cohort import (
     CALIBRATION_MOVEMENTS,
     RECORDING_COLUMNS,
-    TABLE1_ELBOW_FA_DEG,
-    TABLE1_TIME_S,
     TARGETS,
     make_subjects,
     write_cohort,
@@ -72,13 +71,17 @@ def test_ground_truth_is_separate(cohort):
 
 
 def test_generator_is_calibrated_to_table_1(cohort):
+    """Group means of the written movement times and elbow final angles (true values at the offset) are Table 1's,
+    even on this small cohort (3 trials per target)."""
     truth = read_trials(cohort)
+    truth = truth[~truth["experimenter_excluded"]]
     means = truth.groupby(["group", "target"])[["movement_time_s", "elbow_extension_fa"]].mean()
+    targets = load_targets().set_index(["measure", "group", "target", "statistic"])["value"]
     for group in ("stroke", "control"):
         for target in TARGETS:
             t, ee = means.loc[(group, target)]
-            assert abs(t / TABLE1_TIME_S[group][target] - 1) < 0.15, (group, target, t)
-            assert abs(ee / TABLE1_ELBOW_FA_DEG[group][target] - 1) < 0.15, (group, target, ee)
+            assert abs(t / targets[("Time", group, target, "mean")] - 1) < 0.15, (group, target, t)
+            assert abs(ee / targets[("EE FA", group, target, "mean")] - 1) < 0.15, (group, target, ee)
 
 
 def test_stroke_patterns(cohort):

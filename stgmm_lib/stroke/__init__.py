@@ -23,6 +23,7 @@ from .analysis import (
     MEASURES,
     ORDINAL_VARIANTS,
     TARGET_NAMES,
+    THESIS_FORM_COLUMNS,
     TARGETS,
     THESIS_READING,
     AnalysisChoice,
@@ -36,6 +37,7 @@ from .analysis import (
     singular_notes,
     subject_target_table,
     table_1,
+    with_thesis_form,
     table_a5_1,
     table_a5_2,
     table_a6_1,
@@ -69,7 +71,7 @@ from .joint_centers import (
     static_posture_errors,
     table_a3_1,
 )
-from .kinematics import ANGLE_COLUMNS, arm_side, joint_angles, rotation_zyx
+from .kinematics import ANGLE_COLUMNS, SHOULDER_CONVENTIONS, arm_side, joint_angles, rotation_zyx, thesis_shoulder_angle
 from .kld import SCORE_COLUMNS, KldRun, check_cohort, floor_subjects, run_kld_analysis, sweep_settings
 from .nn_kld import kl_matrix, kld_scores, montecarlo_scores, nearest_neighbour_scores, noise_floor
 from .pipeline import (
@@ -202,8 +204,10 @@ __all__ = [
     "scale_to_unit",
     "grnn_resample",
     "ANGLE_COLUMNS",
+    "SHOULDER_CONVENTIONS",
     "rotation_zyx",
     "arm_side",
+    "thesis_shoulder_angle",
     "joint_angles",
     "CENTRE_SENSORS",
     "CALIBRATION_FOR_JOINT",
@@ -262,8 +266,10 @@ __all__ = [
     "TARGETS",
     "TARGET_NAMES",
     "MEASURES",
+    "THESIS_FORM_COLUMNS",
     "KLD_JOINTS",
     "sig_code",
+    "with_thesis_form",
     "subject_target_table",
     "Ch3Models",
     "fit_ch3_models",

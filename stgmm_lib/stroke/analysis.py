@@ -35,6 +35,11 @@ most likely reading of the thesis:
 * Satterthwaite df (3.6); ``ddf="kenward-roger"`` for emmeans' default.
 
 Multiple comparisons use estimated marginal means with Holm-adjusted p-values (within each group).
+
+Shoulder final angles (SA FA, SE FA) are in the thesis's form, 90 deg with the arm hanging
+(:func:`stgmm_lib.stroke.kinematics.thesis_shoulder_angle`, derived from the pipeline's ``final_SA_deg`` and
+``final_SE_deg`` by :func:`with_thesis_form`), so that Table 1 and Tables A5-A6 compare like with like; the map is
+affine, so every test and every p-value is the same in both forms.
 """
 
 from __future__ import annotations
@@ -50,10 +55,11 @@ import pandas as pd
 from stgmm_lib.stats.mixed import LmmFit, SingularFitWarning, fit_lmm
 from stgmm_lib.stats.ordinal import OrdinalFit, mas_to_numeric, ordinal_logit
 from stgmm_lib.stats.ordinal_mixed import ordinal_logit_mixed
+from stgmm_lib.stroke.kinematics import thesis_shoulder_angle
 
 __all__ = [
-    "TARGETS", "TARGET_NAMES", "MEASURES", "KLD_JOINTS", "COVARIATE_MODELS", "sig_code",
-    "subject_target_table", "AnalysisChoice", "THESIS_READING", "Ch3Models", "fit_ch3_models",
+    "TARGETS", "TARGET_NAMES", "MEASURES", "THESIS_FORM_COLUMNS", "KLD_JOINTS", "COVARIATE_MODELS", "sig_code",
+    "with_thesis_form", "subject_target_table", "AnalysisChoice", "THESIS_READING", "Ch3Models", "fit_ch3_models",
     "fit_ordinal_variants", "ORDINAL_VARIANTS", "term_meaning", "within_group_means", "within_group_pairs",
     "table_1", "table_a5_1", "table_a5_2", "table_a6_1", "table_a6_2", "anova_table", "singular_notes",
     "ordinal_table", "group_difference",
@@ -64,11 +70,13 @@ TARGET_NAMES = {"NC": "Near center", "FC": "Far center", "FCL": "Far contralater
 KLD_JOINTS = ("EE", "SA", "SE")
 MEASURES = {  # label -> column of the per-trial measures table
     "EE FA": "final_EE_deg",
-    "SA FA": "final_SA_deg",
-    "SE FA": "final_SE_deg",
+    "SA FA": "final_SA_thesis_deg",
+    "SE FA": "final_SE_thesis_deg",
     "Trunk": "trunk_displacement_cm",
     "Time": "movement_time_s",
 }
+THESIS_FORM_COLUMNS = {"final_SA_thesis_deg": "final_SA_deg", "final_SE_thesis_deg": "final_SE_deg"}
+"""Shoulder final angles in the thesis's form -> the pipeline's column they are derived from."""
 COVARIATE_MODELS = ("mas_EE", "fma_EE", "fma_SA", "fma_SE")
 """The stroke-group models with covariates (thesis 3.7.1)."""
 
@@ -95,6 +103,16 @@ def sig_code(p: float, *, empty: str = "") -> str:
 # --------------------------------------------------------------------------- inputs
 
 
+def with_thesis_form(measures: pd.DataFrame) -> pd.DataFrame:
+    """The per-trial measures with the shoulder final angles added in the thesis's form
+    (:data:`THESIS_FORM_COLUMNS`; columns already present are kept)."""
+    out = measures.copy()
+    for thesis_col, kit_col in THESIS_FORM_COLUMNS.items():
+        if thesis_col not in out.columns and kit_col in out.columns:
+            out[thesis_col] = thesis_shoulder_angle(out[kit_col].to_numpy(float))
+    return out
+
+
 def subject_target_table(kld_scores: pd.DataFrame, measures: pd.DataFrame, subjects: pd.DataFrame) -> pd.DataFrame:
     """One row per subject and target: KLD scores, mean measures and clinical scores.
 
@@ -103,7 +121,8 @@ def subject_target_table(kld_scores: pd.DataFrame, measures: pd.DataFrame, subje
     kld_scores : pandas.DataFrame
         ``subject, group, joint, target, kld``.
     measures : pandas.DataFrame
-        Per-trial measures with the columns of :data:`MEASURES`.
+        Per-trial measures with the columns of :data:`MEASURES` (the thesis-form shoulder angles may instead be
+        given in the pipeline's form, ``final_SA_deg`` and ``final_SE_deg``: see :func:`with_thesis_form`).
     subjects : pandas.DataFrame
         ``subject_id, group, mas_biceps, mas_triceps, fma_arm56`` (MAS as grade strings).
 
@@ -114,6 +133,7 @@ def subject_target_table(kld_scores: pd.DataFrame, measures: pd.DataFrame, subje
         measure column, ``n_trials``, ``mas_biceps``, ``mas_triceps`` (grades), ``mas_biceps_score``,
         ``mas_triceps_score`` (1+ = 1.5) and ``fma``; clinical columns are empty for controls.
     """
+    measures = with_thesis_form(measures)
     for name, frame, cols in (("kld_scores", kld_scores, ("subject", "group", "joint", "target", "kld")),
                               ("measures", measures, ("subject", "group", "target", *MEASURES.values())),
                               ("subjects", subjects, _SUBJECT_COLUMNS)):
@@ -222,8 +242,9 @@ def model_specs(choice: AnalysisChoice = THESIS_READING) -> dict[str, tuple[str,
     specs["fma_EE"] = ("kld_EE ~ fma * target + movement_time_s + final_EE_deg", "stroke",
                        ("fma", "movement_time_s", "final_EE_deg"))
     for j in ("SA", "SE"):
-        specs[f"fma_{j}"] = (f"kld_{j} ~ fma * target + final_{j}_deg * movement_time_s", "stroke",
-                             ("fma", f"final_{j}_deg", "movement_time_s"))
+        angle = MEASURES[f"{j} FA"]
+        specs[f"fma_{j}"] = (f"kld_{j} ~ fma * target + {angle} * movement_time_s", "stroke",
+                             ("fma", angle, "movement_time_s"))
     return specs
 
 
@@ -398,7 +419,8 @@ def fit_ordinal_variants(table: pd.DataFrame, *, which: tuple | None = None) -> 
 
 
 _VARIABLE_NAMES = {"movement_time_s": "time", "final_EE_deg": "EE FA", "final_SA_deg": "SA FA",
-                   "final_SE_deg": "SE FA", "fma": "FMA", "mas_biceps": "Biceps MAS", "mas_triceps": "Triceps MAS",
+                   "final_SE_deg": "SE FA", "final_SA_thesis_deg": "SA FA", "final_SE_thesis_deg": "SE FA",
+                   "fma": "FMA", "mas_biceps": "Biceps MAS", "mas_triceps": "Triceps MAS",
                    "mas_biceps_score": "Biceps MAS", "mas_triceps_score": "Triceps MAS"}
 
 

@@ -204,8 +204,8 @@ def plot_measures(models: Ch3Models) -> plt.Figure:
     """
     panels = [("Time", "A: movement time", "movement time (s)"),
               ("EE FA", "B: elbow extension final angle", "EE final angle (deg)"),
-              ("SA FA", "C: shoulder abduction final angle", "SA final angle (deg)"),
-              ("SE FA", "D: shoulder extension final angle", "SE final angle (deg)")]
+              ("SA FA", "C: shoulder abduction final angle", "SA final angle (deg, 90 = arm hanging)"),
+              ("SE FA", "D: shoulder extension final angle", "SE final angle (deg, 90 = arm hanging)")]
     fig, axes = plt.subplots(1, 4, figsize=(16, 4))
     for ax, (name, title, ylabel) in zip(axes, panels, strict=True):
         shown = False

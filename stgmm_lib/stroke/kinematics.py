@@ -56,6 +56,17 @@ Angles (all in degrees) and their deviation from the ISB recommendations (Wu et 
 
 Shoulder rotation and elbow pronation (the other two rows of Table A4.1) need the elbow joint centre, which the
 thesis could not determine reliably (Appendix A3); like the thesis this module does not compute them.
+
+The thesis's form of the shoulder angles (``shoulder_convention="thesis"``, :func:`thesis_shoulder_angle`)
+    Table A4.1 measures both shoulder angles against a trunk axis that is orthogonal to the upper arm when it hangs
+    ("fix to 0 when arm pointing down alongside body, X_M3 and X_M5 orthogonal"; "... X_M3 and -Z_M5 orthogonal"),
+    and the published final angles (Table 1) are those raw angles, 90 deg with the arm hanging: SE = the angle of
+    the humerus's sagittal projection from the trunk's forward axis (0 = arm forward horizontal), SA = the angle of
+    its frontal projection from the trunk's lateral axis (0 = arm horizontal to the side, above 90 = across the
+    body). Each is 90 deg minus the kit's angle above. ``environment_docs/arm_model_and_angles.md`` gives the
+    evidence (the kit's form cannot produce the published values for any arm posture that reaches the targets).
+    The map is affine, so the [-1, 1]-scaled trajectories (eq. 3.3), their ST-GMMs and every KLD are the same in both
+    forms; only final angles differ.
 """
 
 from __future__ import annotations
@@ -63,7 +74,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-__all__ = ["ANGLE_COLUMNS", "rotation_zyx", "arm_side", "joint_angles"]
+__all__ = ["ANGLE_COLUMNS", "SHOULDER_CONVENTIONS", "rotation_zyx", "arm_side", "thesis_shoulder_angle", "joint_angles"]
 
 ANGLE_COLUMNS: tuple[str, ...] = (
     "shoulder_flexion",
@@ -75,6 +86,10 @@ ANGLE_COLUMNS: tuple[str, ...] = (
     "trunk_displacement_cm",
 )
 """Columns of :func:`joint_angles` after ``time_s``; angles in degrees, the displacement in cm."""
+
+SHOULDER_CONVENTIONS: tuple[str, ...] = ("anatomical", "thesis")
+"""Forms of ``shoulder_flexion`` and ``shoulder_abduction``: the kit's (0 = arm hanging) and the thesis's (90 = arm
+hanging, see the module docstring)."""
 
 _M1, _M2, _M3, _M4, _M5 = range(5)
 _MIRROR = np.diag([1.0, -1.0, 1.0])
@@ -146,12 +161,34 @@ def arm_side(recording) -> str:
     return "R" if np.median(lateral) > 0 else "L"
 
 
+def thesis_shoulder_angle(angle_deg: np.ndarray | float) -> np.ndarray:
+    """The thesis's form of a shoulder angle (Table 1 SE and SA) from the kit's ``shoulder_flexion`` or
+    ``shoulder_abduction``: ``90 - angle``, wrapped into (-180, 180] deg.
+
+    For flexion this is the angle of the humerus's sagittal projection from the trunk's forward axis (90 hanging,
+    0 forward horizontal, above 90 behind the body); for abduction the angle of its frontal projection from the
+    trunk's lateral axis (90 hanging, 0 horizontal to the side, above 90 across the body).
+
+    Parameters
+    ----------
+    angle_deg : array_like
+        Kit angles, deg.
+
+    Returns
+    -------
+    ndarray
+        Thesis angles, deg, same shape.
+    """
+    return 180.0 - np.mod(90.0 + np.asarray(angle_deg, dtype=float), 360.0)
+
+
 def joint_angles(
     recording,
     *,
     side: str | None = None,
     rest_duration_s: float = 0.25,
     plane_min_flexion_deg: float = 10.0,
+    shoulder_convention: str = "anatomical",
 ) -> pd.DataFrame:
     """Joint angles of Table A4.1 and the forward trunk displacement for every sample of a recording.
 
@@ -168,6 +205,9 @@ def joint_angles(
         Length of the rest period at the start of the recording that defines the trunk's rest position, s.
     plane_min_flexion_deg : float
         Minimum elbow flexion (180 - ``elbow_extension``) for which the arm plane, hence ``plane_angle``, is defined.
+    shoulder_convention : {"anatomical", "thesis"}
+        Form of ``shoulder_flexion`` and ``shoulder_abduction`` (:data:`SHOULDER_CONVENTIONS`): the kit's, 0 with the
+        arm hanging, or the thesis's, 90 with the arm hanging (:func:`thesis_shoulder_angle`).
 
     Returns
     -------
@@ -183,6 +223,8 @@ def joint_angles(
         raise ValueError(f"rest_duration_s must be positive, got {rest_duration_s}")
     if not 0 < plane_min_flexion_deg < 90:
         raise ValueError(f"plane_min_flexion_deg must lie in (0, 90), got {plane_min_flexion_deg}")
+    if shoulder_convention not in SHOULDER_CONVENTIONS:
+        raise ValueError(f"shoulder_convention must be one of {SHOULDER_CONVENTIONS}, got {shoulder_convention!r}")
     valid = _valid_samples(recording)
     time = np.asarray(recording.time, dtype=float)
     p = np.asarray(recording.positions, dtype=float)[valid]
@@ -197,6 +239,8 @@ def joint_angles(
     d = -np.einsum("nji,nj->ni", R5, x3)  # distal humerus direction in trunk axes
     flexion = np.degrees(np.arctan2(d[:, 0], d[:, 2]))
     abduction = np.degrees(np.arctan2(d[:, 1], d[:, 2]))
+    if shoulder_convention == "thesis":
+        flexion, abduction = thesis_shoulder_angle(flexion), thesis_shoulder_angle(abduction)
     elbow = np.degrees(np.arccos(np.clip(np.einsum("ni,ni->n", x3, x2), -1.0, 1.0)))
 
     hand_in_forearm = np.einsum("nji,njk->nik", R[:, _M2], R[:, _M1])

@@ -14,7 +14,7 @@ from .errata import (
     totals_below_coordinates,
 )
 from .reference import load_reference, load_thesis_b9, load_thesis_rl_trials
-from .report import DEFAULT_TOLERANCE, TableComparison, compare_table, write_report
+from .report import CALIBRATION_TOLERANCE, DEFAULT_TOLERANCE, TableComparison, calibration_tolerance, compare_table, write_report
 from .rl_checks import (
     check_text_claims,
     compare_with_printed,
@@ -45,4 +45,6 @@ __all__ = [
     "TableComparison",
     "write_report",
     "DEFAULT_TOLERANCE",
+    "CALIBRATION_TOLERANCE",
+    "calibration_tolerance",
 ]

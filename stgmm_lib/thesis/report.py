@@ -12,13 +12,20 @@ Verdicts, per cell and per table:
 * **within tolerance**: relative difference at most the table's tolerance (default 15 %);
 * **differs**: anything else, with the reason taken from the table's data source (synthetic data cannot give the
   thesis's numbers, which come from the real recordings);
-* **missing**: a published cell the regenerated table does not have.
+* **missing**: a published cell the regenerated table does not have;
+* **calibrated**: a published cell the data were fitted to (the synthetic cohort's generator is calibrated to
+  Table 1's kinematic cells and set to the exclusion rates of thesis 3.7, see ``data_synth.calibrate``), so its
+  agreement is by construction and never a reproduction. Its ``distance`` says how close the fit came: the relative
+  difference, or for a mean near 0 (smaller than its published SD) the difference in published SDs, against the
+  calibration tolerance (:func:`calibration_tolerance`). A table's verdict and the held-out counts leave calibrated
+  cells out, and the report lists them apart from the held-out cells.
 """
 
 from __future__ import annotations
 
 import json
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,12 +33,18 @@ import pandas as pd
 
 from stgmm_lib.thesis.reference import load_reference
 
-__all__ = ["compare_table", "TableComparison", "write_report", "DEFAULT_TOLERANCE"]
+__all__ = ["compare_table", "TableComparison", "write_report", "calibration_tolerance", "DEFAULT_TOLERANCE",
+           "CALIBRATION_TOLERANCE"]
 
 DEFAULT_TOLERANCE = 0.15
 """Relative tolerance for "within tolerance" when a table's metadata sets none."""
 
+CALIBRATION_TOLERANCE = 0.15
+"""Relative tolerance of a calibrated cell (a quarter of the published SD for a mean near 0, see
+:func:`calibration_tolerance`)."""
+
 EXACT, WITHIN, DIFFERS, MISSING = "reproduced exactly", "within tolerance", "differs", "missing"
+CALIBRATED = "calibrated"
 
 _REASONS = {
     "thesis": "computed from the thesis's own published data: a difference here is an error of the kit or a typo of the thesis (see the notes)",
@@ -53,6 +66,50 @@ def _number(text: object) -> float | None:
     return None if math.isnan(value) else value
 
 
+def calibration_tolerance(thesis: float, thesis_sd: float | None = None) -> tuple[float, bool]:
+    """Tolerance of a calibrated cell and whether it is measured in published SDs.
+
+    15 % of the published value; for a mean whose published SD is larger than the mean itself ("near 0", where a
+    relative band would be needlessly strict), a quarter of that SD if that is wider.
+
+    Parameters
+    ----------
+    thesis : float
+        Published value.
+    thesis_sd : float, optional
+        Published SD belonging to a mean (None for an SD, a rate, ...).
+
+    Returns
+    -------
+    tolerance : float
+        In the cell's units.
+    in_sd : bool
+        True when the SD rule applies.
+    """
+    relative = CALIBRATION_TOLERANCE * abs(thesis)
+    if thesis_sd is not None and abs(thesis) < thesis_sd and 0.25 * thesis_sd > relative:
+        return 0.25 * thesis_sd, True
+    return relative, False
+
+
+def _calibration_distance(difference: float, thesis: float, thesis_sd: float | None) -> str:
+    tol, in_sd = calibration_tolerance(thesis, thesis_sd)
+    where = "within" if abs(difference) <= tol + 1e-12 else "outside"
+    if in_sd:
+        return f"{difference / thesis_sd:+.2f} SD ({where} 0.25 SD)"
+    if thesis == 0:
+        return f"{difference:+.3g} ({where} tolerance)"
+    return f"{100.0 * difference / abs(thesis):+.1f} % ({where} {100 * CALIBRATION_TOLERANCE:.0f} %)"
+
+
+def _published_sd(reference: pd.DataFrame, row: str, column: str) -> float | None:
+    """The published SD of a mean cell (column ``<x> mean`` -> ``<x> SD`` in the same row), if there is one."""
+    if not column.endswith(" mean"):
+        return None
+    hit = reference[(reference["row"] == row) & (reference["column"] == column[: -len("mean")] + "SD")]
+    return _number(hit["value"].iloc[0]) if len(hit) else None
+
+
 @dataclass(frozen=True)
 class TableComparison:
     """The cell-by-cell comparison of one regenerated table with the thesis.
@@ -61,9 +118,10 @@ class TableComparison:
     ----------
     table_id : str
     cells : pandas.DataFrame
-        Columns ``row, column, thesis, regenerated, difference, verdict``.
+        Columns ``row, column, thesis, regenerated, difference, verdict, distance`` (``distance`` only for calibrated
+        cells).
     verdict : str
-        Table verdict: the worst cell verdict.
+        Table verdict: the worst verdict of the held-out cells ("calibrated" when every cell is calibrated).
     reason : str
         Why values may differ, from the table's data source.
     """
@@ -77,6 +135,18 @@ class TableComparison:
         """Number of cells per verdict."""
         return self.cells["verdict"].value_counts().to_dict()
 
+    def summary(self) -> str:
+        """One line of counts, calibrated cells apart: e.g. ``64 calibrated (60 within calibration tolerance);
+        held out: 2 within tolerance, 53 differs``."""
+        held = self.cells[self.cells["verdict"] != CALIBRATED]["verdict"].value_counts()
+        parts = ", ".join(f"{n} {v}" for v, n in held.items())
+        calibrated = self.cells[self.cells["verdict"] == CALIBRATED]
+        if calibrated.empty:
+            return parts
+        within = int(calibrated["distance"].str.contains("within").sum())
+        text = f"{len(calibrated)} calibrated ({within} within calibration tolerance)"
+        return f"{text}; held out: {parts}" if parts else text
+
 
 def compare_table(
     regenerated: pd.DataFrame,
@@ -85,6 +155,7 @@ def compare_table(
     table_id: str,
     data_source: str = "synthetic",
     tolerance: float | None = None,
+    calibrated: Iterable[tuple[str, str]] | None = None,
 ) -> TableComparison:
     """Compare a regenerated table with its published cells.
 
@@ -100,12 +171,15 @@ def compare_table(
         ``"thesis"``, ``"synthetic"`` or ``"user"``.
     tolerance : float, optional
         Relative tolerance for "within tolerance"; :data:`DEFAULT_TOLERANCE` when None.
+    calibrated : iterable of (row, column), optional
+        Cells the data were fitted to: verdict "calibrated", with their distance to the published value.
 
     Returns
     -------
     TableComparison
     """
     tol = DEFAULT_TOLERANCE if tolerance is None else float(tolerance)
+    fitted = {(str(r), str(c)) for r, c in (calibrated or ())}
     regen = regenerated.copy()
     regen.index = [str(label) for label in regen.index]
     regen.columns = [str(label) for label in regen.columns]
@@ -117,38 +191,51 @@ def compare_table(
             if isinstance(value, pd.Series):  # duplicated labels: take the first
                 value = value.iloc[0]
         else:
-            rows.append((cell.row, cell.column, thesis_text, "", "", MISSING))
+            rows.append((cell.row, cell.column, thesis_text, "", "", MISSING, ""))
             continue
         thesis_num, regen_num = _number(thesis_text), _number(value)
         if thesis_num is None or regen_num is None:
             same = str(value).strip() == str(thesis_text).strip()
-            rows.append((cell.row, cell.column, thesis_text, str(value), "", EXACT if same else DIFFERS))
+            rows.append((cell.row, cell.column, thesis_text, str(value), "", EXACT if same else DIFFERS, ""))
             continue
         difference = regen_num - thesis_num
         decimals = 0 if pd.isna(cell.decimals) else int(cell.decimals)
-        if abs(difference) <= 0.5 * 10.0**-decimals + 1e-9 * max(1.0, abs(thesis_num)):  # ties round either way
+        distance = ""
+        if (cell.row, cell.column) in fitted:
+            verdict = CALIBRATED
+            distance = _calibration_distance(difference, thesis_num, _published_sd(reference, cell.row, cell.column))
+        elif abs(difference) <= 0.5 * 10.0**-decimals + 1e-9 * max(1.0, abs(thesis_num)):  # ties round either way
             verdict = EXACT
         elif abs(difference) <= tol * abs(thesis_num):
             verdict = WITHIN
         else:
             verdict = DIFFERS
         shown = f"{regen_num:.{max(decimals, 0)}f}" if decimals <= 6 else repr(regen_num)
-        rows.append((cell.row, cell.column, thesis_text, shown, f"{difference:+.{max(decimals, 0)}f}", verdict))
-    cells = pd.DataFrame(rows, columns=["row", "column", "thesis", "regenerated", "difference", "verdict"])
+        rows.append((cell.row, cell.column, thesis_text, shown, f"{difference:+.{max(decimals, 0)}f}", verdict,
+                     distance))
+    cells = pd.DataFrame(rows, columns=["row", "column", "thesis", "regenerated", "difference", "verdict", "distance"])
     order = [EXACT, WITHIN, DIFFERS, MISSING]
-    worst = max((order.index(v) for v in cells["verdict"]), default=0)
-    return TableComparison(table_id, cells, order[worst], _REASONS.get(data_source, data_source))
+    held = [order.index(v) for v in cells["verdict"] if v != CALIBRATED]
+    verdict = order[max(held)] if held else (CALIBRATED if len(cells) else EXACT)
+    return TableComparison(table_id, cells, verdict, _REASONS.get(data_source, data_source))
 
 
 def _table_section(comparison: TableComparison, meta: dict) -> str:
-    counts = comparison.counts()
-    summary = ", ".join(f"{n} {verdict}" for verdict, n in counts.items())
     lines = [f"### {comparison.table_id}: {meta.get('caption', '')}".rstrip(": "), ""]
     lines.append(f"Data: {meta.get('data_source', '?')} (notebook {meta.get('notebook', '?')}). ")
-    lines.append(f"**Verdict: {comparison.verdict}** ({summary}).")
-    if comparison.verdict != EXACT:
+    lines.append(f"**Verdict: {comparison.verdict}** ({comparison.summary()}).")
+    if comparison.verdict not in (EXACT, CALIBRATED):
         lines.append(f"Why: {comparison.reason}.")
-    lines += ["", comparison.cells.to_markdown(index=False), ""]
+    cells = comparison.cells
+    calibrated = cells["verdict"] == CALIBRATED
+    if not calibrated.any():
+        return "\n".join(lines + ["", cells.drop(columns="distance").to_markdown(index=False), ""])
+    if (~calibrated).any():
+        lines += ["", "Held-out cells (not fitted to the thesis):", "",
+                  cells[~calibrated].drop(columns="distance").to_markdown(index=False)]
+    lines += ["", "Calibrated cells: the synthetic data were fitted to these published values (see "
+              "`data_synth.calibrate`), so agreement here is by construction, not a reproduction:", "",
+              cells[calibrated].to_markdown(index=False), ""]
     return "\n".join(lines)
 
 
@@ -218,12 +305,10 @@ def write_report(
         regenerated = pd.read_csv(tables_dir / f"{table_id}.csv", index_col=0, dtype=str, keep_default_na=False)
         comparison = compare_table(
             regenerated, published, table_id=table_id, data_source=meta.get("data_source", "synthetic"),
-            tolerance=meta.get("tolerance"),
+            tolerance=meta.get("tolerance"), calibrated=[tuple(c) for c in meta.get("calibrated_cells", [])],
         )
-        counts = comparison.counts()
         summary.append(
-            (table_id, meta.get("data_source", ""), comparison.verdict,
-             ", ".join(f"{n} {v}" for v, n in counts.items()), meta.get("caption", ""))
+            (table_id, meta.get("data_source", ""), comparison.verdict, comparison.summary(), meta.get("caption", ""))
         )
         sections.append(_table_section(comparison, meta))
     parts += ["## Tables", "", "| table | data | verdict | cells | caption |", "|---|---|---|---|---|"]
