@@ -22,8 +22,9 @@ The inner loop evaluates m(theta) on the trials' final postures (fast: no trajec
 10 %-of-peak rule measures at the movement offset differ from those (e.g. a spastic catch ends a stroke reach before
 the elbow completes its extension). An outer loop therefore simulates the full reaches with the fitted theta,
 measures the moments at the true offsets (as the ground truth does; they match the recordings pipeline's to a few
-tenths of a degree) and refits with the targets shifted by the difference (iterated bias correction), until the
-simulated moments are within tolerance or the iterations run out.
+tenths of a degree) and refits with the targets shifted by the difference (iterated bias correction, the shift
+updated half-way each time, since it moves with the parameters), until the simulated moments are within tolerance or
+the iterations run out; the parameters of the best iteration (most targets within tolerance) are returned.
 
 ``benchmarks/calibrate_cohort.py`` reruns the fit (``environment_docs/arm_model_and_angles.md`` gives the run
 time); the fitted parameters ship as ``data_synth/cohort_parameters.csv``, so writing a cohort needs no fit.
@@ -336,22 +337,28 @@ def calibrate(start: GeneratorParameters | None = None, *, seed: int = 0, target
     value, tol = targets["value"].to_numpy(float), targets["tolerance"].to_numpy(float)
     cohort = _FastCohort(seed, trials_per_target, subjects)
     bias = np.zeros(len(targets))
-    history, simulated = [], None
+    history, best = [], None
     for iteration in range(outer_iterations):
         start_time = time.perf_counter()
         params, nfev = _fit_planned(params, cohort, targets, value - bias, tol, inner_max_nfev)
         fast = cohort_moments(_with_thesis_angles(cohort.outcomes(params)), targets)
         simulated = cohort_moments(trial_outcomes(params, seed=seed, trials_per_target=trials_per_target,
                                                   subjects=subjects, simulate=True, n_jobs=n_jobs), targets)
-        bias = simulated - fast
-        within = int(np.sum(np.abs(simulated - value) <= tol))
+        # damped update: the offset-minus-plan differences move with the parameters, and a full step oscillates
+        bias = simulated - fast if iteration == 0 else 0.5 * (bias + simulated - fast)
+        distance = (simulated - value) / tol
+        within = int(np.sum(np.abs(distance) <= 1.0))
         history.append({"iteration": iteration + 1, "within": within, "n_targets": len(targets),
                         "inner_evaluations": nfev, "seconds": time.perf_counter() - start_time})
         if progress:
             print(f"outer iteration {iteration + 1}: {within} of {len(targets)} targets within tolerance "
                   f"({nfev} fast evaluations, {history[-1]['seconds']:.0f} s)", flush=True)
+        score = (within, -float(np.sum(np.minimum(distance**2, 9.0))))
+        if best is None or score > best[0]:
+            best = (score, params, simulated)
         if within == len(targets):
             break
+    _, params, simulated = best
     table = targets.assign(simulated=simulated, distance=simulated - value,
                            within=np.abs(simulated - value) <= tol)
     return CalibrationResult(params, table, history)

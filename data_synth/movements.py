@@ -67,8 +67,9 @@ PARAMETER_NAMES: tuple[str, ...] = (
 )
 """Generator parameters per group and target, fitted by :mod:`data_synth.calibrate`:
 
-* ``elbow_deg``: planned final elbow extension (deg); for a subject with stroke the movement can end during a
-  spastic catch, before the elbow gets there, so it lies above the angle measured at the movement offset;
+* ``elbow_deg``: planned final elbow extension (deg); a spastic catch can end a stroke reach before the elbow gets
+  there (the 10 %-of-peak rule ends the movement when the shoulder and trunk stop during a long catch), so it lies
+  above the angle measured at the offset;
 * ``elbow_subject_sd_deg``: SD of the subject effect on it (deg);
 * ``time_s``: movement time (s; the reach is scaled so that the 10 %-of-peak rule measures this time);
 * ``time_subject_log_sd``: SD of the subject effect on the log movement time;
@@ -94,9 +95,14 @@ TABLE_GRASP_Z_CM = 2.0
 """Grasp height (global z, down): 2 cm above the table top, which lies 28 cm below the shoulder of the 170 cm
 reference subject (a standard 73 cm table and 45 cm chair; the thesis does not give the table height)."""
 NOMINAL_CONTROL_ELBOW_DEG = {"NC": 117.3, "FC": 138.0, "FCL": 110.1, "FIL": 110.1}
-"""Table 1 control elbow final angles: the targets are placed where a control's nominal posture reaches."""
+"""Table 1 control elbow final angles: a control's targets are placed where its nominal posture reaches."""
+NOMINAL_STROKE_ELBOW_DEG = {"NC": 96.6, "FC": 106.2, "FCL": 106.1, "FIL": 107.8}
+"""Table 1 stroke elbow final angles: the targets of a subject with stroke are placed within its reach (thesis 3.2.2,
+"depending on and within reaching distance"), where its nominal posture reaches."""
 CONTROL_TRUNK_CM = 2.0
 """The controls' forward trunk displacement in the nominal posture (the thesis gives only the stroke excess)."""
+STROKE_EXTRA_TRUNK_CM = {"NC": 5.08, "FC": 6.35, "FCL": 6.35, "FIL": 6.35}
+"""Thesis 3.7: the stroke group's forward trunk displacement beyond the controls' (nominal posture of the targets)."""
 
 ELBOW_LOSS_PER_MAS_DEG = 4.0
 ELBOW_GAIN_PER_FMA_DEG = 0.3
@@ -232,17 +238,20 @@ class Subject:
         return np.random.default_rng([self.seed, purpose, self.number, *keys])
 
 
-def place_targets(geometry: ArmGeometry, lateral_cm: float) -> dict[str, np.ndarray]:
-    """Targets where a control's nominal final posture (Table 1 elbow angles) grasps them at table height.
+def place_targets(geometry: ArmGeometry, lateral_cm: float, *, stroke: bool = False) -> dict[str, np.ndarray]:
+    """Targets where the subject's nominal final posture (its group's Table 1 elbow angles and trunk displacement)
+    grasps them at table height.
 
     NC and FC lie in the mid-sagittal plane, FCL and FIL ``lateral_cm`` to the contralateral and ipsilateral side;
     each is as far forward as the nominal arm reaches (see the documentation for the resulting distances).
     """
-    trunk = np.degrees(np.arcsin(CONTROL_TRUNK_CM / 35.0))
     out = {}
     for target, y in zip(TARGETS, (0.0, 0.0, -lateral_cm, lateral_cm)):
-        posture = {"elbow_extension": NOMINAL_CONTROL_ELBOW_DEG[target], "pronation": 20.0, "wrist_flexion": -10.0,
-                   "wrist_abduction": 5.0, "trunk_flexion": trunk, "girdle_elevation": 2.0, "girdle_protraction": 3.0}
+        trunk_cm = CONTROL_TRUNK_CM + (STROKE_EXTRA_TRUNK_CM[target] if stroke else 0.0)
+        elbow = (NOMINAL_STROKE_ELBOW_DEG if stroke else NOMINAL_CONTROL_ELBOW_DEG)[target]
+        posture = {"elbow_extension": elbow, "pronation": 20.0, "wrist_flexion": -10.0, "wrist_abduction": 5.0,
+                   "trunk_flexion": float(np.degrees(np.arcsin(trunk_cm / 35.0))), "girdle_elevation": 2.0,
+                   "girdle_protraction": 3.0}
         pose = forward_kinematics(geometry, posture)
         v = np.einsum("nji,nj->ni", pose.rotations[:, 2], pose.grasp - pose.centres["shoulder"])
         reach = float(np.linalg.norm(v))
@@ -257,7 +266,7 @@ def make_subject(row: pd.Series, number: int, seed: int) -> Subject:
     rng = np.random.default_rng([seed, 100 + number])
     stature = rng.normal(174.0, 6.0) if row["gender"] == "M" else rng.normal(161.0, 6.0)
     geometry = ArmGeometry.for_stature(float(np.clip(stature, 148.0, 195.0)))
-    targets = place_targets(geometry, LATERAL_TARGET_CM + rng.uniform(-3.0, 3.0))
+    targets = place_targets(geometry, LATERAL_TARGET_CM + rng.uniform(-3.0, 3.0), stroke=row["group"] == "stroke")
     return Subject(row, number, seed, geometry, targets)
 
 

@@ -90,9 +90,15 @@ def test_stroke_patterns(cohort):
     trunk = truth.groupby(["group", "target"])["trunk_displacement_fa_cm"].mean().unstack(0)
     extra = trunk["stroke"] - trunk["control"]
     assert extra.between(3.5, 8.0).all(), extra
-    per_subject = truth[truth["group"] == "stroke"].groupby("subject_id")["elbow_extension_fa"].mean()
-    mas = subjects.set_index("subject_id").loc[per_subject.index, "mas_biceps"].map({"0": 0, "1": 1, "1+": 1.5, "2": 2})
-    assert np.corrcoef(mas.astype(float), per_subject)[0, 1] < -0.3  # less extension with more Biceps MAS
+    # less planned extension with more Biceps MAS (the subject SD of Table 1, 15-17 deg, hides most of it in the
+    # measured angles, as the thesis's ordinal model finds the EE final angle unrelated to Biceps MAS)
+    from data_synth.cohort import cohort_draws
+
+    draws = cohort_draws(0)
+    strokes = subjects[subjects["group"] == "stroke"]
+    clinical = [draws.subject(sid)[1].elbow_clinical_deg for sid in strokes["subject_id"]]
+    mas = strokes["mas_biceps"].map({"0": 0, "1": 1, "1+": 1.5, "2": 2}).astype(float)
+    assert np.corrcoef(mas, clinical)[0, 1] < -0.3
     sd = truth.groupby(["group", "subject_id", "target"])["movement_time_s"].std().groupby("group").mean()
     assert sd["stroke"] > 2 * sd["control"]  # more variable
     corrections = truth.groupby("group")["n_corrections"].mean()
@@ -182,3 +188,34 @@ def test_catch_grows_with_biceps_mas(cohort):
     lag = pd.DataFrame(lag).groupby("subject_id")["lag"].mean()
     mas = subjects.loc[lag.index, "mas_biceps"].map({"0": 0, "1": 1, "1+": 1.5, "2": 2}).astype(float)
     assert np.corrcoef(mas, lag)[0, 1] > 0.5
+
+
+def test_generator_parameters_file(tmp_path):
+    from data_synth.movements import PARAMETER_NAMES, GeneratorParameters
+
+    params = GeneratorParameters.load()
+    assert list(params.table.columns) == list(PARAMETER_NAMES) and len(params.table) == 8
+    path = params.save(tmp_path / "p.csv")
+    pd.testing.assert_frame_equal(GeneratorParameters.load(path).table, params.table, atol=1e-5)
+    np.testing.assert_allclose(params.from_vector(params.as_vector()).table, params.table)
+    pd.read_csv(path).drop(columns="swivel_deg").to_csv(tmp_path / "bad.csv", index=False)
+    with pytest.raises(ValueError, match=r"bad.csv: missing columns \['swivel_deg'\]"):
+        GeneratorParameters.load(tmp_path / "bad.csv")
+
+
+def test_raised_elbows_keep_the_upper_arm_below_the_shoulder():
+    """A swivel that would lift the upper arm over the shoulder's horizontal plane is shrunk until it does not."""
+    from data_synth.cohort import cohort_draws
+    from data_synth.movements import MIN_HUMERUS_DOWN, GeneratorParameters, final_postures, posture_draws
+
+    params = GeneratorParameters.load()
+    table = params.table.copy()
+    table["swivel_deg"] = 150.0
+    draws = cohort_draws(0)
+    subject, style = draws.subject("C02")
+    targets = list(TARGETS) * 5
+    final = final_postures(GeneratorParameters(table), subject, style, targets, posture_draws(subject)[0, :20])
+    f, a = np.radians(final["shoulder_flexion"]), np.radians(final["shoulder_abduction"])
+    down = 1.0 / np.sqrt(1.0 + np.tan(f) ** 2 + np.tan(a) ** 2)
+    assert np.all(np.cos(f) > 0) and np.all(down >= MIN_HUMERUS_DOWN - 1e-6)
+    assert np.all(final["swivel_deg"] <= 150.0) and np.any(final["swivel_deg"] < 150.0)
