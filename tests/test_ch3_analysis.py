@@ -148,7 +148,7 @@ def test_mas_coding_and_centring_follow_the_choice(inputs, sensitivity):
     numeric = sensitivity.models["MAS numeric"]
     assert numeric.anova("mas_EE").set_index("term").loc["mas_biceps_score", "num_df"] == 1
     # centred: the covariates have mean 0 over the model's rows; the uncentred fit sits beside it
-    assert set(models.centred["fma_SA"]) == {"fma", "final_SA_deg", "movement_time_s"}
+    assert set(models.centred["fma_SA"]) == {"fma", "final_SA_thesis_deg", "movement_time_s"}
     stroke = table[table.group == "stroke"]
     assert models.centred["fma_EE"]["fma"] == pytest.approx(stroke["fma"].mean())
     np.testing.assert_allclose(models.fits["fma_EE"]._frame["fma"].mean(), 0.0, atol=1e-12)
@@ -156,7 +156,7 @@ def test_mas_coding_and_centring_follow_the_choice(inputs, sensitivity):
     assert anova.loc["fma_EE | target", "tested"].startswith("at mean FMA (")
     assert anova.loc["fma_EE | target", "tested uncentred"] == "at FMA = 0"
     assert anova.loc["mas_EE | target", "tested"] == "averaged over Biceps MAS, Triceps MAS"
-    assert anova.loc["fma_SA | final_SA_deg", "tested uncentred"] == "at time = 0"
+    assert anova.loc["fma_SA | final_SA_thesis_deg", "tested uncentred"] == "at time = 0"
     assert anova.loc["fma_EE | fma", "F"] == pytest.approx(anova.loc["fma_EE | fma", "F uncentred"], rel=1e-6)
     assert np.isnan(anova.loc["kld_EE | group", "F uncentred"])
     uncentred = sensitivity.models["uncentred covariates"]
@@ -315,3 +315,13 @@ def test_figure_9_has_one_point_per_subject_and_figure_10_says_where_its_interva
     plt.close(fig)
     assert "each group's own mixed model" in figure_10_caption(models)
     assert "pooled group x target" in figure_10_caption(pooled)
+
+
+def test_fma_covariate_finding_reads_the_models_final_angle_terms(inputs):
+    """The FMA models of SA and SE take the shoulder final angle in the thesis's form; the finding must test that
+    term (a p-value for every joint), not the pipeline's column, which is no term of those models."""
+    table, models, _ = inputs
+    for j in ch3.KLD_JOINTS:
+        assert ch3.MEASURES[f"{j} FA"] in models.anova(f"fma_{j}").set_index("term").index
+    detail = findings(table, models).loc["fma_covariates", "regenerated"]
+    assert detail.count("FA p = ") == 3 and "n/a" not in detail, detail

@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 
 from stgmm_lib.stats.ordinal import mas_to_numeric
-from stgmm_lib.stroke.analysis import (KLD_JOINTS, Ch3Models, group_difference, pair, term_meaning,
+from stgmm_lib.stroke.analysis import (KLD_JOINTS, MEASURES, Ch3Models, group_difference, pair, term_meaning,
                                        within_group_pairs)
 
 __all__ = ["Verdict", "Finding", "FINDINGS", "evaluate_findings", "findings", "ALPHA"]
@@ -210,9 +210,10 @@ def _fma_covariates(models: Ch3Models) -> Verdict:
     shown, parts = True, []
     for j in KLD_JOINTS:
         name = f"fma_{j}"
-        pt, pf = models.p(name, "movement_time_s"), models.p(name, f"final_{j}_deg")
+        final = MEASURES[f"{j} FA"]  # the model's column of the final angle (shoulder: the thesis's form)
+        pt, pf = models.p(name, "movement_time_s"), models.p(name, final)
         shown &= pt < ALPHA and pf < ALPHA
-        where = term_meaning(models.fits[name], f"final_{j}_deg", models.centred.get(name))
+        where = term_meaning(models.fits[name], final, models.centred.get(name))
         parts.append(f"{j}: time {_p(pt)}, FA {_p(pf)}" + (f" ({where})" if where else ""))
     return Verdict(bool(shown), "; ".join(parts), _singular_flag(models, *names))
 
