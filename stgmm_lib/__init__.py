@@ -21,7 +21,17 @@ notebooks; the only module that uses the synthetic data generators), :mod:`stgmm
 
 from __future__ import annotations
 
-from .divergence import METHODS, gaussian_kl, gaussian_kl_matrix, kl, kl_montecarlo, symmetric_kl
+from .divergence import (
+    METHODS,
+    MixtureStack,
+    gaussian_kl,
+    gaussian_kl_matrix,
+    kl,
+    kl_montecarlo,
+    symmetric_kl,
+    symmetric_kl_matrix,
+    variational_kl_matrix,
+)
 from .gmr import conditional_components, regress
 from .mixture import (
     GMM,
@@ -57,6 +67,9 @@ __all__ = [
     "kl",
     "kl_montecarlo",
     "symmetric_kl",
+    "symmetric_kl_matrix",
+    "variational_kl_matrix",
+    "MixtureStack",
     "METHODS",
     "draw_gmm_ellipses",
 ]

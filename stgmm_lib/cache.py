@@ -7,6 +7,11 @@ so a reader sees either nothing or the whole file; two processes writing the sam
 the last rename wins. Entries are data (``.npz``, ``.csv``, ``.json``), never pickles; an entry that cannot be
 read is recomputed.
 
+A parallel step (joblib workers, or the processes of a Dask cluster) reads and writes its entries where it runs,
+with :func:`cached_task`: any worker that sees the cache folder (the same machine, or a folder shared between the
+machines) writes its results there, atomically, so a rerun finds them whichever process computed them; a worker on
+a machine that does not see the folder computes without writing, and the caller writes what came back.
+
     >>> from stgmm_lib.cache import cached, content_key
     >>> key = content_key(points, {"k_range": [2, 30]})                      # doctest: +SKIP
     >>> fit = cached(cache_dir / f"gmm_{key}.npz", lambda: fit_arrays(points))  # doctest: +SKIP
@@ -54,6 +59,8 @@ __all__ = [
     "FolderBusy",
     "folder_lock",
     "LOCK_FILE",
+    "cached_task",
+    "folder_visible",
 ]
 
 T = TypeVar("T")
@@ -435,3 +442,45 @@ def folder_lock(folder: str | os.PathLike, *, wait: bool = False, poll_s: float 
         yield path
     finally:
         handle.close()  # closing the file releases the lock
+
+
+def folder_visible(path: str | os.PathLike) -> bool:
+    """Whether the folder of the entry ``path`` exists where this process runs (it is never created here)."""
+    return Path(path).parent.is_dir()
+
+
+def cached_task(path: str | os.PathLike | None, compute: Callable[[], T], *,
+                encode: Callable[[T], Any] | None = None,
+                decode: Callable[[Any], T] | None = None) -> tuple[T, str]:
+    """:func:`cached` for a task that may run in a worker process, possibly on another machine.
+
+    The entry is read if it is readable where the task runs; otherwise the value is computed and written there
+    atomically, but only into a folder that already exists (:func:`folder_visible`: the caller's cache folder seen
+    from the same machine or on a shared file system), so a worker never creates folders of its own.
+
+    Parameters
+    ----------
+    path : path-like or None
+        The entry (None: compute, no cache).
+    compute, encode, decode
+        As for :func:`cached`.
+
+    Returns
+    -------
+    value
+    status : {"cached", "written", "computed"}
+        Read from the entry; computed and written; computed but not written (no path, or the folder is not visible
+        here: the caller writes the entry with :func:`write_entry` if it wants it).
+    """
+    if path is not None:
+        stored = read_entry(path)
+        if stored is not None:
+            try:
+                return (decode(stored) if decode is not None else stored), "cached"
+            except (KeyError, ValueError):
+                pass  # an entry of another layout: recompute
+    value = compute()
+    if path is None or not folder_visible(path):
+        return value, "computed"
+    write_entry(path, encode(value) if encode is not None else value)
+    return value, "written"

@@ -19,6 +19,13 @@ Olsen (2007), all vectorised over component pairs:
     the closed form for two single Gaussians; "variational" and
     "matched_bound" reduce to it when both mixtures have one component.
 
+For many pairs, :func:`symmetric_kl_matrix` (and :func:`variational_kl_matrix`)
+compare every mixture of one set with every mixture of another in a few
+vectorised operations, with the same numbers as :func:`symmetric_kl` pair by
+pair, bit for bit::
+
+    d = symmetric_kl_matrix(MixtureStack(subject_models), MixtureStack(control_models))
+
 Here ``f_a`` are the components of P with weights ``pi_a`` and ``g_b`` those
 of Q with weights ``w_b``; ``D(f_a||g_b)`` is the closed-form Gaussian KL.
 """
@@ -26,6 +33,7 @@ of Q with weights ``w_b``; ``D(f_a||g_b)`` is the closed-form Gaussian KL.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -40,6 +48,9 @@ __all__ = [
     "kl_montecarlo",
     "symmetric_kl",
     "METHODS",
+    "MixtureStack",
+    "variational_kl_matrix",
+    "symmetric_kl_matrix",
 ]
 
 METHODS = ("variational", "matched_bound", "product", "montecarlo", "exact")
@@ -76,16 +87,59 @@ def gaussian_kl_matrix(p: GMM, q: GMM) -> np.ndarray:
         In nats; non-negative up to rounding (clipped at 0).
     """
     _check_pair(p, q)
-    d = p.dim
-    inv_lq = np.linalg.solve(q.cholesky, np.broadcast_to(np.eye(d), q.cholesky.shape))  # (Kq, d, d)
-    # trace term: sum_ij (M_b L_a)_ij^2
-    prod = np.einsum("bij,ajk->abik", inv_lq, p.cholesky)
-    trace = np.einsum("abik,abik->ab", prod, prod)
-    diff = q.means[None, :, :] - p.means[:, None, :]  # (Kp, Kq, d)
-    z = np.einsum("bij,abj->abi", inv_lq, diff)
-    maha = np.einsum("abi,abi->ab", z, z)
-    out = 0.5 * (trace + maha - d + q.log_det[None, :] - p.log_det[:, None])
+    inv_lq = inverse_cholesky(q.cholesky)
+    return component_kl(p.means, p.cholesky, p.log_det, q.means, inv_lq, q.log_det)
+
+
+def inverse_cholesky(cholesky: np.ndarray) -> np.ndarray:
+    """Inverses ``L^-1`` of a stack of lower Cholesky factors, shape (K, D, D)."""
+    d = cholesky.shape[-1]
+    return np.linalg.solve(cholesky, np.broadcast_to(np.eye(d), cholesky.shape))
+
+
+def component_kl(means_p: np.ndarray, chol_p: np.ndarray, log_det_p: np.ndarray,
+                 means_q: np.ndarray, inv_chol_q: np.ndarray, log_det_q: np.ndarray) -> np.ndarray:
+    """Closed-form ``D(f_a || g_b)`` between two stacks of Gaussian components, shape (A, B), nats, clipped at 0.
+
+    ``f_a = N(means_p[a], chol_p[a] chol_p[a]^T)``, ``g_b`` likewise with ``inv_chol_q[b] = L_qb^-1``
+    (:func:`inverse_cholesky`); ``log_det_*`` are ``log |Sigma|``. The stacks may hold the components of any number
+    of mixtures: every entry is computed by the same operations whatever else is in the stack.
+    """
+    d = means_p.shape[1]
+    diff = means_q[None, :, :] - means_p[:, None, :]  # (A, B, d)
+    if d <= 2:
+        trace, maha = _trace_and_mahalanobis_written_out(inv_chol_q, chol_p, diff)
+    else:
+        # trace term: sum_ik (M_b L_a)_ik^2 with M_b = L_qb^-1; Mahalanobis term ||M_b (mu_qb - mu_pa)||^2
+        prod = np.einsum("bij,ajk->abik", inv_chol_q, chol_p)
+        trace = np.einsum("abik,abik->ab", prod, prod)
+        z = np.einsum("bij,abj->abi", inv_chol_q, diff)
+        maha = np.einsum("abi,abi->ab", z, z)
+    out = 0.5 * (trace + maha - d + log_det_q[None, :] - log_det_p[:, None])
     return np.maximum(out, 0.0)
+
+
+def _trace_and_mahalanobis_written_out(inv_chol_q: np.ndarray, chol_p: np.ndarray,
+                                       diff: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The trace and Mahalanobis terms of :func:`component_kl` as explicit sums over the D <= 2 coordinates.
+
+    The additions run in the order of ``numpy.einsum``'s loops for these small D, so the numbers are the same as the
+    einsum form's, bit for bit (``tests/test_divergence_matrix.py``), about four times faster: einsum's general loop is slow
+    on 2 x 2 factors.
+    """
+    d = chol_p.shape[1]
+    trace = maha = None
+    for i in range(d):
+        for k in range(d):
+            entry = inv_chol_q[None, :, i, 0] * chol_p[:, None, 0, k]
+            for j in range(1, d):
+                entry = entry + inv_chol_q[None, :, i, j] * chol_p[:, None, j, k]
+            trace = entry * entry if trace is None else trace + entry * entry
+        z = inv_chol_q[None, :, i, 0] * diff[:, :, 0]
+        for j in range(1, d):
+            z = z + inv_chol_q[None, :, i, j] * diff[:, :, j]
+        maha = z * z if maha is None else maha + z * z
+    return trace, maha
 
 
 def _log_gaussian_overlap(p: GMM, q: GMM) -> np.ndarray:
@@ -104,10 +158,15 @@ def _log_weights(g: GMM) -> np.ndarray:
         return np.log(g.weights)
 
 
+def variational_self_terms(p: GMM) -> np.ndarray:
+    """``log sum_a' pi_a' exp(-D(f_a||f_a'))`` per component of P, shape (K_p,): the numerator of the
+    variational approximation, which does not depend on Q."""
+    return logsumexp(_log_weights(p)[None, :] - gaussian_kl_matrix(p, p), axis=1)
+
+
 def _kl_variational(p: GMM, q: GMM) -> float:
-    lw_p, lw_q = _log_weights(p), _log_weights(q)
-    num = logsumexp(lw_p[None, :] - gaussian_kl_matrix(p, p), axis=1)
-    den = logsumexp(lw_q[None, :] - gaussian_kl_matrix(p, q), axis=1)
+    num = variational_self_terms(p)
+    den = logsumexp(_log_weights(q)[None, :] - gaussian_kl_matrix(p, q), axis=1)
     return float(np.sum(p.weights * (num - den)))
 
 
@@ -206,3 +265,155 @@ def symmetric_kl(p: GMM, q: GMM, method: str = "variational", **kwargs: Any) -> 
     the sum by 2).  Extra keyword arguments go to :func:`kl`.
     """
     return 0.5 * (kl(p, q, method=method, **kwargs) + kl(q, p, method=method, **kwargs))
+
+
+# --------------------------------------------------------------------------- many pairs at once
+# The variational KL between every mixture of one set and every mixture of another, vectorised: the same numbers as
+# kl() / symmetric_kl() pair by pair, bit for bit, in a few array operations per *number of components* instead of
+# some twenty per *pair of mixtures*:
+# * the closed-form Gaussian KL of every component of one set against every component of the other is one array
+#   (component_kl, the formula of gaussian_kl_matrix);
+# * the log-sum-exp over the components of the second mixture and the weighted sum over those of the first are
+#   taken over blocks of mixtures with the same number of components, so every reduction runs over the same
+#   contiguous numbers, in the same order, as in the pairwise function (which is why the results are identical, not
+#   merely close);
+# * the numerator log sum_a' pi_a' exp(-D(f_a||f_a')) depends on one mixture only and is computed once per mixture
+#   (MixtureStack), not once per pair.
+
+_BLOCK_ENTRIES = 1 << 20
+"""Component pairs evaluated in one block of array operations (8 MB per intermediate array, some 100 MB in all)."""
+
+
+class MixtureStack:
+    """The components of several Gaussian mixtures of one dimension, stacked for vectorised divergences.
+
+    Parameters
+    ----------
+    mixtures : sequence of GMM
+        At least one mixture; all of the same dimension D.
+
+    Attributes
+    ----------
+    mixtures : tuple of GMM
+    n_components : ndarray of int, shape (n,)
+        K of every mixture.
+    means, cholesky, inverse_cholesky, log_det, weights, log_weights, self_terms : ndarray
+        Per component, the mixtures' components one after the other (shapes (N, D), (N, D, D), (N, D, D), (N,),
+        (N,), (N,), (N,) with N the total number of components); ``self_terms`` are
+        :func:`stgmm_lib.divergence.variational_self_terms`.
+    """
+
+    def __init__(self, mixtures: Sequence[GMM]) -> None:
+        mixtures = tuple(mixtures)
+        if not mixtures:
+            raise ValueError("MixtureStack needs at least one mixture")
+        bad = [i for i, g in enumerate(mixtures) if not isinstance(g, GMM)]
+        if bad:
+            raise ValueError(f"mixtures {bad} are not stgmm_lib.mixture.GMM objects")
+        dims = {g.dim for g in mixtures}
+        if len(dims) > 1:
+            raise ValueError(f"the mixtures have different dimensions {sorted(dims)}")
+        self.mixtures = mixtures
+        self.n_components = np.array([g.n_components for g in mixtures], dtype=np.int64)
+        self._start = np.concatenate([[0], np.cumsum(self.n_components)[:-1]])
+        self.means = np.concatenate([g.means for g in mixtures])
+        self.cholesky = np.concatenate([g.cholesky for g in mixtures])
+        self.inverse_cholesky = np.concatenate([inverse_cholesky(g.cholesky) for g in mixtures])
+        self.log_det = np.concatenate([g.log_det for g in mixtures])
+        self.weights = np.concatenate([g.weights for g in mixtures])
+        with np.errstate(divide="ignore"):
+            self.log_weights = np.log(self.weights)
+        self.self_terms = np.concatenate([variational_self_terms(g) for g in mixtures])
+
+    def __len__(self) -> int:
+        return len(self.mixtures)
+
+    @property
+    def dim(self) -> int:
+        """Dimension D of the mixtures."""
+        return int(self.means.shape[1])
+
+    def groups(self, members: np.ndarray | None = None) -> dict[int, np.ndarray]:
+        """``K -> positions`` of the mixtures (of ``members``, default all) with K components."""
+        members = np.arange(len(self)) if members is None else np.asarray(members, dtype=np.int64)
+        ks = self.n_components[members]
+        return {int(k): members[ks == k] for k in np.unique(ks)}
+
+    def rows(self, members: np.ndarray) -> np.ndarray:
+        """Indices of the components of ``members`` (positions of mixtures), mixture after mixture."""
+        members = np.asarray(members, dtype=np.int64)
+        if members.size == 0:
+            return np.zeros(0, dtype=np.int64)
+        return np.concatenate([np.arange(s, s + k) for s, k in zip(self._start[members], self.n_components[members])])
+
+
+def _chunks(members: np.ndarray, n_components: np.ndarray, n_columns: int) -> list[np.ndarray]:
+    """Split ``members`` so that each chunk's components times ``n_columns`` stay under :data:`_BLOCK_ENTRIES`."""
+    budget = max(1, _BLOCK_ENTRIES // max(n_columns, 1))
+    chunks, current, size = [], [], 0
+    for m in members:
+        if current and size + n_components[m] > budget:
+            chunks.append(np.array(current))
+            current, size = [], 0
+        current.append(m)
+        size += n_components[m]
+    if current:
+        chunks.append(np.array(current))
+    return chunks
+
+
+def _forward_block(p: MixtureStack, p_members: np.ndarray, q: MixtureStack, q_members: np.ndarray,
+                   k_q: int, out: np.ndarray) -> None:
+    """``kl(p_i || q_j)`` for the mixtures ``p_members`` against ``q_members`` (all with ``k_q`` components)."""
+    cols = q.rows(q_members)
+    rows = p.rows(p_members)
+    d = component_kl(p.means[rows], p.cholesky[rows], p.log_det[rows],
+                     q.means[cols], q.inverse_cholesky[cols], q.log_det[cols])
+    # log-sum-exp over each q mixture's components: a contiguous run of k_q numbers per (p component, q mixture)
+    den = logsumexp(q.log_weights[cols].reshape(-1, k_q)[None] - d.reshape(len(rows), -1, k_q), axis=-1)
+    local = np.concatenate([[0], np.cumsum(p.n_components[p_members])[:-1]])
+    for k_p in np.unique(p.n_components[p_members]):
+        sel = np.flatnonzero(p.n_components[p_members] == k_p)
+        idx = (local[sel][:, None] + np.arange(k_p)[None]).ravel()
+        den_k = np.ascontiguousarray(den[idx].reshape(len(sel), k_p, -1).transpose(0, 2, 1))
+        w = p.weights[rows][idx].reshape(len(sel), 1, k_p)
+        num = p.self_terms[rows][idx].reshape(len(sel), 1, k_p)
+        out[np.ix_(p_members[sel], q_members)] = np.sum(w * (num - den_k), axis=-1)
+
+
+def variational_kl_matrix(p: MixtureStack | Sequence[GMM], q: MixtureStack | Sequence[GMM]) -> np.ndarray:
+    """Variational ``D_KL(p_i || q_j)`` (eq. 2.9, Hershey and Olsen) for every mixture ``p_i`` and ``q_j``.
+
+    Parameters
+    ----------
+    p, q : MixtureStack or sequence of GMM
+        Mixtures of one dimension.
+
+    Returns
+    -------
+    ndarray, shape (len(p), len(q))
+        In nats; entry ``[i, j]`` equals ``stgmm_lib.divergence.kl(p_i, q_j)`` exactly.
+    """
+    p = p if isinstance(p, MixtureStack) else MixtureStack(p)
+    q = q if isinstance(q, MixtureStack) else MixtureStack(q)
+    if p.dim != q.dim:
+        raise ValueError(f"the two sets have different dimensions ({p.dim} and {q.dim})")
+    out = np.empty((len(p), len(q)))
+    for k_q, q_members in q.groups().items():
+        n_cols = int(k_q * len(q_members))
+        for p_members in _chunks(np.arange(len(p)), p.n_components, n_cols):
+            _forward_block(p, p_members, q, q_members, k_q, out)
+    return out
+
+
+def symmetric_kl_matrix(p: MixtureStack | Sequence[GMM], q: MixtureStack | Sequence[GMM]) -> np.ndarray:
+    """Symmetric variational KL (eq. 2.10, the average of both directions) for every ``p_i`` and ``q_j``.
+
+    Returns
+    -------
+    ndarray, shape (len(p), len(q))
+        In nats; entry ``[i, j]`` equals ``stgmm_lib.divergence.symmetric_kl(p_i, q_j)`` exactly.
+    """
+    p = p if isinstance(p, MixtureStack) else MixtureStack(p)
+    q = q if isinstance(q, MixtureStack) else MixtureStack(q)
+    return 0.5 * (variational_kl_matrix(p, q) + variational_kl_matrix(q, p).T)

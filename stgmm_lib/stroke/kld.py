@@ -14,7 +14,6 @@ from pathlib import Path
 
 import pandas as pd
 
-from stgmm_lib.cache import cached, content_key, source_digest
 from stgmm_lib.stroke.nn_kld import kld_scores, montecarlo_scores, noise_floor
 from stgmm_lib.stroke.subject_models import JOINTS, SubjectModelSet, fit_subject_models
 
@@ -81,7 +80,8 @@ def run_kld_analysis(
     random_state : int
         Seed of the fits and of the Monte Carlo estimates.
     mc_samples : int
-        Monte Carlo samples per direction for ``kld_mc`` (0: skip); cached in ``cache_dir`` like the models.
+        Monte Carlo samples per direction for ``kld_mc`` (0: skip); cached in ``cache_dir`` like the models, one
+        entry per pair.
     floor_subjects : iterable of str, "all" or None
         Subjects whose cells get split-half fits for the noise floor (None: none; "all": every subject).
     fit_options : dict, optional
@@ -89,9 +89,11 @@ def run_kld_analysis(
         floor that keeps components off the point masses eq. 3.3 creates at the trials' pinned ends; the scores
         depend on it, see :mod:`stgmm_lib.stroke.subject_models`).
     n_jobs : int
-        joblib workers for the fits (-1: all cores).
+        joblib workers for the fits, the divergences and the Monte Carlo pairs (-1: all cores); inside
+        :func:`stgmm_lib.parallel.dask_cluster` they run on the cluster. The results do not depend on it.
     cache_dir : path-like, optional
-        Model cache folder (e.g. ``out_dir/cache/subject_models``).
+        Cache folder (e.g. ``out_dir/cache/subject_models``): the models, one row of divergences per model
+        (:mod:`stgmm_lib.stroke.kl_pairs`) and one Monte Carlo value per pair; a rerun computes only what changed.
     progress : bool
 
     Returns
@@ -101,9 +103,11 @@ def run_kld_analysis(
     common = dict(joints=joints, k_range=k_range, random_state=random_state, n_jobs=n_jobs, fit_options=fit_options,
                   cache_dir=Path(cache_dir) if cache_dir is not None else None, progress=progress)
     models = fit_subject_models(trajectories, subjects=subjects, **common)
-    scores, matrices = _cached_kld_scores(models, method, common["cache_dir"], progress)
+    scores, matrices = kld_scores(models, method=method, progress=progress, n_jobs=n_jobs,
+                                  cache_dir=common["cache_dir"])
     if mc_samples:
-        scores = _cached_montecarlo(models, scores, mc_samples, random_state, common["cache_dir"], progress)
+        scores = montecarlo_scores(models, scores, n_samples=mc_samples, random_state=random_state,
+                                   progress=progress, n_jobs=n_jobs, cache_dir=common["cache_dir"])
     else:
         scores = scores.assign(kld_mc=float("nan"))
     n_fitted, n_cached = models.n_fitted, models.n_cached
@@ -117,52 +121,6 @@ def run_kld_analysis(
         n_fitted += sum(h.n_fitted for h in halves)
         n_cached += sum(h.n_cached for h in halves)
     return KldRun(models, scores[SCORE_COLUMNS], matrices, floor, n_fitted, n_cached)
-
-
-def _encode_scores(result: tuple[pd.DataFrame, dict]) -> dict:
-    scores, matrices = result
-    return {"scores": scores.to_dict(orient="split"),
-            "matrices": [{"cell": list(cell), **m.to_dict(orient="split")} for cell, m in matrices.items()]}
-
-
-def _decode_scores(stored: dict) -> tuple[pd.DataFrame, dict]:
-    split = stored["scores"]
-    scores = pd.DataFrame(split["data"], columns=split["columns"])
-    matrices = {tuple(m["cell"]): pd.DataFrame(m["data"], index=m["index"], columns=m["columns"])
-                for m in stored["matrices"]}
-    return scores, matrices
-
-
-def _cached_kld_scores(models: SubjectModelSet, method: str, cache_dir: Path | None, progress: bool):
-    """Nearest-neighbour scores and KL matrices, cached keyed by the models' cache keys and the method."""
-    items = sorted((list(k), v, models.models[k].group) for k, v in models.keys.items())
-    key = content_key(items, method, source_digest("stgmm_lib.divergence", "stgmm_lib.stroke.nn_kld"))
-    path = None if cache_dir is None else Path(cache_dir) / f"kldscores_{key}.json"
-    return cached(path, lambda: kld_scores(models, method=method, progress=progress),
-                  encode=_encode_scores, decode=_decode_scores)
-
-
-def _cached_montecarlo(models: SubjectModelSet, scores: pd.DataFrame, n_samples: int, random_state: int,
-                       cache_dir: Path | None, progress: bool) -> pd.DataFrame:
-    """Monte Carlo values of the score pairs, cached in ``cache_dir`` keyed by the two models and the settings."""
-    pairs = [(models.keys[(r.subject, r.joint, r.target)],
-              models.keys.get((r.neighbour, r.joint, r.target), "") if isinstance(r.neighbour, str) else "")
-             for r in scores.itertuples()]
-    key = content_key({"pairs": pairs, "n": int(n_samples), "seed": int(random_state)},
-                      source_digest("stgmm_lib.divergence"))
-    path = None if cache_dir is None else Path(cache_dir) / f"montecarlo_{key}.csv"
-
-    def compute() -> pd.DataFrame:
-        out = montecarlo_scores(models, scores, n_samples=n_samples, random_state=random_state, progress=progress)
-        return out[["kld_mc"]]
-
-    def decode(stored: pd.DataFrame) -> pd.DataFrame:
-        if len(stored) != len(scores) or "kld_mc" not in stored:
-            raise ValueError("Monte Carlo entry does not fit the scores")
-        return stored
-
-    values = cached(path, compute, decode=decode)
-    return scores.assign(kld_mc=values["kld_mc"].to_numpy())
 
 
 def sweep_settings(quick: bool) -> dict:

@@ -11,14 +11,21 @@ and the split-half noise floor (the divergence between two fits of the same subj
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
+from joblib import Parallel, delayed
 from tqdm.auto import tqdm
 
+from stgmm_lib.cache import cached_task, content_key, source_digest, write_entry
 from stgmm_lib.divergence import symmetric_kl
+from stgmm_lib.stroke.kl_pairs import CellModels, pair_matrices
 from stgmm_lib.stroke.subject_models import SubjectModelSet
 
-__all__ = ["kl_matrix", "nearest_neighbour_scores", "kld_scores", "montecarlo_scores", "noise_floor"]
+__all__ = ["kl_matrix", "nearest_neighbour_scores", "model_cells", "kld_scores", "montecarlo_scores",
+           "noise_floor"]
 
 
 def kl_matrix(models: dict, *, reference: list | None = None, method: str = "variational",
@@ -32,7 +39,8 @@ def kl_matrix(models: dict, *, reference: list | None = None, method: str = "var
     reference : list, optional
         Subjects used as columns (e.g. the controls); default all subjects.
     method : str
-        Approximation of :func:`stgmm_lib.divergence.kl` (``"variational"`` as in the thesis).
+        Approximation of :func:`stgmm_lib.divergence.kl` (``"variational"`` as in the thesis: all pairs in one
+        vectorised call, :func:`stgmm_lib.divergence.symmetric_kl_matrix`).
     **kl_options
         Passed to :func:`stgmm_lib.divergence.symmetric_kl` (e.g. ``n_samples`` for Monte Carlo).
 
@@ -46,17 +54,9 @@ def kl_matrix(models: dict, *, reference: list | None = None, method: str = "var
     missing = [c for c in cols if c not in models]
     if missing:
         raise ValueError(f"reference subjects {missing} have no model")
-    values = np.full((len(rows), len(cols)), np.nan)
-    done: dict = {}
-    for i, a in enumerate(rows):
-        for j, b in enumerate(cols):
-            if a == b:
-                continue
-            key = (b, a) if (b, a) in done else (a, b)
-            if key not in done:
-                done[key] = symmetric_kl(models[a], models[b], method=method, **kl_options)
-            values[i, j] = done[key]
-    return pd.DataFrame(values, index=pd.Index(rows, name="subject"), columns=pd.Index(cols, name="reference"))
+    cell = CellModels("", "", tuple(rows), tuple(cols), dict(models), {})
+    matrices, _ = pair_matrices([cell], method=method, kl_options=kl_options, progress=False)
+    return matrices[("", "")]
 
 
 def nearest_neighbour_scores(kl: pd.DataFrame, groups: pd.Series | dict, *, control: str = "control") -> pd.DataFrame:
@@ -96,8 +96,22 @@ def nearest_neighbour_scores(kl: pd.DataFrame, groups: pd.Series | dict, *, cont
     return pd.DataFrame(rows, columns=["subject", "group", "kld", "neighbour"])
 
 
+def model_cells(models: SubjectModelSet, *, control: str = "control") -> list[CellModels]:
+    """The models of every joint and target that has controls, subjects sorted (rows: all, columns: the controls)."""
+    cells = []
+    for joint, target in sorted({(j, t) for (_, j, t) in models.models}):
+        ms = {s: m for (s, j, t), m in sorted(models.models.items()) if j == joint and t == target}
+        controls = tuple(sorted(s for s, m in ms.items() if m.group == control))
+        if not controls:
+            continue
+        keys = {s: models.keys[(s, joint, target)] for s in ms if (s, joint, target) in models.keys}
+        cells.append(CellModels(joint, target, tuple(ms), controls, {s: m.gmm for s, m in ms.items()}, keys))
+    return cells
+
+
 def kld_scores(models: SubjectModelSet, *, method: str = "variational", control: str = "control",
-               progress: bool = True, **kl_options) -> tuple[pd.DataFrame, dict]:
+               progress: bool = True, n_jobs: int = 1, cache_dir: str | os.PathLike | None = None,
+               **kl_options) -> tuple[pd.DataFrame, dict]:
     """Nearest-neighbour scores for every joint and target of a model set.
 
     Parameters
@@ -108,8 +122,14 @@ def kld_scores(models: SubjectModelSet, *, method: str = "variational", control:
     control : str
         Control-group label.
     progress : bool
+    n_jobs : int
+        joblib workers for the divergences (inside :func:`stgmm_lib.parallel.dask_cluster`: the cluster's); the
+        scores do not depend on it.
+    cache_dir : path-like, optional
+        Folder of the per-model rows of divergences (:mod:`stgmm_lib.stroke.kl_pairs`); only pairs not found there
+        are computed.
     **kl_options
-        Passed to :func:`kl_matrix`.
+        Passed to :func:`stgmm_lib.divergence.symmetric_kl`.
 
     Returns
     -------
@@ -118,28 +138,35 @@ def kld_scores(models: SubjectModelSet, *, method: str = "variational", control:
     matrices : dict
         ``(joint, target) -> KL matrix`` (rows: all subjects, columns: controls).
     """
-    cells = sorted({(j, t) for (_, j, t) in models.models})
-    frames, matrices = [], {}
-    for joint, target in tqdm(cells, disable=not progress, desc="KL matrices", unit="cell"):
-        ms = {s: m for (s, j, t), m in models.models.items() if j == joint and t == target}
-        groups = {s: m.group for s, m in ms.items()}
-        controls = sorted(s for s, g in groups.items() if g == control)
-        if not controls:
-            continue
-        mat = kl_matrix({s: m.gmm for s, m in sorted(ms.items())}, reference=controls, method=method, **kl_options)
-        matrices[(joint, target)] = mat
-        nn = nearest_neighbour_scores(mat, groups, control=control)
-        nn.insert(2, "joint", joint)
-        nn.insert(3, "target", target)
-        nn["k"] = nn["subject"].map({s: m.k for s, m in ms.items()})
+    cells = model_cells(models, control=control)
+    matrices, _ = pair_matrices(cells, method=method, kl_options=kl_options, cache_dir=cache_dir, n_jobs=n_jobs,
+                                progress=progress)
+    frames = []
+    for cell in cells:
+        groups = {s: models.get(s, cell.joint, cell.target).group for s in cell.subjects}
+        nn = nearest_neighbour_scores(matrices[(cell.joint, cell.target)], groups, control=control)
+        nn.insert(2, "joint", cell.joint)
+        nn.insert(3, "target", cell.target)
+        nn["k"] = nn["subject"].map({s: models.get(s, cell.joint, cell.target).k for s in cell.subjects})
         frames.append(nn)
     scores = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(
         columns=["subject", "group", "joint", "target", "kld", "neighbour", "k"])
     return scores, matrices
 
 
+def _has_neighbour(neighbour) -> bool:
+    return neighbour is not None and not (isinstance(neighbour, float) and np.isnan(neighbour))
+
+
+def _montecarlo_task(path: Path | None, p, q, n_samples: int, random_state: int) -> tuple[dict, str]:
+    """One Monte Carlo pair as a parallel task; its cache entry is read or written where it runs."""
+    return cached_task(path, lambda: {"kld_mc": symmetric_kl(p, q, method="montecarlo", n_samples=n_samples,
+                                                              random_state=random_state)})
+
+
 def montecarlo_scores(models: SubjectModelSet, scores: pd.DataFrame, *, n_samples: int = 20_000,
-                      random_state: int = 0, progress: bool = True) -> pd.DataFrame:
+                      random_state: int = 0, progress: bool = True, n_jobs: int = 1,
+                      cache_dir: str | os.PathLike | None = None) -> pd.DataFrame:
     """Monte Carlo symmetric KL of each subject's nearest-neighbour pair.
 
     Parameters
@@ -150,23 +177,43 @@ def montecarlo_scores(models: SubjectModelSet, scores: pd.DataFrame, *, n_sample
     n_samples : int
         Samples per direction.
     random_state : int
+        Seed of every pair's samples (the same for each pair, so a value depends on its two models only, not on the
+        worker or on the other pairs).
+    n_jobs : int
+        joblib workers (inside :func:`stgmm_lib.parallel.dask_cluster`: the cluster's).
+    cache_dir : path-like, optional
+        Folder of one entry per pair (``montecarlo_<key>.json``, keyed by the two models' cache keys, ``n_samples``
+        and ``random_state``); pairs of models without a key are not cached.
 
     Returns
     -------
     pandas.DataFrame
         ``scores`` with the added column ``kld_mc``.
     """
-    out = scores.copy()
-    vals = []
-    for row in tqdm(out.itertuples(), total=len(out), disable=not progress, desc="Monte Carlo KL", unit="pair"):
-        if row.neighbour is None or (isinstance(row.neighbour, float) and np.isnan(row.neighbour)):
-            vals.append(np.nan)
+    cache = Path(cache_dir) if cache_dir is not None else None
+    if cache is not None:
+        cache.mkdir(parents=True, exist_ok=True)
+    pairs, jobs = [], []
+    code = source_digest("stgmm_lib.divergence")  # the estimator's code is an input of every pair's key
+    for i, row in enumerate(scores.itertuples()):
+        if not _has_neighbour(row.neighbour):
             continue
-        p = models.get(row.subject, row.joint, row.target).gmm
-        q = models.get(row.neighbour, row.joint, row.target).gmm
-        vals.append(symmetric_kl(p, q, method="montecarlo", n_samples=n_samples, random_state=random_state))
-    out["kld_mc"] = vals
-    return out
+        keys = (models.keys.get((row.subject, row.joint, row.target)),
+                models.keys.get((row.neighbour, row.joint, row.target)))
+        path = None if cache is None or None in keys else cache / (
+            f"montecarlo_{content_key({'pair': list(keys), 'n': int(n_samples), 'seed': int(random_state)}, code)}.json")
+        pairs.append((i, path))
+        jobs.append(delayed(_montecarlo_task)(path, models.get(row.subject, row.joint, row.target).gmm,
+                                              models.get(row.neighbour, row.joint, row.target).gmm,
+                                              int(n_samples), int(random_state)))
+    values = np.full(len(scores), np.nan)
+    results = Parallel(n_jobs=n_jobs, return_as="generator")(jobs) if jobs else []
+    for (i, path), (entry, status) in tqdm(zip(pairs, results, strict=True), total=len(pairs),
+                                           disable=not progress, desc="Monte Carlo KL", unit="pair"):
+        values[i] = float(entry["kld_mc"])
+        if status == "computed" and path is not None:
+            write_entry(path, entry)
+    return scores.assign(kld_mc=values)
 
 
 def noise_floor(half_a: SubjectModelSet, half_b: SubjectModelSet, *, method: str = "variational") -> pd.DataFrame:

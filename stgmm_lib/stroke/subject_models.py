@@ -21,17 +21,20 @@ Fits run in parallel with :mod:`joblib` (``n_jobs=-1``: all cores) behind a prog
 model is written to ``cache_dir`` as ``<key>.npz``, where the key is a SHA-256 hash of the model's data
 points and of every setting that changes the fit (K range, criterion, seed, EM options), so a re-run with
 the same data and settings loads the models instead of refitting them, and a change of data or settings
-refits only what changed. Cache files are written atomically by the calling process.
+refits only what changed. Each fit reads and writes its cache file where it runs
+(:func:`stgmm_lib.cache.cached_task`), atomically, so on a cluster whose workers share the cache folder every
+worker writes its own results and a rerun refits nothing; results of a worker that does not see the folder are
+written by the calling process.
 
-Because joblib is the parallel layer, the same code runs on a Dask cluster::
+Because joblib is the parallel layer, the same code runs on a Dask cluster (:mod:`stgmm_lib.parallel`)::
 
-    from dask.distributed import Client
-    import joblib
-    client = Client("scheduler-address:8786")        # or Client() for a local cluster
-    with joblib.parallel_config(backend="dask"):
+    from stgmm_lib.parallel import dask_cluster
+    with dask_cluster("local:2"):                    # or a scheduler address, "tcp://host:8786"
         models = fit_subject_models(trajectories, cache_dir="cache/models")
 
-(the workers need ``stgmm-kit`` installed; the cache folder must be visible to the calling process only).
+(the workers need the same ``stgmm-kit`` installed; :func:`~stgmm_lib.parallel.dask_cluster` checks it). The fits
+do not depend on the worker they run on or on the order they finish in: the results are those of ``n_jobs=1``,
+bit for bit.
 """
 
 from __future__ import annotations
@@ -47,7 +50,7 @@ import pandas as pd
 from joblib import Parallel, delayed
 from tqdm.auto import tqdm
 
-from stgmm_lib.cache import content_key, read_entry, source_digest, write_entry
+from stgmm_lib.cache import cached_task, content_key, read_entry, source_digest, write_entry
 from stgmm_lib.mixture import GMM, fit_gmm
 
 __all__ = ["JOINTS", "TRAJECTORY_COLUMNS", "SubjectModel", "SubjectModelSet", "model_points", "fit_subject_models",
@@ -248,6 +251,12 @@ def _fit_one(points: np.ndarray, k_range: list[int], criterion: str, random_stat
             "n_invalid": int((~res.valid).sum()), "n_light": int(res.degenerate["k"].nunique())}
 
 
+def _fit_task(path: Path | None, points: np.ndarray, k_range: list[int], criterion: str, random_state: int,
+              options: dict) -> tuple[dict, str]:
+    """One fit as a parallel task: its cache entry is read or written where the task runs."""
+    return cached_task(path, lambda: _fit_one(points, k_range, criterion, random_state, options))
+
+
 def fit_subject_models(
     trajectories: pd.DataFrame,
     *,
@@ -289,7 +298,7 @@ def fit_subject_models(
         Further keyword arguments of :func:`stgmm_lib.mixture.fit_gmm` (e.g. ``patience``, ``n_init``); the default
         ``resolution`` is the cell's time grid (:func:`time_resolution`) and 0 for the angle (see the module notes).
     n_jobs : int, default -1
-        joblib workers (-1: all cores). Use ``joblib.parallel_config(backend="dask")`` for a cluster.
+        joblib workers (-1: all cores); inside :func:`stgmm_lib.parallel.dask_cluster` the fits run on the cluster.
     cache_dir : path-like, optional
         Folder of cached models; None disables caching.
     progress : bool
@@ -338,12 +347,13 @@ def fit_subject_models(
 
     fitted = {}
     if todo:
-        jobs = (delayed(_fit_one)(points, ks, criterion, int(random_state), options) for _, points in todo)
+        jobs = (delayed(_fit_task)(cache / f"{meta[-1]}.npz" if cache is not None else None, points, ks, criterion,
+                                   int(random_state), options) for meta, points in todo)
         results = Parallel(n_jobs=n_jobs, return_as="generator")(jobs)
-        for (meta, _), fit in tqdm(zip(todo, results, strict=True), total=len(todo), disable=not progress,
-                                   desc="ST-GMM fits", unit="model"):
-            fitted[meta[-1]] = fit
-            if cache is not None:
+        for (meta, _), (fit, status) in tqdm(zip(todo, results, strict=True), total=len(todo),
+                                             disable=not progress, desc="ST-GMM fits", unit="model"):
+            (loaded if status == "cached" else fitted)[meta[-1]] = fit  # "cached": another process wrote it
+            if status == "computed" and cache is not None:
                 write_entry(cache / f"{meta[-1]}.npz", fit)
 
     out = SubjectModelSet(n_fitted=len(fitted), n_cached=len(loaded), settings=settings,
