@@ -8,7 +8,8 @@ The modules follow the thesis's steps:
 * :mod:`.plausibility` - values no arm and no G4 can produce; :mod:`.pipeline` - the batch over a dataset folder;
   :mod:`.validation` - checks against synthetic ground truth;
 * :mod:`.trajectory_table` - joint angles from any other tracker, as a tidy table;
-* :mod:`.subject_models` - per-subject ST-GMMs (3.5); :mod:`.nn_kld` and :mod:`.kld` - nearest-neighbour KLD;
+* :mod:`.subject_models` - per-subject ST-GMMs (3.5); :mod:`.nn_kld` and :mod:`.kld` - nearest-neighbour KLD,
+  :mod:`.kl_pairs` - its divergences, vectorised, cached per model and computed in parallel;
 * :mod:`.analysis` - mixed models, Table 1, Tables A5-A6 (3.6-3.7) under an :class:`AnalysisChoice`;
   :mod:`.verdicts` - the findings of 3.7 and their verdicts; :mod:`.sensitivity` - which findings depend on which
   analysis choice (``table_ch3_sensitivity``); :mod:`.figures` - Figures 5-10;
@@ -73,7 +74,8 @@ from .joint_centers import (
 )
 from .kinematics import ANGLE_COLUMNS, SHOULDER_CONVENTIONS, arm_side, joint_angles, rotation_zyx, thesis_shoulder_angle
 from .kld import SCORE_COLUMNS, KldRun, check_cohort, floor_subjects, run_kld_analysis, sweep_settings
-from .nn_kld import kl_matrix, kld_scores, montecarlo_scores, nearest_neighbour_scores, noise_floor
+from .kl_pairs import ROWS_PER_TASK, CellModels, pair_matrices
+from .nn_kld import kl_matrix, kld_scores, model_cells, montecarlo_scores, nearest_neighbour_scores, noise_floor
 from .pipeline import (
     BATCH_TRAJECTORY_COLUMNS,
     JOINT_ANGLE_COLUMNS,
@@ -254,7 +256,11 @@ __all__ = [
     "time_resolution",
     "kl_matrix",
     "nearest_neighbour_scores",
+    "model_cells",
     "kld_scores",
+    "CellModels",
+    "pair_matrices",
+    "ROWS_PER_TASK",
     "montecarlo_scores",
     "noise_floor",
     "KldRun",
