@@ -14,10 +14,13 @@ import logging
 import os
 import re
 import time
+import warnings
 from collections import Counter
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
+
+from .workers import worker_problems
 
 __all__ = ["ClusterError", "WorkerInfo", "DaskCluster", "dask_cluster", "parse_address"]
 
@@ -101,7 +104,7 @@ class DaskCluster:
         Malformed address.
     ClusterError
         dask[distributed] missing, no scheduler answering at the address, no worker, or a worker without the same
-        stgmm-kit (:func:`stgmm_lib.parallel.workers.check_workers`).
+        stgmm-kit (:func:`stgmm_lib.parallel.workers.worker_problems`).
 
     Notes
     -----
@@ -124,9 +127,7 @@ class DaskCluster:
             else:
                 self.client = self._connect(distributed, str(value))
             self._wait_for_workers()
-            from .workers import check_workers
-
-            check_workers(self.client)
+            self._check_workers()
         except BaseException:
             self.close()
             raise
@@ -160,6 +161,16 @@ class DaskCluster:
             raise ClusterError(
                 f"the Dask scheduler at {self.scheduler_address} has no workers (none joined within "
                 f"{self.timeout_s:g} s); start them with `dask worker {self.scheduler_address}`") from None
+
+    def _check_workers(self) -> None:
+        errors, notes = worker_problems(self.client)
+        if errors:
+            raise ClusterError("the Dask workers must run the same stgmm-kit as this process: " + "; ".join(errors)
+                               + f". Install it on every worker ({_INSTALL_HINT}, from the same sources) and "
+                               "restart the workers")
+        if notes:
+            warnings.warn("Dask workers with other versions of numerical packages (results may differ in the last "
+                          "digits): " + "; ".join(notes), RuntimeWarning, stacklevel=3)
 
     # ------------------------------------------------------------------ what the cluster is
     @property

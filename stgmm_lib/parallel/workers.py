@@ -2,15 +2,13 @@
 
 A worker without the kit would fail every task with an import error deep inside the deserialisation of its
 arguments; a worker with another version of the kit (or of its numerical dependencies) would compute other numbers.
-:func:`check_workers` asks every worker for its :func:`installation` and raises one error naming the workers that
-differ and how.
+:func:`worker_problems` asks every worker for its :func:`installation` and lists the workers that differ and how.
 """
 
 from __future__ import annotations
 
-import warnings
 
-__all__ = ["installation", "installation_problems", "check_workers", "NUMERIC_PACKAGES"]
+__all__ = ["installation", "installation_problems", "worker_problems", "NUMERIC_PACKAGES"]
 
 NUMERIC_PACKAGES = ("numpy", "scipy", "scikit-learn", "numba", "joblib")
 """Dependencies whose version can change computed numbers; a difference is a warning, not an error."""
@@ -86,17 +84,7 @@ def installation_problems(local: dict, reports: dict[str, object]) -> tuple[list
     return errors, notes
 
 
-def check_workers(client) -> None:
-    """Raise ``ClusterError`` if a worker of ``client`` lacks the kit or runs another version; warn about differing
-    numerical dependencies."""
-    from .cluster import ClusterError
-
-    reports = client.run(_PROBE, on_error="return")
-    errors, notes = installation_problems(installation(), reports)
-    if errors:
-        raise ClusterError("the Dask workers must run the same stgmm-kit as this process: " + "; ".join(errors)
-                           + ". Install it on every worker (pip install 'stgmm-kit[dask]' from the same source) "
-                           "and restart the workers")
-    if notes:
-        warnings.warn("Dask workers with other versions of numerical packages (results may differ in the last "
-                      "digits): " + "; ".join(notes), RuntimeWarning, stacklevel=3)
+def worker_problems(client) -> tuple[list[str], list[str]]:
+    """Ask every worker of a ``distributed.Client`` for its :func:`installation`; returns the
+    :func:`installation_problems` (errors, warnings)."""
+    return installation_problems(installation(), client.run(_PROBE, on_error="return"))

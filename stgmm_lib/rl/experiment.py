@@ -4,7 +4,8 @@
 :func:`run_procedure` runs one of them and also returns its learning curves. Every procedure draws its random
 numbers from ``numpy.random.SeedSequence([seed, goal, algorithm, run])`` (indices in :data:`GOAL_ORDER` and
 :data:`~stgmm_lib.rl.adaptation.ALGORITHMS`), read in order through one :class:`~stgmm_lib.rl.kernel.RandomStream`,
-so results do not depend on ``n_jobs``, on the worker or on which other procedures are run.
+so results do not depend on ``n_jobs``, on the worker or on which other procedures are run: inside
+:func:`stgmm_lib.parallel.dask_cluster` the procedures run on a Dask cluster and give the same table, bit for bit.
 """
 
 from __future__ import annotations
