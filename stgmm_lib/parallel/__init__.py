@@ -12,8 +12,10 @@ run on a Dask cluster instead of local processes, through joblib's Dask backend;
 ``local[:N]`` starts a :class:`distributed.LocalCluster` of N worker processes (one thread each) for the block and
 closes it afterwards; any other address names a running scheduler. A missing scheduler, a scheduler without workers
 and workers without the same stgmm-kit are reported within seconds (:class:`ClusterError`). Results do not depend
-on the cluster: every task is seeded by what it computes, never by the worker or the order tasks finish in. Needs the
-``dask`` extra (``pip install 'stgmm-kit[dask]'``).
+on the cluster: every task is seeded by what it computes, never by the worker or the order tasks finish in. Tasks
+read recordings and write cache entries by path, so on several machines the data and output folders belong on a
+file system the workers share (the cache still works without one: the calling process writes what the workers
+could not). Needs the ``dask`` extra (``pip install 'stgmm-kit[dask]'``).
 """
 
 from .cluster import ClusterError, DaskCluster, WorkerInfo, dask_cluster, parse_address
