@@ -63,7 +63,10 @@ def _files(folder):
 
 def test_ch3_fits_and_scores_on_the_cluster_equal_the_serial_run(on_cluster, tmp_path):
     traj = _trajectories()
+    on_cluster.deactivate()
     serial = _analysis(traj, n_jobs=1)
+    on_cluster.activate()
+    before = on_cluster.tasks_per_worker()
     cache = tmp_path / "cache"
     first = _analysis(traj, cache_dir=cache)
     pd.testing.assert_frame_equal(first.scores, serial.scores, check_exact=True)
@@ -74,7 +77,7 @@ def test_ch3_fits_and_scores_on_the_cluster_equal_the_serial_run(on_cluster, tmp
     for cell, matrix in serial.matrices.items():
         pd.testing.assert_frame_equal(first.matrices[cell], matrix, check_exact=True)
     tasks = on_cluster.tasks_per_worker()
-    assert len(tasks) == 2 and all(n >= 1 for n in tasks.values()), tasks
+    assert len(tasks) == 2 and all(tasks[w] > before[w] for w in tasks), (before, tasks)  # the run used both
 
     written = _files(cache)  # models, KL rows and Monte Carlo pairs, all written by the workers
     assert sum(n.endswith(".npz") for n in written) == 4 * 2 * 2 + 2 * 2 * 2 * 2 and any(n.startswith("klrow_") for n in written)
