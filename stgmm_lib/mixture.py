@@ -68,6 +68,15 @@ def _check_data(X: Any, *, name: str = "X", dim: int | None = None) -> np.ndarra
     return X
 
 
+def _unpickle_gmm(cls: type, weights: np.ndarray, means: np.ndarray, covariances: np.ndarray) -> "GMM":
+    """Rebuild a pickled mixture through its validation, keeping its weights bit for bit (the constructor's
+    normalisation ``w / sum(w)`` can move a weight by one unit in the last place each time it is applied, and a
+    copy sent to another process must compute the same densities)."""
+    gmm = cls(weights, means, covariances)
+    object.__setattr__(gmm, "weights", _readonly(weights))
+    return gmm
+
+
 @dataclass(frozen=True, eq=False)
 class GMM:
     """Immutable Gaussian mixture model with full covariances.
@@ -173,7 +182,7 @@ class GMM:
         return f"GMM(n_components={self.n_components}, dim={self.dim})"
 
     def __reduce__(self):  # pickling rebuilds through __init__, so copies stay validated and read-only
-        return (type(self), (self.weights, self.means, self.covariances))
+        return (_unpickle_gmm, (type(self), self.weights, self.means, self.covariances))
 
     # --------------------------------------------------------------- densities
     def component_logpdf(self, X: Any) -> np.ndarray:

@@ -40,6 +40,19 @@ def test_gmm_is_immutable_and_reports_shape():
     np.testing.assert_array_equal(copy.covariances, g.covariances)
 
 
+def test_a_pickled_copy_keeps_its_weights_and_densities_bit_for_bit():
+    w = [0.0614190562678311, 0.4170876915803647, 0.16034817218578615, 0.22493232016599546, 0.1362127598000225]
+    g = GMM(w, np.arange(10.0).reshape(5, 2), np.broadcast_to(np.eye(2), (5, 2, 2)))
+    assert g.weights.sum() != 1.0  # normalising these weights again would move them in the last place
+    x = g.sample(200, random_state=0)
+    copy = g
+    for _ in range(2):  # a copy of a copy too
+        copy = pickle.loads(pickle.dumps(copy))
+        assert not copy.weights.flags.writeable
+        assert np.array_equal(copy.weights, g.weights)
+        assert np.array_equal(copy.logpdf(x), g.logpdf(x))
+
+
 def test_sample_is_deterministic_and_has_right_moments():
     g = three_component_gmm()
     a, b = g.sample(20000, random_state=3), g.sample(20000, random_state=3)
