@@ -53,6 +53,7 @@ from .movements import (
     subject_style,
 )
 from .reaching import FS_HZ, ReachPlan, reach_trajectory, segment_true, speed
+from .replicate import replicate_subjects, subject_stream
 
 __all__ = [
     "TARGETS",
@@ -98,7 +99,8 @@ def generator_fingerprint() -> str:
     table and the calibrated parameters), so that a cohort written by another version is never taken for this one's."""
     digest = hashlib.sha256()
     here = Path(__file__).parent
-    for name in ("arm_model.py", "reaching.py", "movements.py", "cohort.py", _SUBJECT_TABLE.name, PARAMETERS_FILE.name):
+    for name in ("arm_model.py", "reaching.py", "movements.py", "cohort.py", "replicate.py", _SUBJECT_TABLE.name,
+                 PARAMETERS_FILE.name):
         digest.update(name.encode())
         digest.update((here / name).read_bytes())
     return digest.hexdigest()[:16]
@@ -122,7 +124,7 @@ def _initials(rng: np.random.Generator, taken: set[str]) -> str:
             return cand
 
 
-def make_subjects(seed: int = 0, subject_ids: Sequence[str] | None = None) -> pd.DataFrame:
+def make_subjects(seed: int = 0, subject_ids: Sequence[str] | None = None, *, replicate: int = 1) -> pd.DataFrame:
     """The subject table of the synthetic cohort: Table A1.1 plus invented initials and Triceps MAS.
 
     Parameters
@@ -130,7 +132,10 @@ def make_subjects(seed: int = 0, subject_ids: Sequence[str] | None = None) -> pd
     seed : int
         Seed of the invented columns.
     subject_ids : sequence of str, optional
-        Subset of ``S01 ... S16, C01 ... C13`` (default: all 29).
+        Subset of ``S01 ... S16, C01 ... C13`` (default: all 29; with ``replicate`` the new subjects' ids too).
+    replicate : int
+        Cohort size as a multiple of Table A1.1: the thesis subjects and new ones drawn from its distributions
+        (:func:`data_synth.replicate.replicate_subjects`).
 
     Returns
     -------
@@ -138,7 +143,7 @@ def make_subjects(seed: int = 0, subject_ids: Sequence[str] | None = None) -> pd
         Columns ``subject_id, group, country, initials, age_years, gender, affected_side, fma_arm56, mas_biceps,
         mas_triceps`` (MAS as grade strings; empty for controls; controls' ``affected_side`` empty too).
     """
-    table = load_subject_table()
+    table = replicate_subjects(load_subject_table(), replicate, seed)
     rng = np.random.default_rng([seed, 1])
     taken: set[str] = set()
     initials, triceps = [], []
@@ -163,7 +168,8 @@ def make_subjects(seed: int = 0, subject_ids: Sequence[str] | None = None) -> pd
         wanted = list(subject_ids)
         unknown = sorted(set(wanted) - set(table["subject_id"]))
         if unknown:
-            raise ValueError(f"unknown subject id(s) {', '.join(unknown)}; use S01-S16 or C01-C13 (Table A1.1)")
+            raise ValueError(f"unknown subject id(s) {', '.join(unknown)}; use S01-S16 or C01-C13 (Table A1.1)"
+                             + (f" or the new subjects of replicate={replicate}" if replicate > 1 else ""))
         table = table[table["subject_id"].isin(wanted)]
     return table.reset_index(drop=True)
 
@@ -375,7 +381,7 @@ def _write_calibration(session: "_Session", folder: Path, noise: bool, movement_
         data, _ = _record(session, pose, np.arange(len(q["elbow_extension"])) / FS_HZ, noise)
         _write_table(folder / f"{movement}.csv", data, "csv")
     n = int(static_s * FS_HZ)
-    for i, posture in enumerate(_static_postures(np.random.default_rng([seed, 300 + subject.number])), start=1):
+    for i, posture in enumerate(_static_postures(np.random.default_rng(subject_stream(seed, 300, subject.number))), start=1):
         q = {k: np.full(n, v) for k, v in posture.items()}
         data, pose = _record(session, forward_kinematics(subject.geometry, q), np.arange(n) / FS_HZ, noise)
         _write_table(folder / f"static_{i:02d}.csv", data, "csv")
@@ -436,9 +442,10 @@ class CohortDraws:
         return protocol_trials(subject.number, self.sequences, n_sets=n_sets, trials_per_target=trials_per_target)
 
 
-def cohort_draws(seed: int) -> CohortDraws:
-    """The cohort-wide draws of a seed: subject table, subject effects and target orders."""
-    all_subjects = make_subjects(seed)
+def cohort_draws(seed: int, replicate: int = 1) -> CohortDraws:
+    """The cohort-wide draws of a seed: subject table (``replicate`` times Table A1.1), subject effects and target
+    orders."""
+    all_subjects = make_subjects(seed, replicate=replicate)
     strokes = all_subjects[all_subjects["group"] == "stroke"]
     order_rng = np.random.default_rng([seed, 3])
     return CohortDraws(
@@ -473,9 +480,10 @@ class _CohortPlan:
 
 
 def _plan_cohort(out: Path, table: pd.DataFrame, params: GeneratorParameters, *, seed: int, noise: bool,
-                 file_format: str, trials_per_target: int, n_sets: int, n_xlsx: int) -> _CohortPlan:
+                 file_format: str, trials_per_target: int, n_sets: int, n_xlsx: int,
+                 replicate: int = 1) -> _CohortPlan:
     """Cohort-wide draws: subject effects, file-name errors, target orders and the ``.xlsx`` trial slots."""
-    draws = cohort_draws(seed)
+    draws = cohort_draws(seed, replicate)
     xlsx_rng = np.random.default_rng([seed, 4])
     n_trials_total = len(table) * n_sets * 4 * trials_per_target
     xlsx_slots = set(xlsx_rng.choice(n_trials_total, size=min(n_xlsx, n_trials_total), replace=False)) \
@@ -615,8 +623,8 @@ def _write_subject(plan: _CohortPlan, row: pd.Series, calibrate: bool, calibrati
     """All trials of one subject (target order of thesis 3.2.3), its true angles and its calibration files."""
     subject, style = plan.draws.subject(row["subject_id"])
     number = subject.number
-    session = _Session(subject, style, np.random.default_rng([plan.seed, 200 + number]),
-                       _G4Errors.draw(np.random.default_rng([plan.seed, 400 + number])))
+    session = _Session(subject, style, np.random.default_rng(subject_stream(plan.seed, 200, number)),
+                       _G4Errors.draw(np.random.default_rng(subject_stream(plan.seed, 400, number))))
     wrong_initials = _typo(row["initials"], session.noise_rng, plan.taken_initials)
     trials = plan.draws.trials(subject, n_sets=plan.n_sets, trials_per_target=plan.trials_per_target)
     true_angles = {}
@@ -663,6 +671,7 @@ def write_cohort(
     calibration_movement_s: float = 6.0,
     static_s: float = 1.0,
     parameters: GeneratorParameters | str | os.PathLike | None = None,
+    replicate: int = 1,
     progress: bool = True,
 ) -> Path:
     """Write a synthetic ENHANCE dataset (recordings, calibration, subject and trial tables, ground truth).
@@ -696,6 +705,8 @@ def write_cohort(
     parameters : GeneratorParameters or path-like, optional
         The generator's group x target parameters (default: the calibrated ones shipped with the kit,
         ``data_synth/cohort_parameters.csv``; see :mod:`data_synth.calibrate`).
+    replicate : int
+        Cohort size as a multiple of Table A1.1 (see :mod:`data_synth.replicate`); 1 writes the thesis cohort.
     progress : bool
         Show a progress bar.
 
@@ -711,10 +722,10 @@ def write_cohort(
     out = Path(out_dir)
     for d in (out / "recordings", out / "ground_truth" / "angles", out / "calibration"):
         d.mkdir(parents=True, exist_ok=True)
-    table = make_subjects(seed, None if subjects is None else list(subjects))
+    table = make_subjects(seed, None if subjects is None else list(subjects), replicate=replicate)
     params = parameters if isinstance(parameters, GeneratorParameters) else GeneratorParameters.load(parameters)
     plan = _plan_cohort(out, table, params, seed=seed, noise=noise, file_format=file_format,
-                        trials_per_target=trials_per_target, n_sets=n_sets, n_xlsx=n_xlsx)
+                        trials_per_target=trials_per_target, n_sets=n_sets, n_xlsx=n_xlsx, replicate=replicate)
     cal_ids = set(table["subject_id"]) if calibration is True else set() if calibration is False else set(calibration)
     n_trials_total = len(table) * n_sets * 4 * trials_per_target
     with tqdm(total=n_trials_total, desc="synthetic cohort", disable=not progress, leave=False,

@@ -30,6 +30,7 @@ import pandas as pd
 
 from .arm_model import ArmGeometry, forward_kinematics
 from .reaching import ReachPlan, aim_shoulder
+from .replicate import subject_stream
 
 __all__ = [
     "TARGETS",
@@ -263,7 +264,7 @@ def place_targets(geometry: ArmGeometry, lateral_cm: float, *, stroke: bool = Fa
 
 def make_subject(row: pd.Series, number: int, seed: int) -> Subject:
     """A subject's arm (stature drawn for the gender) and targets."""
-    rng = np.random.default_rng([seed, 100 + number])
+    rng = np.random.default_rng(subject_stream(seed, 100, number))
     stature = rng.normal(174.0, 6.0) if row["gender"] == "M" else rng.normal(161.0, 6.0)
     geometry = ArmGeometry.for_stature(float(np.clip(stature, 148.0, 195.0)))
     targets = place_targets(geometry, LATERAL_TARGET_CM + rng.uniform(-3.0, 3.0), stroke=row["group"] == "stroke")

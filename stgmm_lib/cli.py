@@ -3,7 +3,8 @@
 Usage::
 
     stgmm reproduce [--quick] [--out DIR] [--data DIR] [--only NN ...] [--seed N] [-p NAME=VALUE ...] [--wait]
-    stgmm synth --out DIR [--seed N] [--subjects S01 S02 ...] [--trials-per-target N] [--sets N] [--force]
+    stgmm synth --out DIR [--seed N] [--subjects S01 S02 ...] [--trials-per-target N] [--sets N] [--replicate N]
+                [--force]
     stgmm report --out DIR
     stgmm student --out DIR [--only NN ...]
     stgmm book [--out DIR] [--results DIR] [--only NN ...] [--stored]
@@ -205,6 +206,17 @@ def _describe_cell(executed: Path) -> str:
     return "an unknown cell"
 
 
+def _positive_int(text: str) -> int:
+    """argparse type: a whole number >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return value
+
+
 _DISPLAY_NOTICES = ("TqdmWarning",)  # how a progress bar is drawn (no widgets in the kernel), not about results
 _WARNING_LINE = re.compile(r"^(?:.*?:\d+: )?(?P<category>\w*Warning): (?P<message>.+)$")
 
@@ -360,7 +372,8 @@ def synth(args: argparse.Namespace) -> int:
     from .workflow import write_synthetic_dataset
 
     path = write_synthetic_dataset(Path(args.out), seed=args.seed, subjects=args.subjects, force=args.force,
-                                   trials_per_target=args.trials_per_target, n_sets=args.sets)
+                                   trials_per_target=args.trials_per_target, n_sets=args.sets,
+                                   replicate=args.replicate)
     print(f"dataset written to {path}")
     return 0
 
@@ -477,6 +490,8 @@ def build_parser() -> argparse.ArgumentParser:
     syn.add_argument("--sets", type=int, default=2, help="sets per subject (protocol: 2)")
     syn.add_argument("--force", action="store_true",
                      help="write into a non-empty folder, replacing only files an earlier stgmm synth wrote there")
+    syn.add_argument("--replicate", type=_positive_int, default=1, metavar="N",
+                     help="a cohort N times the thesis's: new subjects drawn from the distributions of Table A1.1")
     syn.set_defaults(func=synth)
 
     rpt = sub.add_parser("report", help="rebuild report.md of an output folder")

@@ -172,7 +172,7 @@ def calibrated_cells(table_id: str, data_dir: str | os.PathLike | None) -> list[
 
 
 def write_synthetic_dataset(folder: str | os.PathLike, *, seed: int = 0, subjects: list[str] | None = None,
-                            trials_per_target: int = 10, n_sets: int = 2, force: bool = False,
+                            trials_per_target: int = 10, n_sets: int = 2, replicate: int = 1, force: bool = False,
                             progress: bool = True) -> Path:
     """Write the synthetic chapter-3 cohort (the ``stgmm synth`` command) into ``folder``.
 
@@ -185,6 +185,9 @@ def write_synthetic_dataset(folder: str | os.PathLike, *, seed: int = 0, subject
         A new or empty folder (see ``force``).
     seed, subjects, trials_per_target, n_sets
         As for :func:`data_synth.cohort.write_cohort` (the protocol: 10 trials per target in each of 2 sets).
+    replicate : int
+        A cohort N times the thesis's: Table A1.1 and new subjects drawn from its distributions
+        (:mod:`data_synth.replicate`).
     force : bool
         Also write into a non-empty folder: files an earlier ``stgmm synth`` wrote there (and that were not changed
         since) are replaced; files it did not write are never deleted or overwritten (a clash is refused).
@@ -212,6 +215,8 @@ def write_synthetic_dataset(folder: str | os.PathLike, *, seed: int = 0, subject
             "or empty folder, so that it never overwrites a dataset; choose another folder, or pass --force to "
             "replace a dataset that stgmm synth wrote there (files it did not write are kept)")
     options = {"trials_per_target": int(trials_per_target), "n_sets": int(n_sets)}
+    if replicate != 1:
+        options["replicate"] = int(replicate)
     _generate(folder, _synth_record(seed, subjects, **options),
               lambda tmp: write_cohort(tmp, seed=seed, subjects=subjects, progress=progress, **options))
     return folder
