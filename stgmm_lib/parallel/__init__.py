@@ -18,8 +18,8 @@ file system the workers share (the cache still works without one: the calling pr
 could not). Needs the ``dask`` extra (``pip install 'stgmm-kit[dask]'``).
 """
 
-from .cluster import ClusterError, DaskCluster, WorkerInfo, dask_cluster, parse_address
+from .cluster import ClusterError, DaskCluster, WorkerInfo, connect, dask_cluster, parse_address
 from .workers import installation, installation_problems
 
-__all__ = ["ClusterError", "DaskCluster", "WorkerInfo", "dask_cluster", "parse_address", "installation",
+__all__ = ["ClusterError", "DaskCluster", "WorkerInfo", "connect", "dask_cluster", "parse_address", "installation",
            "installation_problems"]

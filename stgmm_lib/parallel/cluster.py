@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 from .workers import worker_problems
 
-__all__ = ["ClusterError", "WorkerInfo", "DaskCluster", "dask_cluster", "parse_address"]
+__all__ = ["ClusterError", "WorkerInfo", "DaskCluster", "connect", "dask_cluster", "parse_address"]
 
 _LOCAL = re.compile(r"local(?::(\d+))?")
 _INSTALL_HINT = "pip install 'stgmm-kit[dask]'"
@@ -263,3 +263,27 @@ def dask_cluster(address: str | None, *, timeout_s: float = 5.0) -> Iterator[Das
         return
     with DaskCluster(address, timeout_s=timeout_s) as cluster:
         yield cluster
+
+
+def connect(address: str | None, *, timeout_s: float = 5.0) -> DaskCluster | None:
+    """joblib on a Dask cluster from here on (a notebook's ``dask_address`` parameter); ``None`` changes nothing.
+
+    Unlike :func:`dask_cluster` the cluster stays active after the call, for the cells that follow; a ``local[:N]``
+    cluster is shut down when the process ends (or by :meth:`DaskCluster.close`).
+
+    Parameters
+    ----------
+    address : str or None
+        ``local``, ``local:N`` or a scheduler address (see :func:`parse_address`); None: local joblib workers.
+    timeout_s : float
+        Seconds to wait for the scheduler and a first worker.
+
+    Returns
+    -------
+    DaskCluster or None
+    """
+    if address is None:
+        return None
+    cluster = DaskCluster(address, timeout_s=timeout_s)
+    cluster.activate()
+    return cluster

@@ -1,0 +1,304 @@
+"""How the cost grows with the cohort and the sweep: chapter 3 for 1x, 2x, 4x cohorts, the RL experiment for 25, 50,
+100 procedures, serially and on a Dask LocalCluster of two worker processes.
+
+Run by hand:  nice -n 5 .venv/bin/python benchmarks/bench_scaling.py --work DIR [--factors 1 2 4]
+              [--procedures 25 50 100] [--joints EE] [--k-max 6] [--trials-per-target 3] [--figure PNG]
+
+Chapter 3 (one synthetic cohort of ``max(factors)`` times Table A1.1, ``stgmm synth --replicate``, written once into
+``DIR/cohort_<N>x`` and reused; the cohort of factor f is its first 29 f subjects, which are Table A1.1 and the first
+copies of new subjects, linked into ``DIR/cohort_<f>x_of_<N>x``): per factor and mode, the batch (recordings to
+trajectories, :func:`stgmm_lib.stroke.process_dataset`), the model sweeps (one BIC sweep K = 2..k-max per subject,
+joint and target) and the nearest-neighbour KL scores (vectorised variational KL of every subject against every
+control). To keep the run affordable, each subject records ``--trials-per-target`` trials per target in one set and
+only ``--joints`` are modelled. RL (thesis 4.3): the experiment's procedures (5 goals x 2 algorithms, run after run,
+each learned trajectory executed in PyBullet), the first 25, 50 and 100 of them.
+
+Modes: ``serial`` (``n_jobs=1``, this process) and ``dask local:2`` (:func:`stgmm_lib.parallel.dask_cluster`, started
+once and warmed up before timing). Every stage runs once per mode and size (a single run each: the growth is read
+across sizes); the tables of both modes are compared. Printed per stage: time, ratio to the smallest size, fitted
+growth exponent (least squares of log time on log size), the worker-seconds per task, where the quadratic KL term
+overtakes the linear model sweeps, and projections for a 10x cohort on 2 and 16 workers from the per-task times.
+The machine is shared: the load average is printed beside the times.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from joblib import Parallel, delayed
+
+from data_synth.cohort import write_cohort
+from data_synth.replicate import N_THESIS_SUBJECTS
+from stgmm_lib.parallel import dask_cluster
+from stgmm_lib.rl import ALGORITHMS, GOAL_ORDER, ExperimentSetup, outcomes_table
+from stgmm_lib.rl.experiment import run_procedure
+from stgmm_lib.stroke import fit_subject_models, kld_scores, process_dataset
+from stgmm_lib.workflow import load_or_build_skill_model
+
+MODES = ("serial", "dask local:2")
+N_WORKERS = 2
+PROJECTION_FACTOR = 10
+PROJECTION_WORKERS = (2, 16)
+
+
+@dataclass
+class Stage:
+    """Times (s) and task counts of one stage, per mode and size."""
+
+    name: str
+    unit: str  # what one task is
+    sizes: list = field(default_factory=list)
+    tasks: dict = field(default_factory=dict)  # size -> number of tasks
+    times: dict = field(default_factory=dict)  # (mode, size) -> s
+
+    def exponent(self, mode: str) -> float:
+        sizes = np.array(self.sizes, dtype=float)
+        return float(np.polyfit(np.log(sizes), np.log([self.times[mode, s] for s in self.sizes]), 1)[0])
+
+    def to_json(self) -> dict:
+        return {"name": self.name, "unit": self.unit, "sizes": self.sizes, "tasks": list(self.tasks.items()),
+                "times": [[m, s, t] for (m, s), t in self.times.items()]}
+
+    @classmethod
+    def from_json(cls, data: dict) -> "Stage":
+        return cls(data["name"], data["unit"], list(data["sizes"]), {s: n for s, n in data["tasks"]},
+                   {(m, s): t for m, s, t in data["times"]})
+
+    def per_task(self, mode: str) -> float:
+        """Worker-seconds per task at the largest size (wall time x workers / tasks)."""
+        size = max(self.sizes)
+        return self.times[mode, size] * (1 if mode == "serial" else N_WORKERS) / self.tasks[size]
+
+
+# ------------------------------------------------------------------------------------------------------ cohorts
+def _cohort(work: Path, factor: int, largest: int, trials_per_target: int) -> Path:
+    """The cohort of ``factor`` x Table A1.1: the first subjects of the largest cohort (written once), linked."""
+    full = work / f"cohort_{largest}x"
+    if not (full / "trials.csv").is_file():
+        start = time.perf_counter()
+        write_cohort(full, seed=0, replicate=largest, trials_per_target=trials_per_target, n_sets=1,
+                     calibration=False, progress=True)
+        print(f"cohort of {largest} x {N_THESIS_SUBJECTS} subjects written in {time.perf_counter() - start:.0f} s")
+    if factor == largest:
+        return full
+    part = work / f"cohort_{factor}x_of_{largest}x"
+    if (part / "trials.csv").is_file():
+        return part
+    subjects = pd.read_csv(full / "subjects.csv", dtype=str, keep_default_na=False).head(factor * N_THESIS_SUBJECTS)
+    keep = set(subjects["subject_id"])
+    (part / "recordings").mkdir(parents=True, exist_ok=True)
+    truth = pd.read_csv(full / "ground_truth" / "trials.csv")
+    for disk_file in truth.loc[truth["subject_id"].isin(keep), "disk_file"]:
+        (part / "recordings" / disk_file).symlink_to(full / "recordings" / disk_file)
+    trials = pd.read_csv(full / "trials.csv", dtype=str, keep_default_na=False)
+    subjects.to_csv(part / "subjects.csv", index=False)
+    trials[trials["subject_id"].isin(keep)].to_csv(part / "trials.csv", index=False)
+    return part
+
+
+def _timed(fn):
+    start = time.perf_counter()
+    result = fn()
+    return time.perf_counter() - start, result
+
+
+def _chapter3(folder: Path, n_jobs: int, joints: tuple[str, ...], k_max: int) -> dict:
+    """Times and tables of the batch, the model sweeps and the KL scores of one cohort."""
+    t_batch, batch = _timed(lambda: process_dataset(folder, n_jobs=n_jobs, progress=False))
+    t_fit, models = _timed(lambda: fit_subject_models(batch.trajectories, joints=joints, k_range=range(2, k_max + 1),
+                                                      n_jobs=n_jobs, progress=False))
+    t_kl, (scores, matrices) = _timed(lambda: kld_scores(models, n_jobs=n_jobs, progress=False))
+    n_pairs = int(sum(np.isfinite(m.to_numpy(dtype=float)).sum() for m in matrices.values()))
+    n_files = sum(1 for _ in (folder / "recordings").iterdir())
+    return {"times": (t_batch, t_fit, t_kl), "tasks": (n_files, len(models.models), n_pairs),
+            "tables": (batch.trajectories, scores)}
+
+
+def _rl(setup: ExperimentSetup, n: int, n_jobs: int) -> tuple[float, pd.DataFrame]:
+    """The first ``n`` procedures of the experiment (run after run: every goal and algorithm of run 1, then run 2...)."""
+    runs = -(-n // (len(GOAL_ORDER) * len(ALGORITHMS)))
+    jobs = [(g, a, r) for r in range(1, runs + 1) for g in GOAL_ORDER for a in ALGORITHMS][:n]
+    start = time.perf_counter()
+    outcomes = Parallel(n_jobs=n_jobs)(delayed(run_procedure)(setup, g, a, r, seed=0) for g, a, r in jobs)
+    return time.perf_counter() - start, outcomes_table(outcomes)
+
+
+def _warm_up(cluster, setup: ExperimentSetup) -> None:
+    """Load the kit, its compiled kernels and PyBullet in every process that will run tasks (this one, or every
+    worker of the cluster) before anything is timed: one short learning procedure each."""
+    if cluster is None:
+        run_procedure(setup, "C1", "Dynamic_AS", 1, seed=0)
+    else:
+        cluster.client.run(run_procedure, setup, "C1", "Dynamic_AS", 1, seed=0)
+
+
+# ------------------------------------------------------------------------------------------------------ measuring
+def measure(args: argparse.Namespace) -> tuple[list[Stage], Stage, dict]:
+    work = args.work
+    work.mkdir(parents=True, exist_ok=True)
+    largest = max(args.factors)
+    folders = {f: _cohort(work, f, largest, args.trials_per_target) for f in args.factors}
+    stages = [Stage("batch", "recording"), Stage("model sweeps", "model"), Stage("KL scores", "pair")]
+    for stage in stages:
+        stage.sizes = list(args.factors)
+    rl = Stage("RL experiment", "procedure", sizes=list(args.procedures))
+    setup = ExperimentSetup.from_skill_model(load_or_build_skill_model(work / "rl", seed=0))
+    tables, identical = {}, {}
+    for mode in MODES:
+        address = None if mode == "serial" else "local:2"
+        with dask_cluster(address, timeout_s=60) as cluster:
+            start = time.perf_counter()
+            _warm_up(cluster, setup)
+            print(f"{mode}: " + (f"cluster {cluster.scheduler_address}, {len(cluster.workers())} workers; "
+                                 if cluster is not None else "") + f"warm-up {time.perf_counter() - start:.1f} s")
+            n_jobs = 1 if cluster is None else -1
+            for factor in args.factors:
+                out = _chapter3(folders[factor], n_jobs, tuple(args.joints), args.k_max)
+                for stage, t, n in zip(stages, out["times"], out["tasks"]):
+                    stage.times[mode, factor], stage.tasks[factor] = t, n
+                tables[mode, factor] = out["tables"]
+                print(f"{mode:>12} {factor}x: batch {out['times'][0]:6.1f} s, sweeps {out['times'][1]:6.1f} s, "
+                      f"KL {out['times'][2]:6.2f} s  ({out['tasks'][0]} recordings, {out['tasks'][1]} models, "
+                      f"{out['tasks'][2]} pairs; load {os.getloadavg()[0]:.1f})", flush=True)
+            for n in args.procedures:
+                rl.times[mode, n], tables[mode, "rl", n] = _rl(setup, n, n_jobs)
+                rl.tasks[n] = n
+                print(f"{mode:>12} RL {n} procedures: {rl.times[mode, n]:6.1f} s (load {os.getloadavg()[0]:.1f})",
+                      flush=True)
+    for factor in args.factors:
+        (traj_a, scores_a), (traj_b, scores_b) = tables[MODES[0], factor], tables[MODES[1], factor]
+        identical[f"{factor}x trajectories"] = traj_a.equals(traj_b)
+        identical[f"{factor}x KL scores"] = scores_a.equals(scores_b)
+    for n in args.procedures:
+        identical[f"RL {n}"] = tables[MODES[0], "rl", n].equals(tables[MODES[1], "rl", n])
+    return stages, rl, identical
+
+
+# ------------------------------------------------------------------------------------------------------ reporting
+def growth_table(stages: list[Stage]) -> pd.DataFrame:
+    """Per stage and mode: the time at each size, its ratio to the smallest size and the fitted exponent; and the
+    speed-up of the cluster over the serial run at each size."""
+    rows = []
+    for stage in stages:
+        first = min(stage.sizes)
+        for mode in MODES:
+            row = {"stage": stage.name, "mode": mode}
+            row.update({f"{s} (s)": stage.times[mode, s] for s in stage.sizes})
+            row.update({f"ratio {s}": stage.times[mode, s] / stage.times[mode, first] for s in stage.sizes[1:]})
+            row["exponent"] = stage.exponent(mode)
+            rows.append(row)
+        rows.append({"stage": stage.name, "mode": "speed-up",
+                     **{f"{s} (s)": stage.times[MODES[0], s] / stage.times[MODES[1], s] for s in stage.sizes}})
+    return pd.DataFrame(rows)
+
+
+def _per_size(stage: Stage, degree: int) -> float:
+    """Tasks of a cohort of factor 1, from the largest measured cohort (tasks grow as factor ** degree)."""
+    size = max(stage.sizes)
+    return stage.tasks[size] / size ** degree
+
+
+def projections(stages: list[Stage]) -> tuple[dict, pd.DataFrame]:
+    """Cohort factors where the quadratic KL term costs as much as the model sweeps and as the whole linear part
+    (batch and sweeps), and the 10x cohort on 2 and 16 workers, from the worker-seconds per task of the cluster."""
+    batch, sweeps, kl = stages
+    linear = {s.name: _per_size(s, 1) * s.per_task(MODES[0]) for s in (batch, sweeps)}  # s per factor
+    quadratic = _per_size(kl, 2) * kl.per_task(MODES[0])  # s per factor ** 2
+    crossover = {"model sweeps": linear["model sweeps"] / quadratic, "batch and sweeps": sum(linear.values()) / quadratic}
+    f = PROJECTION_FACTOR
+    rows = []
+    for stage, degree in ((batch, 1), (sweeps, 1), (kl, 2)):
+        n = _per_size(stage, degree) * f ** degree
+        row = {"stage": stage.name, "tasks at 10x": int(round(n)), "serial s/task": stage.per_task(MODES[0]),
+               "dask worker-s/task": stage.per_task(MODES[1])}
+        row.update({f"{w} workers (min)": n * stage.per_task(MODES[1]) / w / 60 for w in PROJECTION_WORKERS})
+        rows.append(row)
+    table = pd.DataFrame(rows)
+    total = {"stage": "total", **{c: table[c].sum() for c in table.columns if c.endswith("(min)")}}
+    table = pd.concat([table, pd.DataFrame([total])], ignore_index=True)
+    table["tasks at 10x"] = table["tasks at 10x"].map(lambda n: "" if pd.isna(n) else f"{int(n)}")
+    return crossover, table
+
+
+def figure(stages: list[Stage], rl: Stage, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import matplotlib.ticker
+
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.5), constrained_layout=True)
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for axis, group, xlabel in ((left, stages, "cohort size (multiple of the 29 subjects of Table A1.1)"),
+                                (right, [rl], "learning procedures")):
+        for colour, stage in zip(colours, group):
+            for mode, style in zip(MODES, ("-o", "--s")):
+                axis.plot(stage.sizes, [stage.times[mode, s] for s in stage.sizes], style, color=colour,
+                          label=f"{stage.name}, {mode} (exponent {stage.exponent(mode):.2f})")
+        axis.set_xscale("log")
+        axis.set_yscale("log")
+        axis.set_xticks(group[0].sizes, [str(s) for s in group[0].sizes])
+        axis.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        axis.set_xlabel(xlabel)
+        axis.set_ylabel("wall time (s)")
+        axis.grid(True, which="both", alpha=0.3)
+        axis.legend(fontsize=8)
+    left.set_title("Chapter 3: batch, model sweeps, KL scores")
+    right.set_title("Chapter 4: RL experiment")
+    fig.suptitle(f"Cost growth on this 2-core machine: serial vs Dask LocalCluster of {N_WORKERS} workers "
+                 "(log-log)", fontsize=11)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--work", type=Path, required=True, help="folder of the cohorts (reused) and the RL setup")
+    parser.add_argument("--factors", type=int, nargs="+", default=[1, 2, 4])
+    parser.add_argument("--procedures", type=int, nargs="+", default=[25, 50, 100])
+    parser.add_argument("--joints", nargs="+", default=["EE"])
+    parser.add_argument("--k-max", type=int, default=6)
+    parser.add_argument("--trials-per-target", type=int, default=3)
+    parser.add_argument("--figure", type=Path, default=None, help="write the growth plot here (PNG)")
+    parser.add_argument("--report-only", action="store_true",
+                        help="print the tables and draw the plot from WORK/scaling_measurements.json of a former run")
+    args = parser.parse_args()
+    start = time.perf_counter()
+    print(f"load average at the start: {os.getloadavg()[0]:.1f}")
+    saved = args.work / "scaling_measurements.json"
+    if args.report_only:
+        data = json.loads(saved.read_text())
+        stages, identical = [Stage.from_json(d) for d in data["stages"]], data["identical"]
+        stages, rl = stages[:3], stages[3]
+    else:
+        stages, rl, identical = measure(args)
+        saved.write_text(json.dumps({"stages": [s.to_json() for s in stages + [rl]], "identical": identical,
+                                     "load_average": os.getloadavg()}, indent=1))
+    pd.set_option("display.width", 200)
+    print("\ngrowth: wall time per size (cohort factor or procedures), ratio to the smallest size, fitted exponent")
+    for group in (stages, [rl]):
+        print(growth_table(group).to_string(index=False, float_format=lambda v: f"{v:.3g}", na_rep=""))
+    crossover, table = projections(stages)
+    for what, factor in crossover.items():
+        print(f"\nthe KL pairs (serial) cost as much as the {what} at about {factor:.1f} x Table A1.1 "
+              f"({factor * N_THESIS_SUBJECTS:.0f} subjects); beyond, the quadratic term dominates them")
+    print(f"\n{PROJECTION_FACTOR}x cohort ({PROJECTION_FACTOR * N_THESIS_SUBJECTS} subjects), from the worker-seconds "
+          "per task of the largest measured cohort:")
+    print(table.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
+    print("\nidentical tables, serial vs dask: " + ", ".join(f"{k}: {'yes' if v else 'NO'}" for k, v in identical.items()))
+    if args.figure is not None:
+        figure(stages, rl, args.figure)
+        print(f"figure: {args.figure}")
+    print(f"total {time.perf_counter() - start:.0f} s; load average at the end: {os.getloadavg()[0]:.1f}")
+
+
+if __name__ == "__main__":
+    main()
