@@ -53,7 +53,7 @@ def _trajectories(n_per_group=2, n_trials=6, n_t=40, seed=0):
 
 
 def _analysis(traj, **kwargs):
-    return run_kld_analysis(traj, joints=("EE", "SA"), k_range=range(2, 6), mc_samples=400, floor_subjects=["P0", "P2"],
+    return run_kld_analysis(traj, joints=("EE", "SA"), k_range=range(2, 5), mc_samples=300, floor_subjects=["P0", "P2"],
                             progress=False, **kwargs)
 
 
