@@ -13,12 +13,15 @@ control). To keep the run affordable, each subject records ``--trials-per-target
 only ``--joints`` are modelled. RL (thesis 4.3): the experiment's procedures (5 goals x 2 algorithms, run after run,
 each learned trajectory executed in PyBullet), the first 25, 50 and 100 of them.
 
-Modes: ``serial`` (``n_jobs=1``, this process) and ``dask local:2`` (:func:`stgmm_lib.parallel.dask_cluster`, started
-once and warmed up before timing). Every stage runs once per mode and size (a single run each: the growth is read
-across sizes); the tables of both modes are compared. Printed per stage: time, ratio to the smallest size, fitted
-growth exponent (least squares of log time on log size), the worker-seconds per task, where the quadratic KL term
-overtakes the linear model sweeps, and projections for a 10x cohort on 2 and 16 workers from the per-task times.
-The machine is shared: the load average is printed beside the times.
+Modes: ``serial`` (``n_jobs=1``, this process) and ``dask local:2`` (a :class:`stgmm_lib.parallel.DaskCluster` of two
+worker processes, started once and warmed up before timing), one right after the other for every stage and size, so
+that both see the same load. Each stage runs once per mode and size (the growth is read across sizes); the tables of
+both modes are compared. Measured: the wall time and the CPU time of the processes that ran the tasks (this process,
+or the workers summed): on a shared machine the wall time follows the other users' load, the CPU time much less so,
+and the growth exponents and per-task costs are read from both. Printed per stage: times, ratios to the smallest
+size, fitted exponents (least squares of log time on log size), the speed-up of the cluster, where the quadratic KL
+term overtakes the linear stages, and what a 10x cohort would take on 2 and on 16 workers from the CPU seconds per
+task. The raw numbers go to ``DIR/scaling_measurements.json`` (``--report-only`` prints and plots them again).
 """
 
 from __future__ import annotations
@@ -36,7 +39,7 @@ from joblib import Parallel, delayed
 
 from data_synth.cohort import write_cohort
 from data_synth.replicate import N_THESIS_SUBJECTS
-from stgmm_lib.parallel import dask_cluster
+from stgmm_lib.parallel import DaskCluster
 from stgmm_lib.rl import ALGORITHMS, GOAL_ORDER, ExperimentSetup, outcomes_table
 from stgmm_lib.rl.experiment import run_procedure
 from stgmm_lib.stroke import fit_subject_models, kld_scores, process_dataset
@@ -56,25 +59,29 @@ class Stage:
     unit: str  # what one task is
     sizes: list = field(default_factory=list)
     tasks: dict = field(default_factory=dict)  # size -> number of tasks
-    times: dict = field(default_factory=dict)  # (mode, size) -> s
+    times: dict = field(default_factory=dict)  # (mode, size) -> wall time, s
+    cpu: dict = field(default_factory=dict)  # (mode, size) -> CPU time of the processes that ran the tasks, s
 
-    def exponent(self, mode: str) -> float:
-        sizes = np.array(self.sizes, dtype=float)
-        return float(np.polyfit(np.log(sizes), np.log([self.times[mode, s] for s in self.sizes]), 1)[0])
+    def exponent(self, mode: str, *, cpu: bool = False) -> float:
+        """Slope of log time on log size (least squares)."""
+        values = self.cpu if cpu else self.times
+        return float(np.polyfit(np.log(np.array(self.sizes, dtype=float)),
+                                np.log([values[mode, s] for s in self.sizes]), 1)[0])
 
     def to_json(self) -> dict:
         return {"name": self.name, "unit": self.unit, "sizes": self.sizes, "tasks": list(self.tasks.items()),
-                "times": [[m, s, t] for (m, s), t in self.times.items()]}
+                "times": [[m, s, t] for (m, s), t in self.times.items()],
+                "cpu": [[m, s, t] for (m, s), t in self.cpu.items()]}
 
     @classmethod
     def from_json(cls, data: dict) -> "Stage":
         return cls(data["name"], data["unit"], list(data["sizes"]), {s: n for s, n in data["tasks"]},
-                   {(m, s): t for m, s, t in data["times"]})
+                   {(m, s): t for m, s, t in data["times"]}, {(m, s): t for m, s, t in data["cpu"]})
 
     def per_task(self, mode: str) -> float:
-        """Worker-seconds per task at the largest size (wall time x workers / tasks)."""
+        """CPU seconds per task at the largest size (of this process, or summed over the workers)."""
         size = max(self.sizes)
-        return self.times[mode, size] * (1 if mode == "serial" else N_WORKERS) / self.tasks[size]
+        return self.cpu[mode, size] / self.tasks[size]
 
 
 # ------------------------------------------------------------------------------------------------------ cohorts
@@ -103,31 +110,44 @@ def _cohort(work: Path, factor: int, largest: int, trials_per_target: int) -> Pa
     return part
 
 
-def _timed(fn):
-    start = time.perf_counter()
+def _cpu_seconds(cluster) -> float:
+    """CPU time so far of the processes that run the tasks: this one (serial) or every worker of the cluster."""
+    if cluster is None:
+        return time.process_time()
+    return float(sum(cluster.client.run(time.process_time).values()))
+
+
+def _timed(fn, cluster):
+    """(wall time, CPU time of the task processes, result) of ``fn()``; on the shared machine the CPU time is the
+    measure of work that other users' load does not inflate."""
+    cpu, start = _cpu_seconds(cluster), time.perf_counter()
     result = fn()
-    return time.perf_counter() - start, result
+    return time.perf_counter() - start, _cpu_seconds(cluster) - cpu, result
 
 
-def _chapter3(folder: Path, n_jobs: int, joints: tuple[str, ...], k_max: int) -> dict:
-    """Times and tables of the batch, the model sweeps and the KL scores of one cohort."""
-    t_batch, batch = _timed(lambda: process_dataset(folder, n_jobs=n_jobs, progress=False))
-    t_fit, models = _timed(lambda: fit_subject_models(batch.trajectories, joints=joints, k_range=range(2, k_max + 1),
-                                                      n_jobs=n_jobs, progress=False))
-    t_kl, (scores, matrices) = _timed(lambda: kld_scores(models, n_jobs=n_jobs, progress=False))
+def _chapter3(folder: Path, cluster, joints: tuple[str, ...], k_max: int) -> dict:
+    """Wall and CPU times and tables of the batch, the model sweeps and the KL scores of one cohort."""
+    n_jobs = 1 if cluster is None else -1
+    batch_t = _timed(lambda: process_dataset(folder, n_jobs=n_jobs, progress=False), cluster)
+    batch = batch_t[2]
+    fit_t = _timed(lambda: fit_subject_models(batch.trajectories, joints=joints, k_range=range(2, k_max + 1),
+                                              n_jobs=n_jobs, progress=False), cluster)
+    models = fit_t[2]
+    kl_t = _timed(lambda: kld_scores(models, n_jobs=n_jobs, progress=False), cluster)
+    scores, matrices = kl_t[2]
     n_pairs = int(sum(np.isfinite(m.to_numpy(dtype=float)).sum() for m in matrices.values()))
     n_files = sum(1 for _ in (folder / "recordings").iterdir())
-    return {"times": (t_batch, t_fit, t_kl), "tasks": (n_files, len(models.models), n_pairs),
+    return {"times": [t[:2] for t in (batch_t, fit_t, kl_t)], "tasks": (n_files, len(models.models), n_pairs),
             "tables": (batch.trajectories, scores)}
 
 
-def _rl(setup: ExperimentSetup, n: int, n_jobs: int) -> tuple[float, pd.DataFrame]:
+def _rl(setup: ExperimentSetup, n: int, cluster) -> tuple[float, float, pd.DataFrame]:
     """The first ``n`` procedures of the experiment (run after run: every goal and algorithm of run 1, then run 2...)."""
     runs = -(-n // (len(GOAL_ORDER) * len(ALGORITHMS)))
     jobs = [(g, a, r) for r in range(1, runs + 1) for g in GOAL_ORDER for a in ALGORITHMS][:n]
-    start = time.perf_counter()
-    outcomes = Parallel(n_jobs=n_jobs)(delayed(run_procedure)(setup, g, a, r, seed=0) for g, a, r in jobs)
-    return time.perf_counter() - start, outcomes_table(outcomes)
+    wall, cpu, outcomes = _timed(lambda: Parallel(n_jobs=1 if cluster is None else -1)(
+        delayed(run_procedure)(setup, g, a, r, seed=0) for g, a, r in jobs), cluster)
+    return wall, cpu, outcomes_table(outcomes)
 
 
 def _warm_up(cluster, setup: ExperimentSetup) -> None:
@@ -140,38 +160,52 @@ def _warm_up(cluster, setup: ExperimentSetup) -> None:
 
 
 # ------------------------------------------------------------------------------------------------------ measuring
+def _modes(cluster: DaskCluster):
+    """Each mode in turn, joblib routed accordingly: (name, None) serially, (name, cluster) on the cluster."""
+    cluster.deactivate()
+    yield MODES[0], None
+    cluster.activate()
+    yield MODES[1], cluster
+    cluster.deactivate()
+
+
+def _record(stage: Stage, mode: str, size, timing, tasks: int) -> None:
+    (stage.times[mode, size], stage.cpu[mode, size]), stage.tasks[size] = timing, tasks
+
+
 def measure(args: argparse.Namespace) -> tuple[list[Stage], Stage, dict]:
+    """Every stage at every size, serially and on the cluster one right after the other (side by side)."""
     work = args.work
     work.mkdir(parents=True, exist_ok=True)
     largest = max(args.factors)
     folders = {f: _cohort(work, f, largest, args.trials_per_target) for f in args.factors}
-    stages = [Stage("batch", "recording"), Stage("model sweeps", "model"), Stage("KL scores", "pair")]
-    for stage in stages:
-        stage.sizes = list(args.factors)
+    stages = [Stage(name, unit, list(args.factors)) for name, unit in
+              (("batch", "recording"), ("model sweeps", "model"), ("KL scores", "pair"))]
     rl = Stage("RL experiment", "procedure", sizes=list(args.procedures))
     setup = ExperimentSetup.from_skill_model(load_or_build_skill_model(work / "rl", seed=0))
     tables, identical = {}, {}
-    for mode in MODES:
-        address = None if mode == "serial" else "local:2"
-        with dask_cluster(address, timeout_s=60) as cluster:
+    with DaskCluster("local:2", timeout_s=60) as cluster:
+        for mode, on in _modes(cluster):
             start = time.perf_counter()
-            _warm_up(cluster, setup)
-            print(f"{mode}: " + (f"cluster {cluster.scheduler_address}, {len(cluster.workers())} workers; "
-                                 if cluster is not None else "") + f"warm-up {time.perf_counter() - start:.1f} s")
-            n_jobs = 1 if cluster is None else -1
-            for factor in args.factors:
-                out = _chapter3(folders[factor], n_jobs, tuple(args.joints), args.k_max)
-                for stage, t, n in zip(stages, out["times"], out["tasks"]):
-                    stage.times[mode, factor], stage.tasks[factor] = t, n
+            _warm_up(on, setup)
+            print(f"{mode}: warm-up {time.perf_counter() - start:.1f} s"
+                  + (f" (scheduler {cluster.scheduler_address}, {len(cluster.workers())} workers)" if on else ""))
+        for factor in args.factors:
+            for mode, on in _modes(cluster):
+                out = _chapter3(folders[factor], on, tuple(args.joints), args.k_max)
+                for stage, timing, n in zip(stages, out["times"], out["tasks"]):
+                    _record(stage, mode, factor, timing, n)
                 tables[mode, factor] = out["tables"]
-                print(f"{mode:>12} {factor}x: batch {out['times'][0]:6.1f} s, sweeps {out['times'][1]:6.1f} s, "
-                      f"KL {out['times'][2]:6.2f} s  ({out['tasks'][0]} recordings, {out['tasks'][1]} models, "
-                      f"{out['tasks'][2]} pairs; load {os.getloadavg()[0]:.1f})", flush=True)
-            for n in args.procedures:
-                rl.times[mode, n], tables[mode, "rl", n] = _rl(setup, n, n_jobs)
-                rl.tasks[n] = n
-                print(f"{mode:>12} RL {n} procedures: {rl.times[mode, n]:6.1f} s (load {os.getloadavg()[0]:.1f})",
-                      flush=True)
+                print(f"{mode:>12} {factor}x: " + ", ".join(f"{st.name} {w:6.1f} s (CPU {c:6.1f} s)" for st, (w, c)
+                                                            in zip(stages, out["times"]))
+                      + f"; {out['tasks'][0]} recordings, {out['tasks'][1]} models, {out['tasks'][2]} pairs; "
+                      f"load {os.getloadavg()[0]:.1f}", flush=True)
+        for n in args.procedures:
+            for mode, on in _modes(cluster):
+                wall, cpu, tables[mode, "rl", n] = _rl(setup, n, on)
+                _record(rl, mode, n, (wall, cpu), n)
+                print(f"{mode:>12} RL {n} procedures: {wall:6.1f} s (CPU {cpu:6.1f} s; load "
+                      f"{os.getloadavg()[0]:.1f})", flush=True)
     for factor in args.factors:
         (traj_a, scores_a), (traj_b, scores_b) = tables[MODES[0], factor], tables[MODES[1], factor]
         identical[f"{factor}x trajectories"] = traj_a.equals(traj_b)
@@ -183,18 +217,19 @@ def measure(args: argparse.Namespace) -> tuple[list[Stage], Stage, dict]:
 
 # ------------------------------------------------------------------------------------------------------ reporting
 def growth_table(stages: list[Stage]) -> pd.DataFrame:
-    """Per stage and mode: the time at each size, its ratio to the smallest size and the fitted exponent; and the
-    speed-up of the cluster over the serial run at each size."""
+    """Per stage, mode and measure (wall time; CPU time of the task processes): the time at each size, its ratio to
+    the smallest size and the fitted exponent; and the wall-time speed-up of the cluster at each size."""
     rows = []
     for stage in stages:
         first = min(stage.sizes)
         for mode in MODES:
-            row = {"stage": stage.name, "mode": mode}
-            row.update({f"{s} (s)": stage.times[mode, s] for s in stage.sizes})
-            row.update({f"ratio {s}": stage.times[mode, s] / stage.times[mode, first] for s in stage.sizes[1:]})
-            row["exponent"] = stage.exponent(mode)
-            rows.append(row)
-        rows.append({"stage": stage.name, "mode": "speed-up",
+            for measure, values in (("wall", stage.times), ("CPU", stage.cpu)):
+                row = {"stage": stage.name, "mode": mode, "time": measure}
+                row.update({f"{s} (s)": values[mode, s] for s in stage.sizes})
+                row.update({f"ratio {s}": values[mode, s] / values[mode, first] for s in stage.sizes[1:]})
+                row["exponent"] = stage.exponent(mode, cpu=measure == "CPU")
+                rows.append(row)
+        rows.append({"stage": stage.name, "mode": "speed-up", "time": "wall",
                      **{f"{s} (s)": stage.times[MODES[0], s] / stage.times[MODES[1], s] for s in stage.sizes}})
     return pd.DataFrame(rows)
 
@@ -207,7 +242,8 @@ def _per_size(stage: Stage, degree: int) -> float:
 
 def projections(stages: list[Stage]) -> tuple[dict, pd.DataFrame]:
     """Cohort factors where the quadratic KL term costs as much as the model sweeps and as the whole linear part
-    (batch and sweeps), and the 10x cohort on 2 and 16 workers, from the worker-seconds per task of the cluster."""
+    (batch and sweeps), from the serial CPU seconds per task; and the 10x cohort on 2 and 16 workers of their own
+    (not shared) cores, from the workers' CPU seconds per task of the cluster run."""
     batch, sweeps, kl = stages
     linear = {s.name: _per_size(s, 1) * s.per_task(MODES[0]) for s in (batch, sweeps)}  # s per factor
     quadratic = _per_size(kl, 2) * kl.per_task(MODES[0])  # s per factor ** 2
@@ -216,8 +252,8 @@ def projections(stages: list[Stage]) -> tuple[dict, pd.DataFrame]:
     rows = []
     for stage, degree in ((batch, 1), (sweeps, 1), (kl, 2)):
         n = _per_size(stage, degree) * f ** degree
-        row = {"stage": stage.name, "tasks at 10x": int(round(n)), "serial s/task": stage.per_task(MODES[0]),
-               "dask worker-s/task": stage.per_task(MODES[1])}
+        row = {"stage": stage.name, "tasks at 10x": int(round(n)), "serial CPU s/task": stage.per_task(MODES[0]),
+               "dask worker CPU s/task": stage.per_task(MODES[1])}
         row.update({f"{w} workers (min)": n * stage.per_task(MODES[1]) / w / 60 for w in PROJECTION_WORKERS})
         rows.append(row)
     table = pd.DataFrame(rows)
@@ -241,7 +277,8 @@ def figure(stages: list[Stage], rl: Stage, path: Path) -> None:
         for colour, stage in zip(colours, group):
             for mode, style in zip(MODES, ("-o", "--s")):
                 axis.plot(stage.sizes, [stage.times[mode, s] for s in stage.sizes], style, color=colour,
-                          label=f"{stage.name}, {mode} (exponent {stage.exponent(mode):.2f})")
+                          label=f"{stage.name}, {mode}: exponent {stage.exponent(mode):.2f} "
+                                f"(CPU {stage.exponent(mode, cpu=True):.2f})")
         axis.set_xscale("log")
         axis.set_yscale("log")
         axis.set_xticks(group[0].sizes, [str(s) for s in group[0].sizes])
@@ -290,8 +327,8 @@ def main() -> None:
     for what, factor in crossover.items():
         print(f"\nthe KL pairs (serial) cost as much as the {what} at about {factor:.1f} x Table A1.1 "
               f"({factor * N_THESIS_SUBJECTS:.0f} subjects); beyond, the quadratic term dominates them")
-    print(f"\n{PROJECTION_FACTOR}x cohort ({PROJECTION_FACTOR * N_THESIS_SUBJECTS} subjects), from the worker-seconds "
-          "per task of the largest measured cohort:")
+    print(f"\n{PROJECTION_FACTOR}x cohort ({PROJECTION_FACTOR * N_THESIS_SUBJECTS} subjects), from the CPU seconds "
+          "per task of the largest measured cohort (workers with a core each):")
     print(table.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
     print("\nidentical tables, serial vs dask: " + ", ".join(f"{k}: {'yes' if v else 'NO'}" for k, v in identical.items()))
     if args.figure is not None:
