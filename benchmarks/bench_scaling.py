@@ -1,7 +1,7 @@
 """How the cost grows with the cohort and the sweep: chapter 3 for 1x, 2x, 4x cohorts, the RL experiment for 25, 50,
 100 procedures, serially and on a Dask LocalCluster of two worker processes.
 
-Run by hand:  nice -n 5 .venv/bin/python benchmarks/bench_scaling.py --work DIR [--factors 1 2 4]
+Run by hand:  nice -n 5 .venv/bin/python benchmarks/bench_scaling.py [--work DIR] [--factors 1 2 4]
               [--procedures 25 50 100] [--joints EE] [--k-max 6] [--trials-per-target 3] [--figure PNG]
 
 Chapter 3 (one synthetic cohort of ``max(factors)`` times Table A1.1, ``stgmm synth --replicate``, written once into
@@ -29,6 +29,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -298,7 +299,8 @@ def figure(stages: list[Stage], rl: Stage, path: Path) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--work", type=Path, required=True, help="folder of the cohorts (reused) and the RL setup")
+    parser.add_argument("--work", type=Path, default=None,
+                        help="folder of the cohorts (reused by later runs) and the RL setup (default: a temporary one)")
     parser.add_argument("--factors", type=int, nargs="+", default=[1, 2, 4])
     parser.add_argument("--procedures", type=int, nargs="+", default=[25, 50, 100])
     parser.add_argument("--joints", nargs="+", default=["EE"])
@@ -308,6 +310,16 @@ def main() -> None:
     parser.add_argument("--report-only", action="store_true",
                         help="print the tables and draw the plot from WORK/scaling_measurements.json of a former run")
     args = parser.parse_args()
+    if args.work is None:
+        with tempfile.TemporaryDirectory(prefix="bench_scaling_") as folder:
+            args.work = Path(folder)
+            run(args)
+    else:
+        run(args)
+
+
+def run(args: argparse.Namespace) -> None:
+    """Measure (or read the measurements of a former run), print the tables, draw the plot."""
     start = time.perf_counter()
     print(f"load average at the start: {os.getloadavg()[0]:.1f}")
     saved = args.work / "scaling_measurements.json"
