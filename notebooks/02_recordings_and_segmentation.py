@@ -43,6 +43,7 @@ seed = 0
 data_dir = None  # a dataset folder in the documented format, or None for the synthetic cohort of the kit
 n_points = 100  # time points per resampled trajectory
 n_jobs = 1  # worker processes of the batch step (results do not depend on it)
+dask_address = None  # a Dask scheduler (tcp://host:8786) or local:N worker processes; None: joblib here
 
 # %%
 import re
@@ -53,6 +54,7 @@ import pandas as pd
 from scipy import signal
 
 from stgmm_lib.notebook import setup_notebook
+from stgmm_lib.parallel import connect
 from stgmm_lib.stroke import (
     CUTOFF_HZ,
     ONSET_FRACTION,
@@ -84,6 +86,7 @@ from stgmm_lib.thesis import load_reference
 from stgmm_lib.workflow import calibrated_cells, load_or_process, synthetic_dataset
 
 ctx = setup_notebook("02_recordings_and_segmentation", out_dir=out_dir, quick=quick, seed=seed, data_dir=data_dir)
+cluster = connect(dask_address)  # joblib's parallel steps go to the cluster from here on
 pd.set_option("display.width", 140)
 
 # %% [markdown]

@@ -36,6 +36,7 @@ quick = False
 seed = 0
 data_dir = None  # a dataset folder in the documented format, or None for the synthetic cohort
 n_jobs = -1  # joblib workers of the model fits (-1: all cores); results do not depend on it
+dask_address = None  # a Dask scheduler (tcp://host:8786) or local:N worker processes; None: joblib here
 kl_method = "variational"  # approximation of the KL divergence used for the scores
 trajectories = None  # a joint-angle table (CSV) of any tracker instead of data_dir: see environment_docs/data_format.md
 
@@ -45,6 +46,7 @@ import numpy as np
 import pandas as pd
 
 from stgmm_lib.notebook import setup_notebook
+from stgmm_lib.parallel import connect
 from stgmm_lib.stroke import (
     TARGET_NAMES,
     check_cohort,
@@ -62,6 +64,7 @@ from stgmm_lib.thesis import load_reference
 from stgmm_lib.workflow import load_ch3_tables
 
 ctx = setup_notebook("04_stgmm_and_kld", out_dir=out_dir, quick=quick, seed=seed, data_dir=data_dir)
+cluster = connect(dask_address)  # joblib's parallel steps go to the cluster from here on
 data_source = "synthetic" if ctx.data_dir is None and trajectories is None else "user"
 settings = sweep_settings(ctx.quick)
 

@@ -45,6 +45,7 @@ quick = False
 seed = 0
 data_dir = None  # a dataset folder in the documented format, or None for the synthetic cohort of the kit
 n_jobs = -1  # joblib workers, only used when the KLD scores of notebook 04 must be computed here
+dask_address = None  # a Dask scheduler (tcp://host:8786) or local:N worker processes; None: joblib here
 exclude_subject = "S05"  # the subject of the thesis's exclusion refit (its Subject 5); None skips the refit
 trajectories = None  # a joint-angle table (CSV) of any tracker instead of data_dir: see environment_docs/data_format.md
 
@@ -53,6 +54,7 @@ import matplotlib.pyplot as plt
 import pandas as pd
 
 from stgmm_lib.notebook import setup_notebook
+from stgmm_lib.parallel import connect
 from stgmm_lib.stroke import (
     TARGET_NAMES,
     TARGETS,
@@ -80,6 +82,7 @@ from stgmm_lib.stroke import (
 from stgmm_lib.workflow import calibrated_cells, load_ch3_tables
 
 ctx = setup_notebook("05_spasticity_statistics", out_dir=out_dir, quick=quick, seed=seed, data_dir=data_dir)
+cluster = connect(dask_address)  # joblib's parallel steps go to the cluster from here on
 data_source = "synthetic" if ctx.data_dir is None and trajectories is None else "user"
 reading = THESIS_READING.replace(refit_without=exclude_subject)
 pd.set_option("display.width", 160)

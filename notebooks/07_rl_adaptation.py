@@ -28,12 +28,14 @@ seed = 0
 data_dir = None  # not used: the skill model comes from out_dir/data (notebook 06) or is rebuilt
 n_jobs = -1  # joblib workers for the experiment and the Mountain Car sweep
 sensitivity_runs = 2  # runs per goal, algorithm and variant of the sensitivity table (full mode)
+dask_address = None  # a Dask scheduler (tcp://host:8786) or local:N worker processes; None: joblib here
 
 # %%
 import matplotlib.pyplot as plt
 import numpy as np
 
 from stgmm_lib.notebook import setup_notebook
+from stgmm_lib.parallel import connect
 from stgmm_lib.rl import (
     DEFAULT_SETTINGS,
     GOAL_ORDER,
@@ -70,6 +72,7 @@ from stgmm_lib.thesis import CHAPTER_4_ERRATA, epsilon_lemma_numbers, load_thesi
 from stgmm_lib.workflow import load_or_build_skill_model, load_or_run_procedures
 
 ctx = setup_notebook("07_rl_adaptation", out_dir=out_dir, quick=quick, seed=seed, data_dir=data_dir)
+cluster = connect(dask_address)  # joblib's parallel steps go to the cluster from here on
 goals = ("B1", "A2") if ctx.quick else GOAL_ORDER
 n_runs = 1 if ctx.quick else 10
 mc_lams = (0.0, 0.9) if ctx.quick else (0.0, 0.68, 0.84, 0.92, 0.96, 0.99)

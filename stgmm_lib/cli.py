@@ -3,6 +3,7 @@
 Usage::
 
     stgmm reproduce [--quick] [--out DIR] [--data DIR] [--only NN ...] [--seed N] [-p NAME=VALUE ...] [--wait]
+                    [--dask ADDRESS|local:N]
     stgmm synth --out DIR [--seed N] [--subjects S01 S02 ...] [--trials-per-target N] [--sets N] [--replicate N]
                 [--force]
     stgmm report --out DIR
@@ -31,6 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import __version__
+from .parallel import ClusterError, DaskCluster, dask_cluster, parse_address
 
 __all__ = ["main", "find_notebooks", "NotebookFailure", "run_notebook", "run_quick", "CHAPTER3_NOTEBOOKS",
            "notebook_warnings"]
@@ -330,21 +332,37 @@ def reproduce(args: argparse.Namespace) -> int:
         data_dir = str(Path(args.data).expanduser().resolve())
         if not Path(data_dir).is_dir():
             raise ValueError(f"--data {data_dir} is not a folder: give a dataset folder (environment_docs/data_format.md)")
+    if args.dask is not None:
+        parse_address(args.dask)  # a malformed address fails here, before anything runs
     try:
-        with folder_lock(out, wait=args.wait, what="stgmm reproduce"), warnings.catch_warnings(record=True) as caught:
+        with folder_lock(out, wait=args.wait, what="stgmm reproduce"), warnings.catch_warnings(record=True) as caught, \
+                dask_cluster(args.dask) as cluster:
             warnings.simplefilter("always")
-            return _reproduce_locked(args, out, books, extra, declared, data_dir, caught)
+            return _reproduce_locked(args, out, books, extra, declared, data_dir, caught, cluster)
     except FolderBusy as busy:
         print(f"stgmm reproduce: {busy} (or pass --wait)", file=sys.stderr)
         return 2
+    except ClusterError as error:
+        print(f"stgmm reproduce: {error}", file=sys.stderr)
+        return 2
 
 
-def _reproduce_locked(args, out: Path, books, extra, declared, data_dir, caught) -> int:
+def cluster_header(cluster: DaskCluster) -> str:
+    """The report's line on the Dask cluster of a run: address, scheduler, and each worker with the tasks it ran."""
+    info = cluster.describe()
+    workers = "; ".join(f"{w['address']} ({w['host']}, {w['threads']} thread{'s' if w['threads'] != 1 else ''}, "
+                        f"{w['tasks']} tasks)" for w in info["workers"])
+    started = "a local cluster started for the run" if info["started_here"] else "a running scheduler"
+    return f"{info['address']}: {started}, scheduler {info['scheduler']}; workers: {workers}"
+
+
+def _reproduce_locked(args, out: Path, books, extra, declared, data_dir, caught, cluster=None) -> int:
     from .thesis import write_report
 
     start = time.perf_counter()
     _PAPERMILL_LOG.messages.clear()
-    timings, failures, found = _run_books(books, out, args, extra, declared, data_dir)
+    run_extra = extra if cluster is None else {**extra, "dask_address": cluster.scheduler_address}
+    timings, failures, found = _run_books(books, out, args, run_extra, declared, data_dir)
     total = time.perf_counter() - start
     header = {
         "mode": "quick" if args.quick else "full",
@@ -356,6 +374,8 @@ def _reproduce_locked(args, out: Path, books, extra, declared, data_dir, caught)
     }
     if extra:
         header["parameters"] = ", ".join(f"{k}={v!r}" for k, v in extra.items())
+    if cluster is not None:
+        header["dask"] = cluster_header(cluster)
     runner = list(dict.fromkeys(_PAPERMILL_LOG.messages + [f"{w.category.__name__}: {w.message}" for w in caught]))
     if runner:
         found = {"the runner": runner, **found}
@@ -477,6 +497,9 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--seed", type=int, default=0, help="seed passed to every notebook (default 0)")
     rep.add_argument("-p", "--param", action="append", type=_parse_assignment, metavar="NAME=VALUE",
                      help="extra parameter for the notebooks that declare it, e.g. -p trials_source=regenerated")
+    rep.add_argument("--dask", default=None, metavar="ADDRESS",
+                     help="run the parallel steps on a Dask cluster: a scheduler address (tcp://host:8786) or local:N "
+                          "for N worker processes started for the run (needs the dask extra)")
     rep.add_argument("--wait", action="store_true",
                      help="if another run holds --out, wait until it has finished instead of refusing")
     rep.add_argument("--notebooks", default=str(default_notebook_dir()), help=argparse.SUPPRESS)

@@ -165,3 +165,59 @@ def test_installation_differences():
                                                  "tcp://c:1": ImportError("no module"), "tcp://d:1": other_numpy})
     assert len(errors) == 2 and errors[0].startswith("tcp://b:1 runs stgmm-kit") and "tcp://c:1 cannot" in errors[1]
     assert notes == [f"tcp://d:1: numpy 1.0 (here {here['packages']['numpy']})"]
+
+
+SUMS_ON_THE_CLUSTER = (
+    "import pandas as pd\n"
+    "from joblib import Parallel, delayed\n"
+    "from stgmm_lib.notebook import setup_notebook\n"
+    "from stgmm_lib.parallel import connect\n"
+    "ctx = setup_notebook('01_sums', out_dir=out_dir, quick=quick, seed=seed, data_dir=data_dir)\n"
+    "cluster = connect(dask_address)\n"
+    "sums = Parallel(n_jobs=-1)(delayed(sum)(range(n)) for n in range(20))\n"
+    "ctx.save_table(pd.DataFrame({'sum': sums, 'cluster': [cluster is not None] * 20}), 'table_sums', caption='sums')\n"
+)
+
+
+def _sums_notebook(folder):
+    import nbformat
+
+    nb = nbformat.v4.new_notebook()
+    params = nbformat.v4.new_code_cell('out_dir = "../results"\nquick = False\nseed = 0\ndata_dir = None\n'
+                                       "dask_address = None  # a scheduler or local:N")
+    params.metadata["tags"] = ["parameters"]
+    nb.cells = [params, nbformat.v4.new_code_cell(SUMS_ON_THE_CLUSTER)]
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+    folder.mkdir()
+    nbformat.write(nb, folder / "01_sums.ipynb")
+    return folder
+
+
+def test_reproduce_sends_the_notebooks_to_the_cluster_and_reports_it(cluster, tmp_path, monkeypatch):
+    from stgmm_lib.cli import main
+
+    monkeypatch.delenv("STGMM_OUT_DIR", raising=False)
+    books, out = _sums_notebook(tmp_path / "nbs"), tmp_path / "out"
+    before = cluster.tasks_per_worker()
+    assert main(["reproduce", "--out", str(out), "--notebooks", str(books), "--dask", cluster.scheduler_address]) == 0
+    table = pd.read_csv(out / "tables" / "table_sums.csv")
+    assert table["sum"].tolist() == [sum(range(n)) for n in range(20)] and table["cluster"].all()
+    assert sum(cluster.tasks_per_worker().values()) > sum(before.values())  # the notebook's tasks ran there
+    report = (out / "report.md").read_text()
+    line = next(line for line in report.splitlines() if line.startswith("- **dask**"))
+    assert f"a running scheduler, scheduler {cluster.scheduler_address}" in line
+    assert all(w.address in line for w in cluster.workers()) and "tasks)" in line
+
+
+def test_reproduce_refuses_a_wrong_address_within_seconds(tmp_path, capsys):
+    from stgmm_lib.cli import main
+
+    books = _sums_notebook(tmp_path / "nbs")
+    assert main(["reproduce", "--out", str(tmp_path / "a"), "--notebooks", str(books), "--dask", "local:none"]) == 2
+    assert "local:N" in capsys.readouterr().err
+    start = time.perf_counter()
+    address = f"tcp://127.0.0.1:{_free_port()}"
+    assert main(["reproduce", "--out", str(tmp_path / "b"), "--notebooks", str(books), "--dask", address]) == 2
+    assert f"no Dask scheduler answered at {address}" in capsys.readouterr().err
+    assert time.perf_counter() - start < 10
+    assert not (tmp_path / "b" / "executed").exists()  # nothing ran
