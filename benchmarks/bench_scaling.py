@@ -41,8 +41,7 @@ from joblib import Parallel, delayed
 from data_synth.cohort import write_cohort
 from data_synth.replicate import N_THESIS_SUBJECTS
 from stgmm_lib.parallel import DaskCluster
-from stgmm_lib.rl import ALGORITHMS, GOAL_ORDER, ExperimentSetup, outcomes_table
-from stgmm_lib.rl.experiment import run_procedure
+from stgmm_lib.rl import ALGORITHMS, GOAL_ORDER, ExperimentSetup, outcomes_table, run_procedure
 from stgmm_lib.stroke import fit_subject_models, kld_scores, process_dataset
 from stgmm_lib.workflow import load_or_build_skill_model
 
@@ -64,7 +63,9 @@ class Stage:
     cpu: dict = field(default_factory=dict)  # (mode, size) -> CPU time of the processes that ran the tasks, s
 
     def exponent(self, mode: str, *, cpu: bool = False) -> float:
-        """Slope of log time on log size (least squares)."""
+        """Slope of log time on log size (least squares); NaN with fewer than two sizes."""
+        if len(self.sizes) < 2:
+            return float("nan")
         values = self.cpu if cpu else self.times
         return float(np.polyfit(np.log(np.array(self.sizes, dtype=float)),
                                 np.log([values[mode, s] for s in self.sizes]), 1)[0])
@@ -78,6 +79,11 @@ class Stage:
     def from_json(cls, data: dict) -> "Stage":
         return cls(data["name"], data["unit"], list(data["sizes"]), {s: n for s, n in data["tasks"]},
                    {(m, s): t for m, s, t in data["times"]}, {(m, s): t for m, s, t in data["cpu"]})
+
+    def measured(self) -> "Stage":
+        """The stage restricted to the sizes measured in both modes (a run stopped early)."""
+        self.sizes = [s for s in self.sizes if all((m, s) in self.times for m in MODES)]
+        return self
 
     def per_task(self, mode: str) -> float:
         """CPU seconds per task at the largest size (of this process, or summed over the workers)."""
@@ -174,7 +180,7 @@ def _record(stage: Stage, mode: str, size, timing, tasks: int) -> None:
     (stage.times[mode, size], stage.cpu[mode, size]), stage.tasks[size] = timing, tasks
 
 
-def measure(args: argparse.Namespace) -> tuple[list[Stage], Stage, dict]:
+def measure(args: argparse.Namespace, save) -> tuple[list[Stage], Stage, dict]:
     """Every stage at every size, serially and on the cluster one right after the other (side by side)."""
     work = args.work
     work.mkdir(parents=True, exist_ok=True)
@@ -191,28 +197,27 @@ def measure(args: argparse.Namespace) -> tuple[list[Stage], Stage, dict]:
             _warm_up(on, setup)
             print(f"{mode}: warm-up {time.perf_counter() - start:.1f} s"
                   + (f" (scheduler {cluster.scheduler_address}, {len(cluster.workers())} workers)" if on else ""))
-        for factor in args.factors:
-            for mode, on in _modes(cluster):
+        for factor, n in zip(args.factors, args.procedures):  # chapter 3 and RL size by size: a stopped run
+            for mode, on in _modes(cluster):                    # still holds both chapters' smaller sizes
                 out = _chapter3(folders[factor], on, tuple(args.joints), args.k_max)
-                for stage, timing, n in zip(stages, out["times"], out["tasks"]):
-                    _record(stage, mode, factor, timing, n)
+                for stage, timing, count in zip(stages, out["times"], out["tasks"]):
+                    _record(stage, mode, factor, timing, count)
                 tables[mode, factor] = out["tables"]
                 print(f"{mode:>12} {factor}x: " + ", ".join(f"{st.name} {w:6.1f} s (CPU {c:6.1f} s)" for st, (w, c)
                                                             in zip(stages, out["times"]))
                       + f"; {out['tasks'][0]} recordings, {out['tasks'][1]} models, {out['tasks'][2]} pairs; "
                       f"load {os.getloadavg()[0]:.1f}", flush=True)
-        for n in args.procedures:
+            (traj_a, scores_a), (traj_b, scores_b) = tables[MODES[0], factor], tables[MODES[1], factor]
+            identical[f"{factor}x trajectories"] = traj_a.equals(traj_b)
+            identical[f"{factor}x KL scores"] = scores_a.equals(scores_b)
+            save(stages + [rl], identical)
             for mode, on in _modes(cluster):
                 wall, cpu, tables[mode, "rl", n] = _rl(setup, n, on)
                 _record(rl, mode, n, (wall, cpu), n)
                 print(f"{mode:>12} RL {n} procedures: {wall:6.1f} s (CPU {cpu:6.1f} s; load "
                       f"{os.getloadavg()[0]:.1f})", flush=True)
-    for factor in args.factors:
-        (traj_a, scores_a), (traj_b, scores_b) = tables[MODES[0], factor], tables[MODES[1], factor]
-        identical[f"{factor}x trajectories"] = traj_a.equals(traj_b)
-        identical[f"{factor}x KL scores"] = scores_a.equals(scores_b)
-    for n in args.procedures:
-        identical[f"RL {n}"] = tables[MODES[0], "rl", n].equals(tables[MODES[1], "rl", n])
+            identical[f"RL {n}"] = tables[MODES[0], "rl", n].equals(tables[MODES[1], "rl", n])
+            save(stages + [rl], identical)
     return stages, rl, identical
 
 
@@ -310,6 +315,8 @@ def main() -> None:
     parser.add_argument("--report-only", action="store_true",
                         help="print the tables and draw the plot from WORK/scaling_measurements.json of a former run")
     args = parser.parse_args()
+    if len(args.factors) != len(args.procedures):
+        parser.error("give as many --procedures as --factors (they are measured pairwise, size by size)")
     if args.work is None:
         with tempfile.TemporaryDirectory(prefix="bench_scaling_") as folder:
             args.work = Path(folder)
@@ -323,14 +330,17 @@ def run(args: argparse.Namespace) -> None:
     start = time.perf_counter()
     print(f"load average at the start: {os.getloadavg()[0]:.1f}")
     saved = args.work / "scaling_measurements.json"
+
+    def save(stages: list[Stage], identical: dict) -> None:  # after every size: a stopped run keeps what it measured
+        saved.write_text(json.dumps({"stages": [st.to_json() for st in stages], "identical": identical,
+                                     "load_average": os.getloadavg()}, indent=1))
+
     if args.report_only:
         data = json.loads(saved.read_text())
-        stages, identical = [Stage.from_json(d) for d in data["stages"]], data["identical"]
+        stages, identical = [Stage.from_json(d).measured() for d in data["stages"]], data["identical"]
         stages, rl = stages[:3], stages[3]
     else:
-        stages, rl, identical = measure(args)
-        saved.write_text(json.dumps({"stages": [s.to_json() for s in stages + [rl]], "identical": identical,
-                                     "load_average": os.getloadavg()}, indent=1))
+        stages, rl, identical = measure(args, save)
     pd.set_option("display.width", 200)
     print("\ngrowth: wall time per size (cohort factor or procedures), ratio to the smallest size, fitted exponent")
     for group in (stages, [rl]):
