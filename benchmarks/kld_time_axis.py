@@ -15,8 +15,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from stgmm_lib.stroke import fit_subject_models, kld_scores
-from stgmm_lib.stroke.analysis import TARGET_NAMES
+from stgmm_lib.stroke import TARGET_NAMES, fit_subject_models, kld_scores
 from stgmm_lib.thesis import load_reference
 
 
