@@ -25,6 +25,18 @@
 # This notebook works through each on synthetic reaches shaped like the thesis's data (20 trials × 100 samples),
 # checks a few-line teaching EM against the library, and shows numerically why four printed equations
 # (2.2, 2.5, 2.6, 2.7) need correcting.
+#
+# | step | thesis | written out here | library |
+# |---|---|---|---|
+# | the component density and its normaliser | eq. 2.2 (erratum) | grid quadrature | `GMM.pdf` |
+# | EM from a K-means start | 2.2.2 | `em_teaching`, 12 lines | `em_full`, `fit_gmm` |
+# | BIC over K | eq. 2.4 | | `fit_gmm` |
+# | GMR of one component, then of the mixture | eqs. 2.5-2.7 (errata) | Exercise 1 | `regress` |
+# | KL divergence of two Gaussians, symmetric | eqs. 2.8-2.10 | Exercise 2 | `symmetric_kl` |
+# | variational KL of two mixtures | 2.2.4 (Hershey and Olsen 2007) | `kl_variational_teaching` | `kl` |
+#
+# Prerequisites: the multivariate normal density, conditional distributions of a Gaussian, maximum likelihood;
+# Bishop (2006), sections 2.3 and 9.2, covers all of it.
 
 # %% tags=["parameters"]
 out_dir = "../results"
@@ -48,9 +60,11 @@ from data_synth.toy_trials import reach_like_trials
 from stgmm_lib import (
     GMM,
     conditional_components,
-    draw_gmm_ellipses,
     em_full,
+    figure_bic_sweep,
+    figure_gmr_bands,
     fit_gmm,
+    gaussian_kl,
     kl,
     kl_montecarlo,
     kmeans_init,
@@ -65,12 +79,22 @@ mc_samples = 20_000 if ctx.quick else 200_000
 print(f"Monte Carlo samples: {mc_samples}")
 
 # %% [markdown]
+# **Try it.** Change the amount of data in the parameter cell and rerun down to the BIC figure. With `n_trials = 5`
+# (500 samples) BIC selects K = 6 instead of 8; with `n_trials = 60` (6000 samples) it selects K = 9. The penalty
+# $T \ln N$ grows only with the logarithm of the sample size while the log-likelihood grows with $N$, so more data
+# support more components: K describes the data set as much as the movement, which is why chapter 3 fits every
+# subject with the same number of trials and samples.
+
+# %% [markdown]
 # ## Thesis-like data
 #
 # `reach_like_trials` draws repeated minimum-jerk reaches of one joint with trial-to-trial variability in onset,
 # duration, amplitude and a small overshoot, time normalised per trial to [0, 1] and the angle min–max scaled to
-# [0, 1] (the "simple scaling" of section 2.2.2). This notebook always uses these synthetic data
-# (`data_dir` is not read); notebook 04 fits the same models to the chapter 3 recordings.
+# [0, 1] (the "simple scaling" of section 2.2.2). Chapter 3 scales its angles to [−1, 1] instead (eq. 3.3). A
+# change of scale changes the means and covariances by the same factor and every log-likelihood by a constant
+# ($N\ln 2$ for one angle doubled), so the BIC of every K shifts alike; only the K-means start, which weighs time
+# against angle, can differ. This notebook always uses these synthetic data (`data_dir` is
+# not read); notebook 04 fits the same models to the chapter 3 recordings.
 
 # %%
 X, trial = reach_like_trials(n_trials, n_samples, random_state=ctx.seed, return_trials=True)
@@ -171,8 +195,18 @@ print(diffs.map(lambda v: f"{v:.1e}").to_string())
 
 # %%
 # NBVAL_CHECK_OUTPUT
+assert (diffs.to_numpy() < 1e-8).all(), "the teaching EM differs from the library's or scikit-learn's"
 print("teaching EM, library EM and scikit-learn agree to 1e-8:", bool((diffs.to_numpy() < 1e-8).all()))
 print(f"log-likelihood after {n_iter} iterations: {ll_t:.2f}")
+
+# %% [markdown]
+# The library's `em_full` is the same algorithm with the E-step computed for all components at once (log
+# densities and `logsumexp`, so that no density underflows), and scikit-learn's `GaussianMixture` is a third,
+# independent implementation: all three agree to rounding error, iteration by iteration.
+#
+# **Try it.** In the cell that sets `K_demo, n_iter = 6, 25`, set `n_iter = 200`. The three still agree (to 1e-12),
+# and the log-likelihood printed above rises from 3009.95 to 3025.90: EM never lowers it, and 25 iterations were
+# not yet at a maximum.
 
 # %% [markdown]
 # ## BIC over K (eq. 2.4)
@@ -204,20 +238,21 @@ print(f"lowest-BIC K = {fit.k_lowest}, selected by: {fit.selected_by}, at an end
 print(f"covariance floor (variances): time {fit.floor[0]:.2e}, angle {fit.floor[1]:.2e}; every fit valid: {bool(fit.valid.all())}")
 print(fit.scores.round(1).to_frame().T.to_string())
 
+# %% [markdown]
+# The figure: every sample coloured by its trial, the 2-SD ellipse of every component of the selected mixture
+# (line width grows with the component's weight), and the criterion over K with its minimum.
+
 # %%
-fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-ax = axes[0]
-ax.scatter(X[:, 0], X[:, 1], s=3, c=trial, cmap="viridis", alpha=0.5)
-draw_gmm_ellipses(ax, fit.gmm, weight_linewidth=True)
-ax.set(xlabel="normalised time [0-1]", ylabel="scaled angle [0-1]", title=f"{n_trials} trials and the selected GMM (K = {fit.k}, 2 SD)")
-ax = axes[1]
-ax.plot(fit.scores.index, fit.scores.values, "o-", ms=4)
-ax.plot([fit.k], [fit.scores[fit.k]], "r*", ms=14, label=f"minimum BIC, K = {fit.k}")
-ax.set(xlabel="number of components K", ylabel="BIC (eq. 2.4)", title="BIC over K")
-ax.legend()
-fig.tight_layout()
+fig = figure_bic_sweep(X, trial, fit.gmm, fit.scores)
 ctx.save_figure(fig, "figure_bic_sweep", caption="Synthetic reach data with the BIC-selected GMM, and BIC over K (section 2.2.2).")
 plt.show()
+
+# %% [markdown]
+# **Try it.** In the `fit_gmm` line above, set `criterion="aic"`. AIC penalises a parameter by 2 instead of
+# $\ln N = 7.6$, and it selects K = 18 instead of 8. The GMR mean hardly changes (its RMSE in the table further down
+# stays at 0.069), but the eq. 2.7 band narrows: it then holds 56 % of the samples instead of 78 %, since more
+# components share each time. Setting `k_range=range(2, 7)` instead selects K = 6 at the top of the range, and
+# `fit_gmm` warns that BIC might fall further.
 
 # %% [markdown]
 # ## Gaussian mixture regression and the errata of eqs. 2.5–2.7
@@ -242,28 +277,7 @@ mean_total, cov_total = regress(fit.gmm, t_grid, covariance="total")
 _, cov_calinon = regress(fit.gmm, t_grid, covariance="calinon")
 sd_total, sd_calinon = np.sqrt(cov_total[:, 0, 0]), np.sqrt(cov_calinon[:, 0, 0])
 
-# spread of the data around the mean trajectory, in time bins
-bins = np.linspace(0, 1, 21)
-centres = 0.5 * (bins[1:] + bins[:-1])
-which = np.clip(np.digitize(X[:, 0], bins) - 1, 0, len(centres) - 1)
-resid = X[:, 1] - regress(fit.gmm, X[:, 0])[0][:, 0]
-sd_data = np.array([resid[which == b].std() for b in range(len(centres))])
-
-fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-ax = axes[0]
-ax.scatter(X[:, 0], X[:, 1], s=2, color="0.6", alpha=0.5, label="data")
-ax.plot(t_grid, mean_total[:, 0], "k", lw=1.5, label="GMR mean")
-ax.fill_between(t_grid, mean_total[:, 0] - 2 * sd_total, mean_total[:, 0] + 2 * sd_total, color="C0", alpha=0.3, label="±2 SD, total variance")
-ax.fill_between(t_grid, mean_total[:, 0] - 2 * sd_calinon, mean_total[:, 0] + 2 * sd_calinon, color="C1", alpha=0.5, label="±2 SD, eq. 2.7 (Σ r²Σ)")
-ax.set(xlabel="normalised time [0-1]", ylabel="scaled angle [0-1]", title=f"GMR of the K = {fit.k} model")
-ax.legend(loc="lower right", fontsize=8)
-ax = axes[1]
-ax.plot(t_grid, sd_total, "C0", label="total variance")
-ax.plot(t_grid, sd_calinon, "C1", label="eq. 2.7 (Σ r²Σ)")
-ax.plot(centres, sd_data, "ko", ms=4, label="data around the mean (20 time bins)")
-ax.set(xlabel="normalised time [0-1]", ylabel="conditional SD of the scaled angle [0-1]", title="Which band matches the data?")
-ax.legend(fontsize=8)
-fig.tight_layout()
+fig = figure_gmr_bands(X, t_grid, mean_total[:, 0], sd_total, sd_calinon, k=fit.k)
 ctx.save_figure(fig, "figure_gmr_bands", caption="GMR mean with ±2 SD bands from the law of total variance and from eq. 2.7, and the conditional SD against the data's spread.")
 plt.show()
 
@@ -327,6 +341,11 @@ print(f"per-component variance, printed (+) / correct (-): median {np.median(rat
 # * **eq. 2.7.** $\sum_i r_i^2\hat\Sigma_i$ leaves out the spread between the component means and shrinks where
 #   components share a time ($\sum_i r_i^2 < 1$), so its band holds far fewer than 95 % of the samples. The
 #   total-variance band is the covariance of the conditional distribution that the mixture itself defines.
+#
+# **Try it.** Refit with three components only: in the `fit_gmm` line of the BIC section set `k_range=[3]` and run
+# down to here. With fewer, wider components less of each time is shared, $\sum_i r_i^2$ is nearer 1, and the
+# eq. 2.7 band holds 94 % of the samples instead of 78 % (the total-variance band 97 %), at the price of a mean that
+# follows the samples slightly less well (RMSE 0.071 instead of 0.069).
 
 # %% [markdown] nbgrader={"grade": false, "grade_id": "ex01_gmr_component_prompt", "locked": true, "schema_version": 3, "solution": false, "task": false}
 # ### Exercise 1 (2 points): GMR for one component
@@ -437,6 +456,42 @@ for method in ("variational", "monte_carlo"):
           f" ({healthy:.2f} vs {stroke:.2f})")
 
 # %% [markdown]
+# **The variational approximation written out.** KL divergence is defined as an expectation (eq. 2.8) or an
+# integral (eq. 2.9),
+#
+# $$D_{KL}(P\,\|\,Q) = E_P[\log p(x) - \log q(x)] = \int p(x)\,\log\frac{p(x)}{q(x)}\,dx,$$
+#
+# which has no closed form when $p = \sum_a \pi_a f_a$ and $q = \sum_b \omega_b g_b$ are mixtures. Hershey and Olsen
+# (2007) bound $\log p$ and $\log q$ with variational weights and obtain an approximation built only from the
+# closed-form divergences between single components (Exercise 2 writes those out):
+#
+# $$D_{var}(P\,\|\,Q) = \sum_a \pi_a \log
+#   \frac{\sum_{a'} \pi_{a'}\, e^{-D_{KL}(f_a\|f_{a'})}}{\sum_b \omega_b\, e^{-D_{KL}(f_a\|g_b)}}.$$
+#
+# It is exact for single Gaussians and zero for $P = Q$, but it is not a bound. In a few lines, against the
+# library's `kl` on every pair of the table:
+
+# %%
+def kl_variational_teaching(p, q):
+    """Hershey-Olsen variational approximation of D_KL(P || Q) between two GMMs, in nats."""
+    d_pp = np.array([[gaussian_kl(p.means[a], p.covariances[a], p.means[b], p.covariances[b])
+                      for b in range(p.n_components)] for a in range(p.n_components)])
+    d_pq = np.array([[gaussian_kl(p.means[a], p.covariances[a], q.means[b], q.covariances[b])
+                      for b in range(q.n_components)] for a in range(p.n_components)])
+    numerator = np.exp(-d_pp) @ p.weights  # sum over a' of pi_a' exp(-D(f_a || f_a')), one per a
+    denominator = np.exp(-d_pq) @ q.weights  # sum over b of omega_b exp(-D(f_a || g_b))
+    return float(p.weights @ np.log(numerator / denominator))
+
+
+teaching_kl = {f"{a} -> {b}": kl_variational_teaching(models[a], models[b]) for a, b in pairs}
+assert np.allclose(list(teaching_kl.values()), kl_table["variational"].to_numpy(), rtol=1e-10), "differs from kl"
+assert abs(kl_variational_teaching(models["control 1"], models["control 1"])) < 1e-12, "D(P || P) must be 0"
+print(f"the few lines equal the library's variational KL on all {len(pairs)} pairs")
+
+# %% [markdown]
+# The library computes the same sums in log space (`logsumexp`): with well separated components
+# $e^{-D}$ underflows to zero and the few lines above would take the logarithm of 0.
+#
 # On these time + angle mixtures the variational value can be **several times the Monte Carlo value** between
 # two healthy subjects, and it can also fall below it. The reason is geometric: BIC tiles the thin reach curve
 # with elongated, overlapping components. Two subjects' mixtures describe nearly the same curve with
@@ -445,9 +500,9 @@ for method in ("variational", "monte_carlo"):
 # inflation. It is largest when Q tiles the curve with more, narrower components than P (compare the K
 # columns). The matched bound is larger still in these examples, and the product approximation does not track
 # Monte Carlo either (it can be far below). Here the approximation error is even large enough to change the
-# order of the pairs: by the variational value control 1 is further from control 2 than from the stroke-like
-# subject, by Monte Carlo it is the other way round. The variational KL is the score chapter 3 reports; when the
-# size of a divergence matters, `method="montecarlo"` (with its standard error) is the reference.
+# order of the directed divergences: by the variational $D(P\|Q)$ control 1 is further from control 2 than from
+# the stroke-like subject, by Monte Carlo it is the other way round. The variational KL is the score chapter 3
+# reports; when the size of a divergence matters, `method="montecarlo"` (with its standard error) is the reference.
 #
 # Eq. 2.10 symmetrises by averaging the two directions:
 
@@ -458,6 +513,16 @@ for a, b in [("control 1", "control 2"), ("control 1", "stroke-like")]:
     sym = symmetric_kl(p, q, method="variational")
     both = (kl(p, q), kl(q, p))
     print(f"{a} vs {b}: D(P||Q) = {both[0]:.3f}, D(Q||P) = {both[1]:.3f}, symmetric (eq. 2.10, average) = {sym:.3f}")
+
+# %% [markdown]
+# The symmetric score, the one chapter 3 uses, keeps the order in this example: control 1 is closer to control 2
+# than to the stroke-like subject both by the symmetric variational value and by the average of the two Monte Carlo
+# directions in the table. Averaging does not repair the approximation in general, though.
+#
+# **Try it.** Make the stroke-like subject differ only by noise: in the cell that builds `subjects`, set
+# `variability=1.0` for it (as the controls) and keep `noise=0.02`. Its symmetric variational score against control 1
+# falls from 2.21 to 0.98, below the 1.09 between the two controls, so by the score it is now the closer one, while
+# Monte Carlo still puts it further away (directed values of 0.38 and about 0.8 against 0.34 and 0.28).
 
 # %% [markdown] nbgrader={"grade": false, "grade_id": "ex01_symmetric_kl_prompt", "locked": true, "schema_version": 3, "solution": false, "task": false}
 # ### Exercise 2 (2 points): the symmetric KL divergence of two Gaussians

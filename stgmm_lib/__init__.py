@@ -45,7 +45,7 @@ from .mixture import (
     kmeans_init,
     n_parameters,
 )
-from .plotting import draw_gmm_ellipses
+from .plotting import draw_gmm_ellipses, figure_bic_sweep, figure_gmr_bands
 
 __version__ = "0.1.0"
 
@@ -72,4 +72,6 @@ __all__ = [
     "MixtureStack",
     "METHODS",
     "draw_gmm_ellipses",
+    "figure_bic_sweep",
+    "figure_gmr_bands",
 ]

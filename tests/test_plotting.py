@@ -39,3 +39,29 @@ def test_ellipses_of_a_marginal_pair_and_bad_dims():
     with pytest.raises(ValueError, match="out of range"):
         draw_gmm_ellipses(ax, g, (0, 3))
     plt.close(fig)
+
+
+def test_bic_figure_names_the_colour_and_line_width_and_gmr_bands_follow_their_sds():
+    import pandas as pd
+
+    from stgmm_lib.plotting import figure_bic_sweep, figure_gmr_bands
+
+    rng = np.random.default_rng(0)
+    X = np.column_stack([np.tile(np.linspace(0, 1, 50), 4), rng.uniform(0, 1, 200)])
+    trial = np.repeat(np.arange(4), 50)
+    g = GMM([0.2, 0.8], [[0.2, 0.3], [0.7, 0.6]], [np.eye(2) * 0.01, np.eye(2) * 0.02])
+    fig = figure_bic_sweep(X, trial, g, pd.Series([5.0, 3.0, 4.0], index=[1, 2, 3]))
+    data_ax, bic_ax, colorbar_ax = fig.axes
+    assert colorbar_ax.get_ylabel() == "trial"
+    legend = [t.get_text() for t in data_ax.get_legend().get_texts()]
+    assert legend == ["lightest component, w = 0.20", "heaviest component, w = 0.80"]
+    assert "line width" in data_ax.get_legend().get_title().get_text()
+    assert bic_ax.lines[1].get_xdata()[0] == 2
+    plt.close(fig)
+
+    t = np.linspace(0, 1, 11)
+    fig = figure_gmr_bands(X, t, 0.5 + 0 * t, 0.1 + 0 * t, 0.05 + 0 * t, k=2, n_bins=5)
+    bands, sds = fig.axes
+    np.testing.assert_allclose(sds.lines[0].get_ydata(), 0.1)
+    assert len(sds.lines[2].get_xdata()) == 5 and bands.get_title() == "GMR of the K = 2 model"
+    plt.close(fig)
