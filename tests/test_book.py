@@ -125,7 +125,7 @@ def test_page_in_chromium_has_title_typeset_equations_and_loaded_figures(site, b
         assert wait_for_mathjax(browser) == "ok"
     nb = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
     heading = nb.cells[0].source.splitlines()[0].lstrip("# ")
-    has_latex = any("$" in c.source for c in nb.cells if c.cell_type == "markdown")
+    assert any("$$" in c.source for c in nb.cells if c.cell_type == "markdown"), f"{name} has no display equation"
     assert browser.title.startswith(heading[:40])
     state = browser.execute_script(
         "return {math: document.querySelectorAll('.math').length,"
@@ -133,7 +133,7 @@ def test_page_in_chromium_has_title_typeset_equations_and_loaded_figures(site, b
         " errors: document.querySelectorAll('mjx-merror').length,"
         " text: document.querySelector('article').innerText,"
         " images: [...document.querySelectorAll('article img')].map(i => [i.src, i.complete, i.naturalWidth])};")
-    assert state["math"] > 0 or not has_latex, "the notebook's LaTeX did not become math on the page"
+    assert state["math"] > 0, "the notebook's LaTeX did not become math on the page"
     assert state["typeset"] >= state["math"], f"{state['typeset']} of {state['math']} equations typeset"
     assert state["errors"] == 0
     assert "$$" not in state["text"] and "\\(" not in state["text"] and "\\[" not in state["text"]

@@ -1,0 +1,30 @@
+"""Every notebook teaches: a method cell checked by an assert, equations, Try-it prompts, graded exercises and more
+narrative than half its code (counted by ``tests/teaching_counts.py``)."""
+
+from pathlib import Path
+
+import pytest
+
+from teaching_counts import NOTEBOOKS, count_equations, teaching_counts
+
+SCRIPTS = sorted(NOTEBOOKS.glob("[0-9][0-9]_*.py"))
+
+NOT_YET_REWRITTEN = {"02", "03", "04", "05"}
+"""Notebooks that do not meet the counts yet; remove a number once its notebook has been rewritten for teaching."""
+
+
+@pytest.mark.parametrize(
+    "script",
+    [pytest.param(s, marks=pytest.mark.xfail(reason="not yet rewritten for teaching", strict=False))
+     if s.name[:2] in NOT_YET_REWRITTEN else s for s in SCRIPTS],
+    ids=[s.stem for s in SCRIPTS],
+)
+def test_notebook_meets_the_teaching_counts(script: Path):
+    counts = teaching_counts(script)
+    assert not counts.shortfalls(), f"{script.name}: {', '.join(counts.shortfalls())}"
+
+
+def test_equations_are_relations_or_display_math():
+    text = "A symbol $\\lambda$, a relation $a = b$, a bound $x \\le 1$ and\n$$y = \\sum_i x_i$$\nand $$z$$."
+    assert count_equations(text) == 4
+    assert count_equations("no math here, and \\$ escaped") == 0
