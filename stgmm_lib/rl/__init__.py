@@ -14,7 +14,8 @@
 * :func:`means_beside_thesis`, :func:`hypotheses_table` - trials beside Table B4.1 and hypotheses H1, H2;
 * :func:`run_sensitivity`, :func:`sensitivity_table` - the trials under every variant, beside Table B4.1;
 * :func:`pairing_summary`, :func:`pairing_test` - whether run r of the two algorithms are independent;
-* :func:`analyse_rl_trials`, :func:`thesis_tables` - the ANOVA procedure of 4.3.5 and Tables B5.1-B8.2.
+* :func:`analyse_rl_trials`, :func:`thesis_tables` - the ANOVA procedure of 4.3.5 and Tables B5.1-B8.2;
+* :mod:`~stgmm_lib.rl.figures` - Figures 18 and 21, Mountain Car, an adapted reach and the adaptive ε (notebook 07).
 """
 
 from __future__ import annotations
@@ -51,6 +52,14 @@ from .experiment import (
     run_procedures,
     table_b4_1,
     trials_long_format,
+)
+from .figures import (
+    figure_adapted_reach,
+    figure_epsilon_per_trial,
+    figure_learning_curves,
+    figure_mountain_car,
+    figure_trials_beside_thesis,
+    trailing_mean,
 )
 from .jit import JIT_ENABLED, PLAIN_REASON, kernel_cache_dir
 from .kernel import (
@@ -192,4 +201,10 @@ __all__ = [
     "ThesisTable",
     "between_subjects_table",
     "thesis_tables",
+    "figure_mountain_car",
+    "figure_trials_beside_thesis",
+    "figure_learning_curves",
+    "figure_adapted_reach",
+    "figure_epsilon_per_trial",
+    "trailing_mean",
 ]
