@@ -9,13 +9,13 @@ from teaching_counts import NOTEBOOKS, count_equations, teaching_counts
 
 SCRIPTS = sorted(NOTEBOOKS.glob("[0-9][0-9]_*.py"))
 
-NOT_YET_REWRITTEN = {"02", "03", "04", "05"}
-"""Notebooks that do not meet the counts yet; remove a number once its notebook has been rewritten for teaching."""
+NOT_YET_REWRITTEN = {"03", "04", "05"}
+"""Notebooks that do not meet the counts yet (03: markdown / code 0.58); remove a number once its notebook does."""
 
 
 @pytest.mark.parametrize(
     "script",
-    [pytest.param(s, marks=pytest.mark.xfail(reason="not yet rewritten for teaching", strict=False))
+    [pytest.param(s, marks=pytest.mark.xfail(reason="does not meet the teaching counts yet", strict=False))
      if s.name[:2] in NOT_YET_REWRITTEN else s for s in SCRIPTS],
     ids=[s.stem for s in SCRIPTS],
 )
