@@ -197,10 +197,10 @@ print(f"M2 in the frame of M3 (cm): {np.round(m2_in_m3, 1)}")
 # %% [markdown]
 # > **Try it.** In the check, change `"ZYX"` to `"zyx"`. In SciPy lower case means extrinsic rotations, about the
 # > fixed global axes in the order z, y, x, which multiplies the same three rotations in the opposite order. The
-# > assert now fails at M1: on this sample the matrices of M1, M2 and M3 differ by up to 1.66, 1.53 and 1.11 in an
-# > entry, while M4 and M5 would pass, because their three angles are all within a degree of zero, where the order
-# > hardly matters. A wrong convention can therefore hide on a sensor that happens to sit near the reference
-# > orientation.
+# > assert now fails at M1: on this sample the matrices of M1, M2 and M3 differ by up to 1.91, 1.95 and 1.14 in an
+# > entry, those of M4 and M5 by less than 0.001, because their three angles are all within a degree of zero, where
+# > the order hardly matters. A wrong convention can therefore hide on a sensor that happens to sit near the
+# > reference orientation: a check with a loose tolerance, or on such a sensor alone, would pass.
 
 # %% [markdown]
 # The angle definitions of Table A4.1 assume the sensor X axis along the segment (M3 pointing up the humerus, M2 and
@@ -277,7 +277,7 @@ print(f"changed orientations: EE moves by up to {np.abs(ee_mine - ee_ref).max():
 # > both cells: EE and SE do not move at all (0.00 deg). Roll is the first rotation of eq. 3.2, about the sensor's own
 # > X axis, so it leaves $X_{M3}$, the only axis of M3 these angles use, where it was: a sensor strapped to the arm
 # > may sit at any roll. Then add 10 deg to the elevation instead (`try_orientations[:, 2, 1] += 10`): that tilts
-# > $X_{M3}$ itself, and EE moves by up to 7.76 deg and SE by up to 6.44 deg over the trial.
+# > $X_{M3}$ itself, and EE moves by up to 8.23 deg and SE by up to 9.98 deg over the trial.
 
 # %% [markdown] nbgrader={"grade": false, "grade_id": "ex03_shoulder_abduction_prompt", "locked": true, "schema_version": 3, "solution": false, "task": false}
 # ### Exercise 1 (2 points): shoulder abduction
@@ -331,9 +331,13 @@ if synthetic:
     plt.show()
 
 # %% [markdown]
-# What to look for: the elbow extension lies on the truth, while the two shoulder angles of the control are shifted
-# by one to two degrees over the whole trial. The shift is the smooth part of the simulated tracker error (a field
-# distortion that changes slowly with position), which a low-pass filter cannot remove; the jitter is small.
+# What to look for: the elbow extension lies on the truth in both trials, and the stroke subject's shoulder angles
+# stay within about a degree of it. The control's shoulder flexion is shifted by about a degree over the whole
+# trial, and its shoulder abduction by about 2 deg at rest and about 4 deg after the reach, where it is also visibly
+# noisy: the arm then points forward (flexion above 80 deg), and the abduction's frontal-plane projection magnifies
+# the tracker error (see the table below). The shift is the smooth part of the simulated tracker error (a field
+# distortion that changes slowly with position), which a low-pass filter cannot remove; the jitter is small except
+# where the projection magnifies it.
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -352,9 +356,10 @@ if synthetic:
 # %% [markdown]
 # How to read the table: with exact sensor data the angles are recovered to rounding (first column), so what remains
 # in the second column is the tracker. An orientation error of 0.5 deg per axis gives angle errors of the same size;
-# the shoulder abduction is a little worse because its frontal-plane projection is ill-conditioned when the arm
-# points forward (both of its components are then small), and the plane angle because it needs three axes. The
-# trunk displacement, from positions, is off by less than a millimetre.
+# the shoulder abduction is worse (about twice the flexion's error) because its frontal-plane projection is
+# ill-conditioned when the arm points forward (both of its components are then small); the plane angle, which needs
+# three axes, is about as far off as the shoulder flexion. The trunk displacement, from positions, is off by less
+# than a millimetre.
 
 # %% [markdown]
 # ## 3. Joint centres (Appendix A3)
@@ -635,8 +640,9 @@ if synthetic and calibrated:
 
 # %% [markdown]
 # Every subject's elbow calibration is a near hinge, and the elbow's error against the truth is about ten times the
-# wrist's and the shoulder's in every summary row: the result of Table A3.1 does not depend on which subject the
-# thesis happened to calibrate (`calibration_subject`).
+# wrist's and the shoulder's on average, and its largest error over the subjects still six to nine times theirs:
+# the result of Table A3.1 does not depend on which subject the thesis happened to calibrate
+# (`calibration_subject`).
 #
 # **The joint centres are not used further**, in the thesis or in the kit. The thesis computed the wrist and
 # shoulder centres for the ENHANCE protocol, but its elbow centre was too uncertain for the two angles that need it
@@ -686,8 +692,8 @@ print(f"resampled first and last value: {resampled[0]:.3f}, {resampled[-1]:.3f} 
 # %% [markdown]
 # > **Try it.** Set `try_sigma_factor = 5.0` and run the two cells: the kernel now spans about 15 samples on each
 # > side, and the estimate becomes a smoothed version of the trial. For the example of quick mode (S03, FIL) it no
-# > longer reaches the ends of the scale (range -0.995 to 0.997 instead of -1.000 to 1.000), and its last value
-# > moves from -0.824 to -0.856, away from the trial's last sample (-0.818): at the end of the grid the kernel
+# > longer reaches the ends of the scale (range -0.992 to 0.999 instead of -0.999 to 1.000), and its last value
+# > moves from -0.489 to -0.483, away from the trial's last sample (-0.490): at the end of the grid the kernel
 # > averages over samples on one side only, the boundary bias of the estimator. The default width (one sample
 # > spacing) follows the samples closely.
 
