@@ -96,7 +96,7 @@ pd.set_option("display.width", 140)
 # > with stroke and 4 controls) was chosen to hold every subject with a name error, so that the repairs run even in
 # > a fast pass; in quick mode that share says nothing about the cohort. Then set `seed = 1` (quick mode): a new
 # > synthetic cohort puts the name errors on other subjects (2 of the 8 now, 80 files instead of 160), and the
-# > discarded trials of section 3 move by chance, from 12.2 % to 9.4 % for the controls and from 25.0 % to 31.9 % for
+# > discarded trials of section 3 move by chance, from 12.8 % to 10.3 % for the controls and from 31.9 % to 27.5 % for
 # > the subjects with stroke (thesis 3.7: 9 % and 28 %).
 
 # %% [markdown]
@@ -301,7 +301,7 @@ for stage, part in skipped.groupby("stage"):
     print(f"{stage:>12}: {example[:110]}")
 
 # %% [markdown]
-# What to look for: the subjects with stroke lose about three times as many trials as the controls, and most of the
+# What to look for: the subjects with stroke lose two to three times as many trials as the controls, and most of the
 # difference is task failures, as in thesis 3.7. The synthetic cohort draws the exclusions at the thesis's rates per
 # group (9 % and 28 % discarded, 0.7 % and 15 % task failures; the rest split between the other experimenter notes
 # and damaged files, an assumption of the generator), so the percentages scatter around the published ones by
@@ -315,8 +315,10 @@ for stage, part in skipped.groupby("stage"):
 # whole file (unplugged or stuck), a jump between two samples faster than an arm moves (a corrupted sample), or a
 # position outside the tracker's range. Analysed, they give silently wrong angles or a wrong onset (one sample of
 # 99999 cm makes the movement last 0.07 s), so the batch skips them at the `plausibility` stage, with the rule and
-# the sample in the reason. The thresholds and their basis are in `environment_docs/data_format.md`; on the clean
-# synthetic cohort no rule discards a single recording.
+# the sample in the reason. The thresholds and their basis are in `environment_docs/data_format.md`. On the
+# synthetic cohort the rules skip only a few recordings: one in quick mode, a control's trial in which the arm
+# sensors leave the smooth reach for two samples and snap back (the `plausibility` line above: the index sensor moves
+# 11 cm in 1/120 s), and four of the 2320 in full mode (that jump and three recordings out of range).
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -445,10 +447,11 @@ print(f"onset frame {smooth_seg.onset}, offset frame {smooth_seg.offset}")
 # %% [markdown]
 # > **Try it.** Set `try_cutoff_hz = 3.0` in the cell before last and run both cells, then `12.0`. The assert still
 # > holds: the written-out filter follows the cut-off like the library. At 3 Hz the fast control reach is flattened:
-# > its peak speed falls from 125.4 to 117.3 cm/s and the onset moves 2 frames earlier (frame 109 instead of 111).
-# > At 12 Hz more tracker noise passes: the speed at rest rises from 0.16 to 0.42 cm/s (1.28 cm/s unfiltered). The
+# > its peak speed falls from 156.1 to 145.9 cm/s and the onset moves 2 frames earlier (frame 121 instead of 123).
+# > At 12 Hz more tracker noise passes: the speed at rest rises from 0.17 to 0.41 cm/s (1.27 cm/s unfiltered). The
 # > 6-Hz choice of the thesis sits between the two. A reach of a subject with stroke is slower and hardly changes
-# > (for `g4_INMPsS1T7PRE` the peak is 48.6, 48.8 and 48.8 cm/s at 3, 6 and 12 Hz).
+# > (for `g4_ILXBbS1T1PRE`, the first stroke trial of the figure in section 5, the peak is 33.9, 34.0 and 34.5 cm/s
+# > at 3, 6 and 12 Hz; quick-mode values).
 
 # %%
 designs = {"zero-phase, corrected design (kit)": gain, "zero-phase, designed at 6 Hz": naive_gain}
@@ -463,7 +466,7 @@ plt.show()
 # What to look for. Left: the kit's design (solid) crosses -3 dB at 6.00 Hz, the design at 6 Hz (dashed) at 4.83 Hz.
 # Right: differentiating positions amplifies the tracker's noise (0.2 cm RMS, Appendix A2) by the sampling rate, so
 # the raw speed at rest is about 1.3 cm/s of noise; after the filter it is about 0.2 cm/s, far below the 10 %
-# threshold of a reach (about 12 cm/s for this trial), and the threshold crossings become clean.
+# threshold of a reach (about 16 cm/s for this trial), and the threshold crossings become clean.
 
 # %% [markdown]
 # ## 5. Segmentation
@@ -534,11 +537,13 @@ print("mean movement time (s):", durations.groupby("group")["movement_time_s"].m
 
 # %% [markdown]
 # > **Try it.** Set `try_fraction = 0.05` in the cell before last and run both cells, then `0.20`. The movement time,
-# > one of the measures of Table 1, depends on the threshold: the mean over the checked trials is 0.69 s for the
-# > controls and 1.91 s for the subjects with stroke at 10 %, 0.82 s and 2.08 s at 5 %, 0.45 s and 1.68 s at 20 %
-# > (quick mode, 40 trials). The offset is the sensitive end. At 20 % it can fall into the dip between the two
-# > sub-movements (the first control trial of the figure below, `g4_ILKOvS1T1PRE`: 0.33 s instead of 0.63 s); at 5 %
-# > it can run on into a later corrective movement (`g4_ILXBbS1T1PRE`: 1.72 s instead of 1.38 s).
+# > one of the measures of Table 1, depends on the threshold: the mean over the checked trials is 0.713 s for the
+# > controls and 1.880 s for the subjects with stroke at 10 %, 0.774 s and 2.066 s at 5 %, 0.485 s and 1.650 s at
+# > 20 % (quick mode, 40 trials). Most trials change by a few frames at each end; a few change by a whole
+# > sub-movement. At 20 % the offset can fall into the dip between the two sub-movements (the control trial
+# > `g4_CAFSuS1T5PRE`: 0.43 s instead of 0.93 s), and for a slow stroke reach the onset can too (`g4_ILXBbS1T3PRE`:
+# > onset frame 900 instead of 751, 0.83 s instead of 2.18 s); at 5 % the offset can run on into a later corrective
+# > movement (`g4_ILMLwS1T3PRE`: 2.33 s instead of 1.29 s).
 
 # %% [markdown] nbgrader={"grade": false, "grade_id": "ex02_speed_prompt", "locked": true, "schema_version": 3, "solution": false, "task": false}
 # ### Exercise 2 (2 points): the tangential speed
@@ -613,7 +618,7 @@ if synthetic:
 # %% [markdown]
 # Onset and offset meet the target in both groups. The split is less sure for the subjects with stroke, whose M3
 # speed has several shallow minima between onset and offset (the lower panels of the figure); it is found within 3
-# frames on 88.8 % of their trials in quick mode and 86.1 % in full mode. Nothing downstream uses the split: the
+# frames on 86.8 % of their trials in quick mode and 83.3 % in full mode. Nothing downstream uses the split: the
 # thesis reports it as part of the segmentation, and both the thesis's models (3.5) and the kit's (notebook 04)
 # cover the whole reach from onset to offset. It is kept in `ch3_trial_measures.csv` for analyses of the two sub-movements.
 
