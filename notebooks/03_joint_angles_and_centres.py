@@ -332,7 +332,7 @@ if synthetic:
 
 # %% [markdown]
 # What to look for: the elbow extension lies on the truth in both trials, and the stroke subject's shoulder angles
-# stay within about a degree of it. The control's shoulder flexion is shifted by about a degree over the whole
+# stay within one to two degrees of it. The control's shoulder flexion is shifted by about a degree over the whole
 # trial, and its shoulder abduction by about 2 deg at rest and about 4 deg after the reach, where it is also visibly
 # noisy: the arm then points forward (flexion above 80 deg), and the abduction's frontal-plane projection magnifies
 # the tracker error (see the table below). The shift is the smooth part of the simulated tracker error (a field
