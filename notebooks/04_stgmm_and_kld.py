@@ -30,6 +30,27 @@
 # Inputs: the trajectories of notebook 02 (`out_dir/data/ch3_trajectories.csv.gz`), computed here when missing.
 # Output for notebook 05: `out_dir/data/ch3_kld_scores.csv`.
 
+# %% [markdown]
+# **After this notebook you can** fit the ST-GMM of one subject, joint and target and read its BIC sweep; compute the
+# Hershey-Olsen variational KL divergence between two mixtures with a dozen lines of numpy; score a subject by its
+# nearest control neighbour; and tell how much of a score is movement duration, approximation error or fitting
+# noise.
+#
+# **Prerequisites**: notebook 01 (EM, BIC, the KL divergence of two Gaussians and the approximations for mixtures)
+# and notebook 02 (where the trajectories and their two time columns come from).
+#
+# **The path through it**: section 1 loads the trajectories and asks which time axis the models use; section 2 takes
+# the one library call `run_kld_analysis` apart for one joint and target (the fits, the variational KL, the
+# nearest-neighbour minimum, Monte Carlo and the noise floor), each step written out or called on its own and checked
+# against the library; section 3 runs the call on every joint and target; sections 4-6 show the models, the scores
+# (Figures 5-8) and their sources of error. Two graded exercises: the time axis (section 2) and Goldberger's matched
+# bound (section 6).
+#
+# **Which run the stored outputs show**: the committed notebook was executed in quick mode (4 subjects per group,
+# K = 2..8, 2 000 Monte Carlo samples), as the line under the setup cell says; the parameter cell below shows the
+# defaults of a full run (`quick = False`: the whole synthetic cohort, K = 2..30). Numbers in the text marked
+# "full run" come from `stgmm reproduce --only 04`.
+
 # %% tags=["parameters"]
 out_dir = "../results"
 quick = False
@@ -39,6 +60,7 @@ n_jobs = -1  # joblib workers of the model fits (-1: all cores); results do not 
 dask_address = None  # a Dask scheduler (tcp://host:8786) or local:N worker processes; None: joblib here
 kl_method = "variational"  # approximation of the KL divergence used for the scores
 trajectories = None  # a joint-angle table (CSV) of any tracker instead of data_dir: see environment_docs/data_format.md
+time_column = "t_s"  # time axis of the models: t_s (adapted duration, s, as in the thesis) or t (normalised)
 
 # %%
 import matplotlib.pyplot as plt
@@ -69,6 +91,16 @@ data_source = "synthetic" if ctx.data_dir is None and trajectories is None else 
 settings = sweep_settings(ctx.quick)
 
 # %% [markdown]
+# **Try it.** Set `time_column = "t"` in the parameter cell and run the notebook: every model is then fitted over
+# normalised time, so a score no longer counts how long a reach took. Compare the median scores of section 5 with
+# those of the default run. In a full run (synthetic cohort) the median stroke scores at the far-centre target fall
+# from 103.3 to 48.6 nats for EE, from 739.3 to 46.6 for SA and from 627.4 to 2.0 for SE, while the controls' stay
+# below 1 nat; at every target the stroke group's SE scores drop to 2-3 nats, close to their split-half noise floor
+# (1.4 nats). Notebook 05 run on these scores (same `out_dir`) finds group differences of 38.2, 22.3 and 4.6 nats for
+# EE, SA and SE (thesis: 21.61, 20.25 and 47.22) and a relation of the EE KLD to the Biceps MAS (p = 4e-15), which the
+# default time axis does not show (p = 0.14). Most of the gap between the groups on the seconds axis is duration.
+
+# %% [markdown]
 # ## 1. The trajectories
 #
 # Segmented reaches, each joint angle scaled to [-1, 1] (eq. 3.3) and resampled onto 100 instants of normalised
@@ -90,7 +122,309 @@ print("analysed trials per group:", trials["group"].value_counts().sort_index().
 print("joints:", sorted(trajectories["joint"].unique()), "| targets:", sorted(trajectories["target"].unique()))
 
 # %% [markdown]
-# ## 2. The model sweep
+# ### Seconds or normalised time?
+#
+# Every trial is resampled onto 100 instants of normalised time $t \in [0, 1]$ (column `t`). The thesis's models use
+# the "adapted duration" instead (column `t_s`, the x axis of its Figures 7-8),
+#
+# $$t_s = t\,\bar T_{\text{subject, target}},$$
+#
+# with $\bar T$ the subject's mean movement time to the target. Table 1 of the thesis gives mean movement times of
+# 0.65-0.70 s for the controls and 1.84-1.98 s for the subjects with stroke, so a stroke subject's model covers
+# about three times as much time as a control's. Two mixtures over (time, angle) then differ even where the angles
+# follow the same path: a part of every stroke score on this axis measures duration, which the thesis also tests
+# on its own (movement time, Table 1 and Figure 10 A). The cell below measures $\bar T$ in these data beside the
+# thesis's values; section 2 fits one joint and target on both axes, and Exercise 1 asks how many nats a slower
+# but otherwise identical movement is worth.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+durations = trajectories.groupby(["group", "subject", "target"])["t_s"].max().rename("mean movement time (s)")
+printed_time = load_reference().query(
+    "table_id == 'table_1' and row.str.endswith('| Time') and column.str.endswith(' mean')", engine="python")
+thesis_time = pd.to_numeric(printed_time["value"]).groupby(printed_time["row"].str.split(" ").str[0].str.lower())
+duration_table = durations.groupby("group").describe()[["min", "50%", "max"]].join(
+    thesis_time.agg(["min", "max"]).add_prefix("thesis Table 1 ")).round(2)
+duration_ratio = durations.xs("stroke").median() / durations.xs("control").median()
+print("mean movement time per subject and target (s), the length of the t_s axis:")
+print(duration_table.to_string())
+print(f"median stroke / median control: {duration_ratio:.2f}")
+print("time axis of this run's models:", time_column)
+
+# %% [markdown]
+# ## 2. One joint and target by hand
+#
+# `run_kld_analysis` (section 3) does four things for every joint and target; here they are for one cell, the elbow
+# extension to the far-centre target (thesis Figures 7-8), each step written out or called on its own:
+#
+# 1. **the fits**: one ST-GMM per subject over (time, scaled angle), EM started from K-means (the kit adds two
+#    restarts per K and holds every covariance above a floor at the data's resolution, section 3), K = 2..30 in the
+#    thesis (2..8 in quick mode), the K of minimum BIC kept (eq. 2.4),
+#    $$\mathrm{BIC} = -2L + T\ln N,\qquad T = (K-1) + 2K + 3K = 6K - 1,$$
+#    with $N$ = 100 samples times the subject's number of trials to the target;
+# 2. **the divergences**: the symmetric KL divergence between every subject's model and every control's;
+# 3. **the nearest-neighbour minimum**: a subject's score is its divergence to the nearest control;
+# 4. **the checks**: a Monte Carlo estimate of the same divergence, and the divergence between two fits of one
+#    subject's own trials (the noise floor).
+#
+# The fits below use the same settings and the same cache as section 3, so the library's call reuses them.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+from stgmm_lib.stroke import fit_subject_models
+
+worked_joint = "EE"
+worked_target = "FC" if "FC" in set(trajectories["target"]) else sorted(trajectories["target"].unique())[0]
+model_cache = ctx.out_dir / "cache" / "subject_models"
+cell_fits = fit_subject_models(trajectories, joints=[worked_joint], targets=[worked_target], k_range=settings["k_range"],
+                               time_column=time_column, random_state=ctx.seed, n_jobs=n_jobs, cache_dir=model_cache,
+                               progress=False)
+cell_models = {s: m.gmm for (s, _, _), m in sorted(cell_fits.models.items())}
+cell_groups = {s: m.group for (s, _, _), m in cell_fits.models.items()}
+controls = sorted(s for s, g in cell_groups.items() if g == "control")
+print(f"{worked_joint}, target {worked_target}: {len(cell_models)} models, {len(controls)} of them controls")
+print("selected K:", {s: m.k for (s, _, _), m in sorted(cell_fits.models.items())})
+
+# %% [markdown]
+# ### The variational approximation (eqs. 2.8-2.10)
+#
+# The KL divergence of eq. 2.8, $D_{KL}(P\|Q) = E_P[\log p(x) - \log q(x)]$, has no closed form when P and Q are
+# mixtures. It has one between two single Gaussians $f$ and $g$ in $D$ dimensions (notebook 01, Exercise 2),
+#
+# $$D(f\|g) = \frac12\left[\operatorname{tr}\left(\Sigma_g^{-1}\Sigma_f\right)
+#   + (\mu_g-\mu_f)^\top\Sigma_g^{-1}(\mu_g-\mu_f) - D + \ln\frac{|\Sigma_g|}{|\Sigma_f|}\right],$$
+#
+# and Hershey and Olsen (2007) build the mixture's divergence from these pairwise values. With the components
+# $f_a$ (weights $\pi_a$) of P and $g_b$ (weights $\omega_b$) of Q,
+#
+# $$D_{var}(P\|Q) = \sum_a \pi_a \log\frac{\sum_{a'} \pi_{a'}\, e^{-D(f_a\|f_{a'})}}{\sum_b \omega_b\, e^{-D(f_a\|g_b)}} ,$$
+#
+# which is exact when both mixtures are single Gaussians. The thesis symmetrises by averaging the two directions
+# (eq. 2.10), $D_{sym}(P, Q) = \tfrac12\left[D(P\|Q) + D(Q\|P)\right]$, and reports it in nats: 2.5-7.5 for the
+# controls and 14.8-76.7 for the subjects with stroke (the means of Table 1).
+#
+# Two remarks on the thesis's text. Section 2.2.4 speaks of "a Monte Carlo simulation or a lower bound
+# approximations"; the variational value is an approximation, not a bound: it lies above the Monte Carlo value for
+# some pairs and below it for others (counted in section 6). And the printed normaliser of eq. 2.2 (erratum, see
+# notebook 01) does not matter here: it shifts $\log p$ and $\log q$ by the same constant, and the Gaussian KL has
+# no normaliser at all.
+#
+# The whole method in numpy, checked against the library's `kl` on two small hand-made mixtures and on two of the
+# subjects' models fitted above:
+
+# %%
+from scipy.special import logsumexp
+
+from stgmm_lib import GMM, kl
+
+
+def gaussian_kl_pairs(mean_f, cov_f, mean_g, cov_g):
+    """D(f_a || g_b) in nats for every pair: means (A, D) and (B, D), covariances (A, D, D) and (B, D, D) -> (A, B)."""
+    inv_g = np.linalg.inv(cov_g)
+    diff = mean_g[None, :, :] - mean_f[:, None, :]
+    trace = np.einsum("bij,aji->ab", inv_g, cov_f)
+    mahalanobis = np.einsum("abi,bij,abj->ab", diff, inv_g, diff)
+    log_det = np.linalg.slogdet(cov_g)[1][None, :] - np.linalg.slogdet(cov_f)[1][:, None]
+    return 0.5 * (trace + mahalanobis - mean_f.shape[1] + log_det)
+
+
+def variational_kl(p, q):
+    """Hershey-Olsen variational approximation of D_KL(P || Q), in nats."""
+    d_pp = gaussian_kl_pairs(p.means, p.covariances, p.means, p.covariances)
+    d_pq = gaussian_kl_pairs(p.means, p.covariances, q.means, q.covariances)
+    # sums of exponentials in the log domain: exp(-1000) is 0 in floating point, and stroke scores reach 1000 nats
+    numerator = logsumexp(-d_pp, b=p.weights, axis=1)
+    denominator = logsumexp(-d_pq, b=q.weights, axis=1)
+    return float(p.weights @ (numerator - denominator))
+
+
+small_p = GMM([0.6, 0.4], [[0.2, -0.8], [0.7, 0.6]], [[[0.02, 0.01], [0.01, 0.05]], [[0.03, 0.02], [0.02, 0.04]]])
+small_q = GMM([0.3, 0.5, 0.2], [[0.15, -0.9], [0.5, 0.0], [0.85, 0.8]],
+              [np.diag([0.01, 0.02]), [[0.04, 0.03], [0.03, 0.05]], np.diag([0.01, 0.01])])
+first_control, first_stroke = controls[0], sorted(s for s, g in cell_groups.items() if g == "stroke")[0]
+checks = {"small P || small Q": (small_p, small_q), "small Q || small P": (small_q, small_p),
+          f"{first_stroke} || {first_control}": (cell_models[first_stroke], cell_models[first_control]),
+          f"{first_control} || {first_stroke}": (cell_models[first_control], cell_models[first_stroke])}
+for name, (p, q) in checks.items():
+    assert np.isclose(variational_kl(p, q), kl(p, q), rtol=1e-9, atol=1e-12), f"{name}: differs from the library"
+
+# %%
+# NBVAL_CHECK_OUTPUT
+for name, (p, q) in checks.items():
+    print(f"D_var({name}) = {variational_kl(p, q):.3f} nats (library: {kl(p, q):.3f})")
+print("variational_kl equals the library's kl on all", len(checks), "pairs")
+
+# %% [markdown]
+# ### The nearest-neighbour minimum
+#
+# Thesis 3.5 scores every control against the other controls and every subject with stroke against all controls,
+# and keeps the minimum:
+#
+# $$s_i = \min_{c \in C,\; c \neq i} D_{sym}(P_i, P_c),$$
+#
+# with $C$ the controls (13 in the thesis, so a control's minimum runs over 12 others and a stroke subject's over
+# all 13). The matrix of symmetric divergences and its row minima, written out, against the library's `kl_matrix`
+# and `nearest_neighbour_scores`:
+
+# %%
+# NBVAL_CHECK_OUTPUT
+from stgmm_lib.stroke import kl_matrix, nearest_neighbour_scores
+
+cell_subjects = list(cell_models)
+divergence = np.full((len(cell_subjects), len(controls)), np.nan)
+for i, s in enumerate(cell_subjects):
+    for j, c in enumerate(controls):
+        if s != c:  # a control is not its own neighbour
+            divergence[i, j] = 0.5 * (variational_kl(cell_models[s], cell_models[c])
+                                      + variational_kl(cell_models[c], cell_models[s]))
+nearest = np.nanargmin(divergence, axis=1)
+by_hand = pd.DataFrame({"subject": cell_subjects, "group": [cell_groups[s] for s in cell_subjects],
+                        "kld": divergence[np.arange(len(cell_subjects)), nearest],
+                        "neighbour": [controls[j] for j in nearest]})
+
+library_nn = nearest_neighbour_scores(kl_matrix(cell_models, reference=controls, method="variational"), cell_groups)
+assert np.allclose(by_hand["kld"], library_nn["kld"]), "scores differ from the library"
+assert (by_hand["neighbour"] == library_nn["neighbour"]).all(), "neighbours differ from the library"
+print(f"nearest-neighbour scores, {worked_joint} to {worked_target} (nats), equal to the library's:")
+print(by_hand.round(2).to_string(index=False))
+
+# %% [markdown]
+# Read the `neighbour` column. Every subject with stroke has the same nearest control here (C05, in quick mode and in
+# the full run alike): the stroke models all lie on one side of the control group, and the control nearest to that
+# side is the nearest for all of them. A stroke score is then the distance to one control model at the edge of the
+# control group, not to a typical control, and it says nothing about which control the subject "resembles". Section 5
+# counts how often this happens over all joints and targets.
+#
+# **Try it.** In a new cell, score the subjects without that shared neighbour:
+# `nearest_neighbour_scores(kl_matrix(cell_models, reference=[c for c in controls if c != by_hand["neighbour"].mode()[0]]), cell_groups)`.
+# In the full run the stroke scores rise by 31 to 77 % without C05 (median 103 to 175 nats) and the nearest control
+# becomes C04 or C06; in quick mode, with four controls, they roughly double (+83 to +106 %, median 98.0 to 196.2 nats). Of the controls, only
+# those whose own neighbour was C05 change (two in the full run, none in quick mode). A nearest-neighbour score therefore depends on which controls were recruited:
+# one control more or less at the edge of the group moves every stroke score of the cell.
+
+# %% [markdown]
+# ### Monte Carlo and the noise floor for the same cell
+#
+# Two checks that `run_kld_analysis` makes for every score, here called on their own. The Monte Carlo estimate of
+# eq. 2.8 samples $x \sim P$ and averages $\log p(x) - \log q(x)$ (`kl_montecarlo`, with its standard error); the
+# noise floor fits one model to each half of a subject's trials (alternate trials, `half=0` and `half=1`) and
+# measures the divergence between the two fits of the same behaviour (`noise_floor`). A score near the floor cannot
+# be told apart from a refit.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+from stgmm_lib import kl_montecarlo
+from stgmm_lib.stroke import floor_subjects, noise_floor
+
+rows = []
+for s in (first_control, first_stroke):
+    p, q = cell_models[s], cell_models[by_hand.set_index("subject").loc[s, "neighbour"]]
+    (forward, se_f), (backward, se_b) = (kl_montecarlo(a, b, n_samples=settings["mc_samples"], random_state=ctx.seed)
+                                         for a, b in ((p, q), (q, p)))
+    rows.append({"subject": s, "neighbour": by_hand.set_index("subject").loc[s, "neighbour"],
+                 "variational": by_hand.set_index("subject").loc[s, "kld"],
+                 "monte_carlo": 0.5 * (forward + backward), "monte_carlo_se": 0.5 * np.hypot(se_f, se_b)})
+halves = [fit_subject_models(trajectories, joints=[worked_joint], targets=[worked_target], k_range=settings["k_range"],
+                             subjects=floor_subjects(trajectories, 1), half=h, time_column=time_column,
+                             random_state=ctx.seed, n_jobs=n_jobs, cache_dir=model_cache, progress=False) for h in (0, 1)]
+cell_floor = noise_floor(*halves).set_index("subject")["kld_split"]
+checked = pd.DataFrame(rows).set_index("subject").join(cell_floor.rename("split_half_floor"))
+print(f"symmetric KLD of each score pair, {worked_joint} to {worked_target} (nats):")
+print(checked.round(2).to_string())
+
+# %% [markdown]
+# ### One cell on both time axes
+#
+# The same fits and scores with the other time column (`t` when the run uses `t_s`, and the other way round), and
+# the trials of the two subjects above with their models' components on each axis (2 SD ellipses, line width by
+# weight):
+
+# %%
+# NBVAL_CHECK_OUTPUT
+other_axis = "t" if time_column == "t_s" else "t_s"
+other_fits = fit_subject_models(trajectories, joints=[worked_joint], targets=[worked_target], k_range=settings["k_range"],
+                                time_column=other_axis, random_state=ctx.seed, n_jobs=n_jobs, cache_dir=model_cache,
+                                progress=False)
+other_models = {s: m.gmm for (s, _, _), m in sorted(other_fits.models.items())}
+other_nn = nearest_neighbour_scores(kl_matrix(other_models, reference=controls), cell_groups)
+both_axes = pd.DataFrame({f"median score, {time_column}": by_hand.groupby("group")["kld"].median(),
+                          f"median score, {other_axis}": other_nn.groupby("group")["kld"].median(),
+                          f"distinct neighbours, {time_column}": by_hand.groupby("group")["neighbour"].nunique(),
+                          f"distinct neighbours, {other_axis}": other_nn.groupby("group")["neighbour"].nunique(),
+                          f"mean K, {time_column}": pd.Series({s: m.k for (s, _, _), m in cell_fits.models.items()}).groupby(cell_groups).mean(),
+                          f"mean K, {other_axis}": pd.Series({s: m.k for (s, _, _), m in other_fits.models.items()}).groupby(cell_groups).mean()})
+print(f"{worked_joint} to {worked_target}, nearest-neighbour variational KLD (nats) on the two time axes:")
+print(both_axes.round(2).to_string())
+
+# %%
+from stgmm_lib.stroke import plot_time_axes
+
+fits_by_axis = {time_column: cell_fits, other_axis: other_fits}
+fig = plot_time_axes(trajectories, {"control": first_control, "stroke": first_stroke}, joint=worked_joint,
+                     target=worked_target, models=fits_by_axis)
+ctx.save_figure(fig, "figure_time_axes", caption=f"{worked_joint} trials of a control subject and a subject with stroke, "
+                f"target {worked_target}, with their ST-GMM components, over adapted duration (s) and normalised time")
+plt.show()
+
+# %% [markdown]
+# On the seconds axis the stroke trials stretch over about three times the control's interval, and the components
+# of the two models barely overlap. Over normalised time they share the start and the end of the reach; what still
+# separates them is the shape: the synthetic subjects with stroke hold the elbow near its start angle for the first
+# part of the reach and extend it late. The table puts numbers on it: in quick mode the median stroke score of the cell falls
+# from 98.0 to 45.0 nats on `t` (controls 1.00 to 0.79); in the full run from 103.3 to 48.6 nats (controls 0.50 to
+# 0.42), and the 16 subjects with stroke then have four different nearest controls instead of one. The BIC also
+# selects different K on the two axes (the mean K columns), so the axis changes the models, not only their distance.
+
+# %% [markdown] nbgrader={"grade": false, "grade_id": "ex04_stretch_time_prompt", "locked": true, "schema_version": 3, "solution": false, "task": false}
+# ### Exercise 1 (2 points): how many nats is a slower movement worth?
+#
+# Write `stretch_time(gmm, factor)`. It returns the mixture of the same movement made `factor` times slower: every
+# point $(t, s)$ becomes $(c\,t, s)$ with $c$ = `factor`. Under the linear map $A = \operatorname{diag}(c, 1)$ a
+# Gaussian component $\mathcal N(\mu, \Sigma)$ becomes $\mathcal N(A\mu, A\Sigma A^\top)$ and its weight stays the
+# same. Return a `GMM(weights, means, covariances)` (arrays of shapes (K,), (K, 2), (K, 2, 2)); use plain numpy.
+#
+# The cell after yours checks your mixture's density against the library's by the change of variables
+# $p_c(c\,t, s) = p(t, s)/c$, checks that the symmetric KL divergence does not change when both mixtures are
+# stretched by the same factor (the KL divergence is invariant under an invertible map of both), and prints how
+# many nats a control's model scores against its own copy made as slow as the median subject with stroke
+# (`duration_ratio` of section 1).
+
+# %% nbgrader={"grade": false, "grade_id": "ex04_stretch_time", "locked": false, "schema_version": 3, "solution": true, "task": false}
+def stretch_time(gmm, factor):
+    """The mixture of the same movement made `factor` times slower (time axis scaled by `factor`)."""
+    ### BEGIN SOLUTION
+    scale = np.diag([float(factor), 1.0])
+    means = gmm.means @ scale
+    covariances = scale @ gmm.covariances @ scale
+    return GMM(gmm.weights, means, covariances)
+    ### END SOLUTION
+
+
+# %% nbgrader={"grade": true, "grade_id": "ex04_stretch_time_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false}
+from stgmm_lib import symmetric_kl
+
+reference, other = cell_models[controls[0]], cell_models[controls[1]]
+slow = stretch_time(reference, duration_ratio)
+assert slow.n_components == reference.n_components, "the number of components must not change"
+points = reference.sample(500, random_state=ctx.seed)
+assert np.allclose(slow.pdf(points * [duration_ratio, 1.0]), reference.pdf(points) / duration_ratio), (
+    "the density does not follow the change of variables p_c(c t, s) = p(t, s) / c")
+assert np.isclose(symmetric_kl(stretch_time(reference, duration_ratio), stretch_time(other, duration_ratio)),
+                  symmetric_kl(reference, other), rtol=1e-6), "stretching both mixtures must not change their divergence"
+assert symmetric_kl(stretch_time(reference, 1.0), reference) < 1e-9, "factor 1 must give the same mixture"
+print(f"control {controls[0]}'s model against its own copy {duration_ratio:.2f} times slower: "
+      f"{symmetric_kl(reference, slow):.1f} nats (the stroke group's median score here: "
+      f"{by_hand.groupby('group')['kld'].median().get('stroke', float('nan')):.1f} nats)")
+
+# %% [markdown]
+# What the number says: on the seconds axis a reach identical to a control's, only as slow as the median subject
+# with stroke, scores about 200 nats against the original (201 in quick mode, 218 in the full run, where the ratio is
+# 2.99), twice the median stroke score of the cell (97.5 and 103.3 nats). On this axis a stroke score of that size
+# says nothing about the shape of the movement. Over normalised time the same copy scores 0 nats: $t$ removes the
+# stretch by construction.
+
+# %% [markdown]
+# ## 3. The model sweep
 #
 # One model per subject x joint x target. The thesis reports that the models of subjects with stroke had more
 # components on average (3.7). Two properties of these data matter for that comparison: eq. 3.3 scales every
@@ -107,6 +441,7 @@ run = run_kld_analysis(
     trajectories,
     k_range=settings["k_range"],
     method=kl_method,
+    time_column=time_column,
     random_state=ctx.seed,
     mc_samples=settings["mc_samples"],
     floor_subjects=floor_subjects(trajectories, settings["floor_per_group"]),
@@ -114,6 +449,20 @@ run = run_kld_analysis(
     cache_dir=ctx.out_dir / "cache" / "subject_models",
 )
 print(f"models fitted now: {run.n_fitted}, loaded from the cache: {run.n_cached}")
+
+# %% [markdown]
+# The one call returns the same models, divergences and scores as section 2 for the worked cell (it reuses the fits
+# from the cache), and the same for every other joint and target:
+
+# %%
+# NBVAL_CHECK_OUTPUT
+lib_matrix = run.matrices[(worked_joint, worked_target)].loc[cell_subjects, controls]
+lib_rows = run.scores[(run.scores["joint"] == worked_joint) & (run.scores["target"] == worked_target)].set_index("subject")
+if kl_method == "variational":
+    assert np.allclose(lib_matrix.to_numpy(float), divergence, equal_nan=True), "KL matrix differs from section 2"
+    assert np.allclose(lib_rows.loc[cell_subjects, "kld"], by_hand["kld"]), "scores differ from section 2"
+print(f"run_kld_analysis, {worked_joint} to {worked_target}: the matrix and scores of section 2"
+      f" ({kl_method}; checked against the hand computation: {kl_method == 'variational'})")
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -145,7 +494,7 @@ ctx.save_figure(fig, "figure_bic_curves", caption="BIC against K of every EE mod
 plt.show()
 
 # %% [markdown]
-# ## 3. Trajectories and example models (Figures 6-8)
+# ## 4. Trajectories and example models (Figures 6-8)
 #
 # One control subject and one subject with stroke (the one with the highest Biceps MAS grade among the first ones):
 # elbow extension by time per target, and the EE model of each for the far-centre target, with its components
@@ -160,19 +509,20 @@ stroke_id = max(stroke_ids, key=lambda s: ({"0": 0, "1": 1, "1+": 1.5, "2": 2}.g
 # the example target: far centre if both example subjects have an EE model for it, else the first that both have
 both = [t for t in ("FC", "NC", "FCL", "FIL") if {(control_id, "EE", t), (stroke_id, "EE", t)} <= set(run.models.models)]
 example_target = both[0] if both else sorted(t for (_, j, t) in run.models.models if j == "EE")[0]
-fig = plot_trajectories(trajectories, {"control": control_id, "stroke": stroke_id}, joint="EE")
+fig = plot_trajectories(trajectories, {"control": control_id, "stroke": stroke_id}, joint="EE", time_column=time_column)
 ctx.save_figure(fig, "figure_6", caption="Elbow extension by time per target, a control subject (top) and a subject with stroke (bottom)")
 plt.show()
 
 # %%
+axis_name = "adapted duration" if time_column == "t_s" else "normalised time"
 for sid, output_id, who in ((stroke_id, "figure_7", "a subject with stroke"), (control_id, "figure_8", "a control subject")):
     if (sid, "EE", example_target) in run.models.models:
-        fig = plot_gmm_example(run.models.get(sid, "EE", example_target), trajectories)
-        ctx.save_figure(fig, output_id, caption=f"Elbow extension GMM example for {who} (scaled angle, adapted duration)")
+        fig = plot_gmm_example(run.models.get(sid, "EE", example_target), trajectories, time_column=time_column)
+        ctx.save_figure(fig, output_id, caption=f"Elbow extension GMM example for {who} (scaled angle, {axis_name})")
         plt.show()
 
 # %% [markdown]
-# ## 4. KL matrices and nearest-neighbour scores (Figure 5)
+# ## 5. KL matrices and nearest-neighbour scores (Figure 5)
 #
 # Rows: every subject; columns: the controls. A control's score is its minimum over the *other* controls, a stroke
 # subject's its minimum over all controls (circles).
@@ -182,6 +532,27 @@ fig = plot_kl_matrix(run.matrices[("EE", example_target)], groups.to_dict(),
                                  title=f"EE, target {example_target}: symmetric KLD")
 ctx.save_figure(fig, "figure_kl_matrix_ee", caption=f"Symmetric KLD between subjects' EE models, target {example_target}")
 plt.show()
+
+# %% [markdown]
+# The circles of the stroke rows sit in few columns. The next cell counts, for every joint and target, how many
+# different controls are the nearest neighbour of the subjects with stroke, and how often the most frequent one is:
+
+# %%
+# NBVAL_CHECK_OUTPUT
+stroke_neighbours = run.scores[run.scores["group"] == "stroke"].groupby(["joint", "target"])["neighbour"]
+shared = pd.DataFrame({"distinct neighbours": stroke_neighbours.nunique(),
+                       "most frequent": stroke_neighbours.agg(lambda n: n.mode().iloc[0]),
+                       "share of the most frequent": stroke_neighbours.agg(lambda n: n.value_counts(normalize=True).iloc[0])})
+print("nearest controls of the subjects with stroke, per joint and target:")
+print(shared.round(2).to_string())
+
+# %% [markdown]
+# In the full run the subjects with stroke share a single nearest control in 10 of the 12 cells (quick mode: 7), and
+# four controls (C01, C02, C05, C06) are all of these shared neighbours. Each cell's stroke scores then measure the
+# distance to one control's model; section 2's Try-it shows how far they move without it. The medians below are large
+# for the same reason as in section 2, duration: the full run's 739 nats for SA at the far-centre target, against the
+# thesis's mean of 36.0 (Table 1), become 46.6 nats over normalised time, and the neighbours spread out (one to six
+# distinct nearest controls per cell).
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -215,7 +586,7 @@ ctx.save_figure(fig, "figure_5", caption="KLD for EE, SA, SE per target for cont
 plt.show()
 
 # %% [markdown]
-# ## 5. How much of a score is approximation and fitting noise?
+# ## 6. How much of a score is approximation and fitting noise?
 #
 # * **Approximation**: the variational value of each score pair against a Monte Carlo estimate of the same
 #   symmetric divergence.
@@ -241,6 +612,72 @@ print(error_table.round(2))
 fig = plot_approximation(scores, run.floor)
 ctx.save_figure(fig, "figure_kld_error_sources", caption="Variational vs Monte Carlo score values; scores beside the split-half noise floor")
 plt.show()
+
+# %% [markdown]
+# ### An approximation, not a bound
+#
+# Thesis 2.2.4 calls the approximations "lower bound approximations". A lower bound never exceeds what it bounds,
+# yet the variational value lies above the Monte Carlo estimate for most score pairs: the next cell counts, per group,
+# the pairs whose variational value is more than 5 % above the Monte Carlo value, more than 5 % below it, or within
+# 5 % (the relative error of the table above). In the full run it is above for 134 of the 156 control pairs and never
+# more than 5 % below; notebook 01 shows pairs of mixtures where it falls below, so it is no upper bound either.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+sides = approx.assign(side=np.select([approx["rel_error"] > 0.05, approx["rel_error"] < -0.05],
+                                     ["above Monte Carlo", "below Monte Carlo"], "within 5 %"))
+print(pd.crosstab(sides["group"], sides["side"]).to_string())
+
+# %% [markdown]
+# **Try it.** Set `kl_method = "matched_bound"` (or `"product"`) in the parameter cell and rerun the notebook: the
+# fits come from the cache, only the divergences are recomputed. With the matched bound the scores hardly move (in a
+# full run the median relative error to Monte Carlo of the EE control pairs is 0.165 instead of 0.163, the stroke
+# medians agree to 0.01 nats): between narrow components far apart, the best match dominates the sums of the
+# variational formula. With the product approximation the scores fall far below Monte Carlo (median relative error
+# -0.93 for the EE stroke pairs, -0.60 for the controls; median stroke score 13.1 instead of 146.3 nats) and the nearest
+# neighbours change: the subjects with stroke then have one to four distinct nearest controls per cell.
+
+# %% [markdown] nbgrader={"grade": false, "grade_id": "ex04_matched_bound_prompt", "locked": true, "schema_version": 3, "solution": false, "task": false}
+# ### Exercise 2 (2 points): Goldberger's matched bound
+#
+# Another closed-form approximation compared by Hershey and Olsen replaces, for each component $f_a$ of P, the sum
+# over Q's components by its best single match,
+#
+# $$m(a) = \arg\min_b \left[D(f_a\|g_b) - \ln\omega_b\right],\qquad
+#   D_{match}(P\|Q) = \sum_a \pi_a\left[D(f_a\|g_{m(a)}) + \ln\frac{\pi_a}{\omega_{m(a)}}\right].$$
+#
+# Write `matched_bound_kl(p, q)`, in nats. You may use the library's `gaussian_kl_matrix(p, q)` (the matrix
+# $D(f_a\|g_b)$, shape $(K_p, K_q)$) or `gaussian_kl_pairs` of section 2. The cell after yours compares your function
+# with `kl(p, q, method="matched_bound")` on the small mixtures of section 2 and on every score pair of section 2's
+# cell, and checks the case of two single Gaussians, where the matched bound is the exact divergence.
+
+# %% nbgrader={"grade": false, "grade_id": "ex04_matched_bound", "locked": false, "schema_version": 3, "solution": true, "task": false}
+from stgmm_lib import gaussian_kl_matrix
+
+
+def matched_bound_kl(p, q):
+    """Goldberger's matched bound of D_KL(P || Q), in nats."""
+    ### BEGIN SOLUTION
+    pair_kl = gaussian_kl_matrix(p, q)
+    match = np.argmin(pair_kl - np.log(q.weights)[None, :], axis=1)
+    rows = np.arange(p.n_components)
+    return float(np.sum(p.weights * (pair_kl[rows, match] + np.log(p.weights) - np.log(q.weights[match]))))
+    ### END SOLUTION
+
+
+# %% nbgrader={"grade": true, "grade_id": "ex04_matched_bound_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false}
+from stgmm_lib import gaussian_kl
+
+for name, (p, q) in checks.items():
+    assert np.isclose(matched_bound_kl(p, q), kl(p, q, method="matched_bound"), rtol=1e-9, atol=1e-12), name
+for row in by_hand.itertuples():
+    p, q = cell_models[row.subject], cell_models[row.neighbour]
+    assert np.isclose(matched_bound_kl(p, q), kl(p, q, method="matched_bound"), rtol=1e-9, atol=1e-12), row.subject
+single_f = GMM([1.0], small_p.means[:1], small_p.covariances[:1])
+single_g = GMM([1.0], small_q.means[1:2], small_q.covariances[1:2])
+exact = gaussian_kl(single_f.means[0], single_f.covariances[0], single_g.means[0], single_g.covariances[0])
+assert np.isclose(matched_bound_kl(single_f, single_g), exact), "for single Gaussians the matched bound is exact"
+print(f"matched_bound_kl matches the library on {len(checks) + len(by_hand)} pairs and the single-Gaussian case")
 
 # %%
 scores_file = ctx.data_out / "ch3_kld_scores.csv"

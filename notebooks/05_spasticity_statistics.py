@@ -16,7 +16,7 @@
 # All models are linear mixed models with a random intercept per subject, fitted by REML and tested with type III F
 # tests, as R's `lmerTest` reports them (`stgmm_lib.stats.mixed` agrees with `lmerTest`, `pbkrtest` and `emmeans` to
 # at least six significant digits, see `tests/test_mixed.py`). Denominator df: Satterthwaite, as thesis 3.6 says;
-# Kenward-Roger (emmeans' default for such models) is one of the alternatives of section 7. Multiple comparisons:
+# Kenward-Roger (emmeans' default for such models) is one of the alternatives of section 8. Multiple comparisons:
 # estimated marginal means with Holm-adjusted p-values. One row per subject and target: the nearest-neighbour KLD
 # of notebook 04 and the subject's mean final angles, trunk displacement and movement time.
 #
@@ -37,7 +37,27 @@
 #   its test holds fixed, and the uncentred reading stands beside it;
 # * the **refit without Subject 5**, the subject whose KLD 3.7 calls exceptionally high.
 #
-# Section 7 then repeats every finding of 3.7 under each alternative, one choice changed at a time.
+# Section 8 then repeats every finding of 3.7 under each alternative, one choice changed at a time.
+
+# %% [markdown]
+# **After this notebook you can** write down the random-intercept model behind every chapter-3 test and read its
+# type III table; say what a Satterthwaite denominator df is and compute one with a dozen lines of numpy; compute the
+# classical split-plot F and the Holm adjustment by hand; and tell which of the thesis's findings rest on which
+# analysis choice.
+#
+# **Prerequisites**: notebook 04 (what a nearest-neighbour KLD score is; its scores are this notebook's response),
+# and a first course in regression (a design matrix, a t test, an F test). Nothing about mixed models is assumed.
+#
+# **The path through it**: section 1 loads the scores and measures; section 2 works through a tiny balanced design
+# where the Satterthwaite df can be checked against the classical ANOVA (the numpy version is checked against the
+# library, Exercise 1 asks for the classical F); sections 3-7 fit the thesis's models and regenerate Table 1,
+# Figures 9-10 and Tables A5-A6 (Exercise 2: the Holm adjustment behind the appendix tables); section 8 asks which
+# findings survive other readings of the thesis.
+#
+# **Which run the stored outputs show**: the committed notebook was executed in quick mode (4 subjects per group,
+# the scores of notebook 04's quick sweep), as the line under the setup cell says; the parameter cell shows the
+# defaults of a full run (`quick = False`, the whole synthetic cohort of 13 controls and 16 subjects with stroke).
+# Numbers in the text marked "full run" come from `stgmm reproduce --only 04 05`.
 
 # %% tags=["parameters"]
 out_dir = "../results"
@@ -48,6 +68,7 @@ n_jobs = -1  # joblib workers, only used when the KLD scores of notebook 04 must
 dask_address = None  # a Dask scheduler (tcp://host:8786) or local:N worker processes; None: joblib here
 exclude_subject = "S05"  # the subject of the thesis's exclusion refit (its Subject 5); None skips the refit
 trajectories = None  # a joint-angle table (CSV) of any tracker instead of data_dir: see environment_docs/data_format.md
+ddf = "satterthwaite"  # denominator df of the tests: satterthwaite (thesis 3.6) or kenward-roger
 
 # %%
 import matplotlib.pyplot as plt
@@ -84,10 +105,19 @@ from stgmm_lib.workflow import calibrated_cells, load_ch3_tables
 ctx = setup_notebook("05_spasticity_statistics", out_dir=out_dir, quick=quick, seed=seed, data_dir=data_dir)
 cluster = connect(dask_address)  # joblib's parallel steps go to the cluster from here on
 data_source = "synthetic" if ctx.data_dir is None and trajectories is None else "user"
-reading = THESIS_READING.replace(refit_without=exclude_subject)
+reading = THESIS_READING.replace(refit_without=exclude_subject, ddf=ddf)
 pd.set_option("display.width", 160)
 pd.set_option("display.max_columns", 20)
 pd.set_option("display.max_colwidth", 70)
+
+# %% [markdown]
+# **Try it.** Set `ddf = "kenward-roger"` in the parameter cell and run the notebook down to section 3.
+# In a full run the group x target models keep their 27 and 81 df (a complete, balanced design, where the two methods
+# agree), the covariate models' df move a little (`fma_EE | fma`: 14.35 to 14.08), and the singular fits change most:
+# Satterthwaite gives them the df of the rows (38 for the MAS model), Kenward-Roger keeps a subject stratum (8.05 for
+# Biceps MAS, p 0.144 to 0.206). No finding of section 7 changes (section 8 counts the same: Kenward-Roger changes 0
+# of 31 verdicts). In quick mode, with 4 subjects per group, the singular FMA model of SA changes most: the df of
+# `fma` fall from 5 to 1.23 and those of movement time from 5 to 1.41 (p 0.021 to 0.17).
 
 # %% [markdown]
 # ## 1. Inputs
@@ -118,7 +148,180 @@ print("subject x target rows per group:", table["group"].value_counts().sort_ind
 print("KLD scores per joint:", scores["joint"].value_counts().sort_index().to_dict())
 
 # %% [markdown]
-# ## 2. The mixed models: type III tests
+# ## 2. What a Satterthwaite denominator df is
+#
+# ### The model
+#
+# Every chapter-3 model is a linear mixed model with a random intercept per subject. For subject $i$ and target $j$,
+#
+# $$y_{ij} = x_{ij}^\top\beta + b_i + \varepsilon_{ij},\qquad b_i \sim \mathcal N(0, \sigma_b^2),\quad
+#   \varepsilon_{ij} \sim \mathcal N(0, \sigma^2),$$
+#
+# so that in matrix form $y = X\beta + Zb + \varepsilon$ with $\operatorname{Var}(y) = V = \sigma_b^2 ZZ^\top + \sigma^2 I$
+# ($Z$ has one indicator column per subject). The thesis fits 13 + 16 = 29 subjects times 4 targets, 116 rows per
+# group x target model. Given the variances, the fixed effects are the generalised least-squares estimate
+# $\hat\beta = C X^\top V^{-1} y$ with $C = \operatorname{Var}(\hat\beta) = (X^\top V^{-1} X)^{-1}$; the variances
+# themselves are estimated by REML.
+#
+# **Erratum (thesis 3.6).** The thesis calls these models "Generalized Linear Mixed Models (GLMM) with REML". They
+# are *linear* mixed models: a normal response with the identity link, which is also what REML and the
+# Satterthwaite approximation are defined for (`lme4::lmer` with `lmerTest`, not `glmer`). The kit fits them as such.
+#
+# ### The test and its denominator df
+#
+# A type III test of a term with contrast matrix $L$ ($q$ rows) uses
+#
+# $$F = \frac{\hat\beta^\top L^\top \left(L \hat C L^\top\right)^{-1} L\hat\beta}{q},$$
+#
+# and $q$ is the numerator df. For one contrast row $\ell$ it is the square of $t = \ell^\top\hat\beta /
+# \sqrt{\ell^\top\hat C\ell}$. The denominator of $t$ is estimated, so $t$ is not normal: how heavy its tails are
+# depends on how well $v = \ell^\top C \ell$ is known. Satterthwaite's answer: treat $\hat v$ as a scaled
+# $\chi^2_\nu / \nu$ variable, whose variance is $2v^2/\nu$, and choose $\nu$ to match the variance of $\hat v$,
+# obtained by the delta method from the variances $\theta = (\sigma_b^2, \sigma^2)$,
+#
+# $$\nu = \frac{2\,(\ell^\top \hat C \ell)^2}{g^\top A\, g},\qquad g_k = \frac{\partial\, \ell^\top C(\theta)\,\ell}{\partial\theta_k}
+#   = \ell^\top C X^\top V^{-1}\frac{\partial V}{\partial\theta_k} V^{-1} X C\,\ell,$$
+#
+# with $A$ the asymptotic covariance of $\hat\theta$, the inverse of the observed information of the REML
+# log-likelihood. In a balanced split-plot design the classical ANOVA gives the answer in closed form: a
+# between-subject effect (group) is tested against the subjects-within-groups mean square, on $n - G$ df, and a
+# within-subject effect (target, group x target) against the residual, on $(n - G)(T - 1)$ df. For the thesis's
+# design that is $29 - 2 = 27$ and $27 \cdot 3 = 81$ df. Satterthwaite's $\nu$ reproduces them exactly in a
+# balanced design and interpolates between them when rows are missing or covariates enter.
+#
+# A tiny balanced design to see it: 3 subjects per group, the 4 targets, one observation per subject and target, a
+# subject effect of SD `subject_sd` and a residual SD of 1.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+import numpy as np
+
+from stgmm_lib.stats import fit_lmm
+
+subjects_per_group, subject_sd = 3, 2.0
+tiny_rng = np.random.default_rng(ctx.seed)
+tiny = pd.DataFrame([(f"{g[0].upper()}{i + 1}", g, t) for g in ("control", "stroke") for i in range(subjects_per_group)
+                     for t in TARGETS], columns=["subject", "group", "target"])
+intercepts = dict(zip(tiny["subject"].unique(), tiny_rng.normal(0.0, subject_sd, tiny["subject"].nunique())))
+tiny["y"] = (3.0 + 4.0 * (tiny["group"] == "stroke") + tiny["target"].map({"NC": 0.0, "FC": 1.0, "FCL": 1.5, "FIL": 0.5})
+             + tiny["subject"].map(intercepts) + tiny_rng.normal(0.0, 1.0, len(tiny)))
+tiny_fit = fit_lmm(tiny, "y ~ group * target", "subject")
+print(f"{tiny['subject'].nunique()} subjects x {tiny['target'].nunique()} targets = {len(tiny)} rows; "
+      f"subject SD {tiny_fit.sigma_subject:.3f}, residual SD {tiny_fit.sigma_residual:.3f} (REML)")
+print(tiny_fit.anova().round(4).to_string(index=False))
+
+# %% [markdown]
+# The Satterthwaite df written out. The design matrix uses the library's sum-to-zero coding (so that $\hat\beta$
+# and the contrast rows are the library's), and the df of every coefficient is checked against the library's
+# `contrast_test`:
+
+# %%
+def sum_coded(column, levels):
+    """Sum-to-zero coding of a factor (R's contr.sum): a column per level but the last, which is -1 in all of them."""
+    values = column.to_numpy(object)
+    return np.column_stack([(values == level).astype(float) - (values == levels[-1]) for level in levels[:-1]])
+
+
+def satterthwaite_df(x, z, y, var_subject, var_residual, contrast):
+    """Satterthwaite denominator df of the contrast row `contrast` at the REML variances."""
+    dv = [z @ z.T, np.eye(len(y))]  # dV / d sigma_b^2 and dV / d sigma^2
+    v_inv = np.linalg.inv(var_subject * dv[0] + var_residual * dv[1])
+    cov_beta = np.linalg.inv(x.T @ v_inv @ x)  # C = (X' V^-1 X)^-1
+    proj = v_inv - v_inv @ x @ cov_beta @ x.T @ v_inv  # REML projection P
+    py = proj @ y
+    # observed information of the REML log-likelihood in (sigma_b^2, sigma^2)
+    info = np.array([[py @ a @ proj @ b @ py - 0.5 * np.trace(proj @ a @ proj @ b) for b in dv] for a in dv])
+    grad = np.array([contrast @ cov_beta @ x.T @ v_inv @ d @ v_inv @ x @ cov_beta @ contrast for d in dv])
+    return 2.0 * (contrast @ cov_beta @ contrast) ** 2 / (grad @ np.linalg.inv(info) @ grad)
+
+
+group_cols, target_cols = sum_coded(tiny["group"], ["control", "stroke"]), sum_coded(tiny["target"], sorted(TARGETS))
+x = np.column_stack([np.ones(len(tiny)), group_cols, target_cols, group_cols * target_cols])
+z = pd.get_dummies(tiny["subject"]).to_numpy(float)  # one indicator column per subject
+y = tiny["y"].to_numpy(float)
+var_b, var_e = tiny_fit.sigma_subject**2, tiny_fit.sigma_residual**2
+beta = np.linalg.solve(x.T @ np.linalg.solve(var_b * z @ z.T + var_e * np.eye(len(y)), x),
+                       x.T @ np.linalg.solve(var_b * z @ z.T + var_e * np.eye(len(y)), y))
+assert np.allclose(beta, tiny_fit.beta), "the design matrix is not coded as the library's"
+tiny_df = {}
+for k, name in enumerate(tiny_fit.coef_names):
+    contrast = np.eye(len(beta))[k]
+    tiny_df[name] = satterthwaite_df(x, z, y, var_b, var_e, contrast)
+    assert np.isclose(tiny_df[name], tiny_fit.contrast_test(contrast)[1], rtol=1e-8), f"{name}: differs from the library"
+
+# %%
+# NBVAL_CHECK_OUTPUT
+n_subjects, n_groups, n_targets = tiny["subject"].nunique(), tiny["group"].nunique(), tiny["target"].nunique()
+print(f"classical split-plot df: between subjects n - G = {n_subjects - n_groups}, "
+      f"within subjects (n - G)(T - 1) = {(n_subjects - n_groups) * (n_targets - 1)}")
+for name, df in tiny_df.items():
+    print(f"{name:32s} Satterthwaite df {df:8.4f} (equals the library's)")
+
+# %% [markdown]
+# The intercept and the group coefficient vary between subjects and get $6 - 2 = 4$ df; the target and interaction
+# coefficients vary within subjects and get $4 \cdot 3 = 12$. In a balanced design the REML variances are the ANOVA
+# mean-square estimates, and $\hat v$ is a multiple of one mean square, an exact scaled $\chi^2$: Satterthwaite's
+# matching then has nothing to approximate.
+#
+# **Try it.** (1) Unbalance the design: in the design cell, add `tiny = tiny.drop(index=[2, 9, 17])` after the line
+# that computes `tiny["y"]`, and rerun the three cells. The group df become 3.96 and the within-subject df 9.10 to
+# 9.62 (9.31 for the F test of target), and the hand computation still equals the library's. (The classical F of
+# Exercise 1 needs the balanced design: undo the change before it.) (2) Replace the observed information by its
+# expectation: in a copy of `satterthwaite_df`, write `info = 0.5 * np.array([[np.trace(proj @ a @ proj @ b) for b in dv] for a in dv])` and
+# compare with `tiny_fit.kenward_roger().ddf(contrast)`. On the unbalanced design the group df become 3.92 instead of
+# 3.96, equal to Kenward-Roger's for every coefficient: for a single contrast row, Kenward-Roger's df are
+# Satterthwaite's with the expected information (`tests/test_mixed.py` checks it on the chapter-3 models). On the
+# balanced design all three give 4 and 12.
+
+# %% [markdown] nbgrader={"grade": false, "grade_id": "ex05_split_plot_prompt", "locked": true, "schema_version": 3, "solution": false, "task": false}
+# ### Exercise 1 (2 points): the classical split-plot F test of group
+#
+# In a balanced design with one observation per subject and target, the classical ANOVA tests group on the subject
+# means $\bar y_{i\cdot}$. With $T$ targets, $n_g$ subjects in group $g$, group means $\bar y_g$ of the subject means
+# and the grand mean $\bar y$,
+#
+# $$SS_{group} = T\sum_g n_g(\bar y_g - \bar y)^2,\qquad SS_{subjects(group)} = T\sum_g\sum_{i \in g}(\bar y_{i\cdot} - \bar y_g)^2,$$
+#
+# $$F = \frac{SS_{group}/(G - 1)}{SS_{subjects(group)}/(n - G)},$$
+#
+# on $G - 1$ and $n - G$ df. Write `split_plot_group_test(data, response)` for a table with columns `subject`,
+# `group`, `target` and the response column; it returns `(F, den_df)`. The cell after yours compares them with the
+# library's type III F and Satterthwaite df of the mixed model, on the tiny design and, where these data are
+# balanced, on the EE KLD of section 1 (the thesis's `kld_EE ~ group * target`). (The library's F agrees to about
+# seven digits, not fifteen: like lmerTest, it rounds its contrast matrices.)
+
+# %% nbgrader={"grade": false, "grade_id": "ex05_split_plot", "locked": false, "schema_version": 3, "solution": true, "task": false}
+def split_plot_group_test(data, response):
+    """Classical split-plot F of group and its denominator df (n subjects - G groups)."""
+    ### BEGIN SOLUTION
+    subject_means = data.groupby("subject").agg(mean=(response, "mean"), group=("group", "first"))
+    n_per_subject = data.groupby("subject").size().iloc[0]
+    grand = subject_means["mean"].mean()
+    by_group = subject_means.groupby("group")["mean"]
+    ss_group = n_per_subject * (by_group.size() * (by_group.mean() - grand) ** 2).sum()
+    ss_subjects = n_per_subject * ((subject_means["mean"] - by_group.transform("mean")) ** 2).sum()
+    n_groups, n = by_group.ngroups, len(subject_means)
+    return (ss_group / (n_groups - 1)) / (ss_subjects / (n - n_groups)), n - n_groups
+    ### END SOLUTION
+
+
+# %% nbgrader={"grade": true, "grade_id": "ex05_split_plot_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false}
+f_tiny, df_tiny = split_plot_group_test(tiny, "y")
+library_tiny = tiny_fit.anova().set_index("term").loc["group"]
+assert df_tiny == 4, "6 subjects in 2 groups leave 4 df"
+assert np.isclose(df_tiny, library_tiny["den_df"]), "den_df differs from the library's Satterthwaite df"
+assert np.isclose(f_tiny, library_tiny["F"], rtol=1e-6), "F differs from the library's type III F"
+real = table[["subject", "group", "target", "kld_EE"]].dropna()
+if real.groupby("subject")["target"].nunique().eq(real["target"].nunique()).all():
+    f_real, df_real = split_plot_group_test(real, "kld_EE")
+    library_real = fit_lmm(real, "kld_EE ~ group * target", "subject").anova().set_index("term").loc["group"]
+    assert np.isclose(df_real, library_real["den_df"]) and np.isclose(f_real, library_real["F"], rtol=1e-6), (
+        "the EE KLD of these data: differs from the library")
+    print(f"EE KLD of these data: F = {f_real:.2f} on 1 and {df_real} df, as the library's type III test")
+print(f"tiny design: F = {f_tiny:.3f} on 1 and {df_tiny} df, as the library's type III test")
+
+# %% [markdown]
+# ## 3. The mixed models: type III tests
 #
 # `tested` says what a term's test holds fixed: the factors it is averaged over (equal weights, type III) and the
 # covariates it is tested at. For the covariate models the uncentred fit (covariates as measured, the plain
@@ -143,7 +346,30 @@ if singular_notes(models):
     ctx.note("## Singular fits (subject SD estimated as 0)\n\n" + "\n".join(f"- {line}" for line in singular_notes(models)))
 
 # %% [markdown]
-# ## 3. Table 1: means (SD) per group and target
+# The `den_df` column is section 2 on the real data. Where the design is complete (every subject has a score for
+# every target) the group x target models get the classical split-plot df (in a full run 27 and 81, those of the
+# thesis's design); covariates and missing rows give non-integer df; and a singular fit (subject SD 0) has no subject
+# stratum left, so its tests use the df of a model without the random intercept, the number of rows minus the number
+# of coefficients (in a full run 64 - 26 = 38 for the MAS model):
+
+# %%
+# NBVAL_CHECK_OUTPUT
+groups_here = table.groupby("group")["subject"].nunique()
+complete = bool(table.dropna(subset=["kld_EE"]).groupby("subject")["target"].nunique().eq(len(TARGETS)).all())
+between_df = int(groups_here.sum() - len(groups_here))
+print(f"{groups_here.sum()} subjects in {len(groups_here)} groups, design complete: {complete}; classical df: "
+      f"between {between_df}, within {between_df * (len(TARGETS) - 1)}")
+print(anova.loc[[f"kld_EE | {term}" for term in ("group", "target", "group:target")], ["num_df", "den_df"]].to_string())
+if "fma_EE" in models.fits:
+    fma_df = anova.loc[anova.index.str.startswith("fma_EE |"), "den_df"]
+    print(f"fma_EE (covariates): den_df from {fma_df.min():.2f} to {fma_df.max():.2f}")
+for name, fit in models.fits.items():
+    if fit.singular:
+        print(f"{name} is singular: den_df {anova.loc[anova.index.str.startswith(name + ' |'), 'den_df'].iloc[0]:.0f} "
+              f"= {fit.n_obs} rows - {len(fit.beta)} coefficients")
+
+# %% [markdown]
+# ## 4. Table 1: means (SD) per group and target
 #
 # Mean and SD over subjects of each subject's score or mean measure per target. `group sig` is the significance of
 # the main effect of group in the measure's group x target model (thesis codes: `***` < .001, `**` < .01, `*` < .05,
@@ -166,7 +392,33 @@ shown["group effect"] = t1["group sig"]
 print(shown.to_string())
 
 # %% [markdown]
-# ## 4. KLD and the clinical scores (Figure 9, section 3.7.1)
+# Two things to know when setting these rows beside the thesis's Table 1.
+#
+# * **The shoulder abduction angle is defined differently.** The kit's SA is the upper arm's direction projected on
+#   the frontal plane of the sternum sensor, signed (negative = adduction across the body, see
+#   `environment_docs/arm_model_and_angles.md`), so its final angles are small and change sign between the
+#   contralateral and ipsilateral targets. The thesis's SA FA (42-99 degrees) reads like an unsigned angle between
+#   the upper arm and the trunk. The group and target effects of SA FA can therefore be compared in direction only.
+# * **Erratum (thesis 3.7.2).** The text says "control subjects had lower final angle than subjects with stroke to all
+#   targets" for the elbow. The thesis's own Table 1 and Table A5.2 say the opposite: the controls extend the elbow
+#   further at every target. The kit follows the tables (finding `ee_fa`: stroke below control):
+
+# %%
+# NBVAL_CHECK_OUTPUT
+from stgmm_lib.thesis import load_reference
+
+printed_t1 = load_reference().query("table_id == 'table_1'").pivot(index="row", columns="column", values="value")
+rows, columns = ["Control | EE FA", "Stroke | EE FA"], [f"{TARGET_NAMES[t]} mean" for t in TARGETS]
+ee_fa = pd.concat({"thesis": printed_t1.loc[rows, columns].astype(float), "here": t1.loc[rows, columns].astype(float)})
+ee_fa.columns = list(TARGETS)
+print("EE final angle (deg), mean per group and target:")
+print(ee_fa.round(1).to_string())
+for who in ("thesis", "here"):
+    higher = (ee_fa.loc[(who, rows[0])] > ee_fa.loc[(who, rows[1])]).sum()
+    print(f"{who}: the controls' EE final angle is above the stroke group's at {higher} of {len(TARGETS)} targets")
+
+# %% [markdown]
+# ## 5. KLD and the clinical scores (Figure 9, section 3.7.1)
 #
 # MAS and FMA are properties of a subject, not of a target, so Figure 9 shows one point per subject (its EE KLD
 # averaged over the targets): a box of the thesis's Figure 9A over four rows per subject would count the one
@@ -195,8 +447,12 @@ for name in ("mas_EE", "fma_EE", "fma_SA", "fma_SE"):
 # %% [markdown]
 # ### Ordinal logistic regression of Biceps MAS
 #
-# Proportional odds, `logit P(MAS <= j) = theta_j - x'beta`. The thesis's model has one row per stroke subject and
-# target, although MAS is the same for a subject's four targets, so its standard errors count each subject four
+# Proportional odds,
+#
+# $$\operatorname{logit} P(\mathrm{MAS} \le j) = \theta_j - x^\top\beta,$$
+#
+# with a threshold $\theta_j$ per grade boundary and one slope per predictor. The thesis's model has one row per
+# stroke subject and target, although MAS is the same for a subject's four targets, so its standard errors count each subject four
 # times. Beside it: the same fit with standard errors robust to the clustering by subject, a model with one row per
 # subject (measures averaged over the targets) and a random-intercept model (as R's `ordinal::clmm`). Every fit is
 # checked for separation (a direction along which the likelihood keeps rising) and near-separation (slopes steeper
@@ -219,7 +475,7 @@ for key, reason in models.failed.items():
         print(f"{key} not fitted: {reason}")
 
 # %% [markdown]
-# ## 5. Movement per target (Figure 10, section 3.7.2) and the appendix tables
+# ## 6. Movement per target (Figure 10, section 3.7.2) and the appendix tables
 #
 # The intervals of Figure 10 and the comparisons of targets within a group (Tables A5.1, A6.1, A6.2) come from each
 # group's own model; Table A5.2 compares the groups, so it needs the group x target model.
@@ -253,7 +509,50 @@ print(a61.round(2).to_string())
 print(a62.round(2).to_string())
 
 # %% [markdown]
-# ## 6. The thesis's findings, checked on these data
+# The `sig` columns of Tables A5.1-A6.2 are Holm-adjusted within each table's family of comparisons (thesis 3.6:
+# "adjusted using the Holm-Bonferroni correction"). With $m$ p-values sorted as $p_{(1)} \le \dots \le p_{(m)}$,
+#
+# $$\tilde p_{(i)} = \max_{j \le i}\, \min\left(1,\ (m - j + 1)\, p_{(j)}\right),$$
+#
+# which controls the family-wise error rate like Bonferroni's $m\,p$ but rejects at least as often.
+
+# %% [markdown] nbgrader={"grade": false, "grade_id": "ex05_holm_prompt", "locked": true, "schema_version": 3, "solution": false, "task": false}
+# ### Exercise 2 (2 points): the Holm adjustment
+#
+# Write `holm(p_values)`: it takes a sequence of $m$ p-values and returns a numpy array of the Holm-adjusted values
+# in the *original* order, following the equation above. The cell after yours compares your function with the
+# library's `holm_adjust` on random p-values, with the `p_adj` column of the six target comparisons of the
+# stroke-only EE KLD model of these data (`models.fits["stroke_kld_EE"].pairwise("target")`), and with a case worked
+# out by hand.
+
+# %% nbgrader={"grade": false, "grade_id": "ex05_holm", "locked": false, "schema_version": 3, "solution": true, "task": false}
+def holm(p_values):
+    """Holm-Bonferroni adjusted p-values, in the order of the input."""
+    ### BEGIN SOLUTION
+    p = np.asarray(p_values, dtype=float)
+    order = np.argsort(p, kind="stable")
+    stepped = np.maximum.accumulate((len(p) - np.arange(len(p))) * p[order])
+    adjusted = np.empty(len(p))
+    adjusted[order] = np.minimum(stepped, 1.0)
+    return adjusted
+    ### END SOLUTION
+
+
+# %% nbgrader={"grade": true, "grade_id": "ex05_holm_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false}
+from stgmm_lib.stats import holm_adjust
+
+random_p = np.random.default_rng(ctx.seed).uniform(0.0, 0.2, 12)
+assert np.allclose(holm(random_p), holm_adjust(random_p)), "differs from the library on random p-values"
+assert np.allclose(holm([0.01, 0.04, 0.03]), [0.03, 0.06, 0.06]), "by hand: 3 x 0.01, then max(2 x 0.03, 1 x 0.04)"
+assert np.all(holm(random_p) >= random_p) and np.all(holm(random_p) <= 1.0), "adjusted p-values lie in [p, 1]"
+if "stroke_kld_EE" in models.fits:
+    pairs = models.fits["stroke_kld_EE"].pairwise("target")
+    assert np.allclose(holm(pairs["p"]), pairs["p_adj"]), "differs from the p_adj of the stroke EE KLD comparisons"
+    print(f"holm reproduces the {len(pairs)} Holm-adjusted comparisons of the stroke EE KLD model")
+print("holm matches the library's holm_adjust and the case worked out by hand")
+
+# %% [markdown]
+# ## 7. The thesis's findings, checked on these data
 #
 # Each finding of section 3.7 (and appendices A5-A6) beside the numbers computed here under the thesis's reading.
 # On the synthetic cohort only the directions and the significance can be compared: the thesis's numbers come from
@@ -269,7 +568,7 @@ ctx.note("## Findings of thesis 3.7 on these data (thesis reading)\n" + found.to
 print(found[["shown", "flags", "regenerated"]].to_string())
 
 # %% [markdown]
-# ## 7. Which findings depend on which analysis choice
+# ## 8. Which findings depend on which analysis choice
 #
 # Every finding again, under each alternative to the thesis's reading, one choice changed at a time: MAS scored
 # as a number (1+ = 1.5) instead of a factor; covariates as measured instead of centred (and both together, the
@@ -303,3 +602,11 @@ print(survival[["thesis reading", "changes under"]].to_string())
 print()
 for line in sensitivity.summary_lines():
     print(line)
+
+# %% [markdown]
+# **Try it.** Combine two choices into one of your own and run it beside the thesis's reading, in a new cell:
+# `run_sensitivity(table, [THESIS_READING, THESIS_READING.replace(label="MAS numeric, Kenward-Roger", mas="numeric", ddf="kenward-roger")]).summary_lines()`.
+# In a full run it changes 1 of 31 verdicts, `mas_biceps` (no to yes), exactly the verdict that "MAS numeric" changes
+# on its own; in quick mode 3 (`mas_biceps`, `mas_triceps`, `mas_target`), again those of "MAS numeric". On these data
+# Kenward-Roger adds nothing to the verdicts.
+

@@ -325,3 +325,33 @@ def test_fma_covariate_finding_reads_the_models_final_angle_terms(inputs):
         assert ch3.MEASURES[f"{j} FA"] in models.anova(f"fma_{j}").set_index("term").index
     detail = findings(table, models).loc["fma_covariates", "regenerated"]
     assert detail.count("FA p = ") == 3 and "n/a" not in detail, detail
+
+
+def test_time_axes_figure_shows_both_axes_with_the_models():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Ellipse
+
+    from data_synth.toy_trials import reach_like_trials
+    from stgmm_lib.stroke.figures import plot_time_axes
+    from stgmm_lib.stroke.subject_models import fit_subject_models
+
+    frames = []
+    for subject, group, duration in (("C01", "control", 0.7), ("S01", "stroke", 2.0)):
+        points, trials = reach_like_trials(4, 30, random_state=len(frames), return_trials=True)
+        frames.append(pd.DataFrame({"subject": subject, "group": group, "joint": "EE", "target": "FC",
+                                    "trial": trials, "t": points[:, 0], "t_s": points[:, 0] * duration,
+                                    "value": 2 * points[:, 1] - 1}))
+    tidy = pd.concat(frames, ignore_index=True)
+    models = {axis: fit_subject_models(tidy, joints=("EE",), k_range=range(2, 3), time_column=axis, n_jobs=1,
+                                       progress=False) for axis in ("t_s", "t")}
+    fig = plot_time_axes(tidy, {"control": "C01", "stroke": "S01"}, joint="EE", target="FC", models=models)
+    seconds, normalised = fig.axes
+    assert "(s)" in seconds.get_xlabel() and "normalised" in normalised.get_xlabel()
+    assert len(normalised.lines) == 8, "one line per trial of each subject"
+    assert len(seconds.lines) == 9, "and a legend entry for the components"
+    assert sum(isinstance(p, Ellipse) for p in normalised.patches) == 4, "2 components per subject"
+    assert max(line.get_xdata().max() for line in seconds.lines if len(line.get_xdata())) == pytest.approx(2.0, abs=0.05)
+    plt.close(fig)

@@ -96,3 +96,23 @@ def test_bad_tables():
         fit_subject_models(pd.DataFrame({"subject": []}), progress=False)
     with pytest.raises(ValueError, match="joints"):
         fit_subject_models(_trajectories(n_subjects=1), joints=("WR",), progress=False)
+
+
+def test_kld_analysis_on_either_time_axis(tmp_path):
+    """time_column reaches every fit: over normalised time the models span [0, 1] for both groups."""
+    from stgmm_lib.stroke.kld import run_kld_analysis
+
+    traj = _trajectories()
+    kw = dict(joints=("EE",), k_range=range(2, 4), mc_samples=0, n_jobs=1, progress=False, cache_dir=tmp_path,
+              floor_subjects="all")
+    seconds, normalised = run_kld_analysis(traj, **kw), run_kld_analysis(traj, time_column="t", **kw)
+    assert seconds.models.settings["time_column"] == "t_s" and normalised.models.settings["time_column"] == "t"
+    assert normalised.n_cached == 0, "a change of time axis refits every model"
+    stroke_seconds = seconds.models.get("P2", "EE", "FC").gmm.means[:, 0]
+    stroke_normalised = normalised.models.get("P2", "EE", "FC").gmm.means[:, 0]
+    assert stroke_seconds.max() > 1.0 and 0.0 <= stroke_normalised.min() and stroke_normalised.max() <= 1.0
+    # the stroke subject's trials are the controls' shape 1.8/0.7 times slower: most of its score is duration
+    score = {name: run.scores.set_index(["subject", "target"]).loc[("P2", "FC"), "kld"]
+             for name, run in (("t_s", seconds), ("t", normalised))}
+    assert score["t"] < score["t_s"] / 10
+    assert set(normalised.floor["subject"]) == {"P0", "P1", "P2"}

@@ -58,6 +58,7 @@ from .figures import (
     plot_mas_fma,
     plot_measures,
     plot_sensor_frames,
+    plot_time_axes,
     plot_trajectories,
     selection_label,
 )
@@ -323,4 +324,5 @@ __all__ = [
     "plot_angles_against_truth",
     "plot_centre_per_posture",
     "plot_scaling_steps",
+    "plot_time_axes",
 ]

@@ -17,7 +17,7 @@ from stgmm_lib.stroke.subject_models import SubjectModel, SubjectModelSet, model
 
 __all__ = ["SENSOR_LABELS", "plot_sensor_frames", "plot_kld_by_target", "plot_trajectories", "plot_gmm_example",
            "plot_mas_fma", "plot_measures", "figure_10_caption", "plot_bic_curves", "selection_label", "plot_kl_matrix",
-           "plot_approximation"]
+           "plot_approximation", "plot_time_axes"]
 
 GROUP_COLOURS = {"control": "tab:blue", "stroke": "tab:red"}
 JOINT_NAMES = {"EE": "elbow extension", "SA": "shoulder abduction", "SE": "shoulder extension"}
@@ -333,5 +333,46 @@ def plot_approximation(scores: pd.DataFrame, floor: pd.DataFrame | None) -> plt.
     ax_f.set_ylabel("count")
     ax_f.set_title("scores and the fitting noise floor")
     ax_f.legend()
+    fig.tight_layout()
+    return fig
+
+
+TIME_AXIS_LABELS = {"t_s": "time, adapted duration (s)", "t": "normalised time [0-1]"}
+
+
+def plot_time_axes(trajectories: pd.DataFrame, subjects: dict, *, joint: str = "EE", target: str = "FC",
+                   models: dict | None = None) -> plt.Figure:
+    """The same trials on the two time axes of the ST-GMMs: adapted duration (s) and normalised time.
+
+    Parameters
+    ----------
+    trajectories : pandas.DataFrame
+        Tidy trajectories table (columns ``t_s`` and ``t``).
+    subjects : dict
+        ``group label -> subject id``, e.g. ``{"control": "C01", "stroke": "S05"}``; one colour per group.
+    joint, target : str
+        The cell shown.
+    models : dict, optional
+        ``time column -> SubjectModelSet`` fitted on that axis; each subject's components are drawn (2 SD).
+    """
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), sharey=True)
+    for ax, column in zip(axes, ("t_s", "t")):
+        for label, subject in subjects.items():
+            colour = GROUP_COLOURS.get(label, "k")
+            cell = trajectories[(trajectories["subject"] == subject) & (trajectories["joint"] == joint)
+                                & (trajectories["target"] == target)]
+            keys = [k for k in ("session", "set", "trial") if k in cell.columns]
+            for n, (_, trial) in enumerate(cell.groupby(keys)):
+                ax.plot(trial[column], trial["value"], color=colour, lw=0.7, alpha=0.5,
+                        label=f"{label} {subject}, trials" if n == 0 else None)
+            if models is not None and column in models and (subject, joint, target) in models[column].models:
+                draw_gmm_ellipses(ax, models[column].get(subject, joint, target).gmm, (0, 1), n_std=2.0,
+                                  color=colour, weight_linewidth=True)
+        ax.set_xlabel(TIME_AXIS_LABELS[column])
+        ax.set_title(f"{joint}, target {target}: time column {column!r}")
+    axes[0].set_ylabel(f"{joint} angle, scaled to [-1, 1]")
+    if models is not None:
+        axes[0].plot([], [], color="0.3", lw=1.5, label="model components (2 SD, width by weight)")
+    axes[0].legend(loc="lower right", fontsize=8)
     fig.tight_layout()
     return fig

@@ -57,6 +57,7 @@ def run_kld_analysis(
     subjects: Iterable[str] | None = None,
     k_range: Iterable[int] = range(2, 31),
     method: str = "variational",
+    time_column: str = "t_s",
     random_state: int = 0,
     mc_samples: int = 10_000,
     floor_subjects: Iterable[str] | None = None,
@@ -77,6 +78,9 @@ def run_kld_analysis(
         Candidate K of the BIC sweep (thesis: 2..30).
     method : str
         KL approximation of the scores (default variational, as in the thesis).
+    time_column : str, default "t_s"
+        Time axis of the models: ``t_s`` (normalised time times the subject's mean movement time to the target, s,
+        the thesis's "adapted duration") or ``t`` (normalised time in [0, 1], so a score leaves out duration).
     random_state : int
         Seed of the fits and of the Monte Carlo estimates.
     mc_samples : int
@@ -101,6 +105,7 @@ def run_kld_analysis(
     KldRun
     """
     common = dict(joints=joints, k_range=k_range, random_state=random_state, n_jobs=n_jobs, fit_options=fit_options,
+                  time_column=time_column,
                   cache_dir=Path(cache_dir) if cache_dir is not None else None, progress=progress)
     models = fit_subject_models(trajectories, subjects=subjects, **common)
     scores, matrices = kld_scores(models, method=method, progress=progress, n_jobs=n_jobs,
