@@ -93,12 +93,10 @@ settings = sweep_settings(ctx.quick)
 # %% [markdown]
 # **Try it.** Set `time_column = "t"` in the parameter cell and run the notebook: every model is then fitted over
 # normalised time, so a score no longer counts how long a reach took. Compare the median scores of section 5 with
-# those of the default run. In a full run (synthetic cohort) the median stroke scores at the far-centre target fall
-# from 103.3 to 48.6 nats for EE, from 739.3 to 46.6 for SA and from 627.4 to 2.0 for SE, while the controls' stay
-# below 1 nat; at every target the stroke group's SE scores drop to 2-3 nats, close to their split-half noise floor
-# (1.4 nats). Notebook 05 run on these scores (same `out_dir`) finds group differences of 38.2, 22.3 and 4.6 nats for
-# EE, SA and SE (thesis: 21.61, 20.25 and 47.22) and a relation of the EE KLD to the Biceps MAS (p = 4e-15), which the
-# default time axis does not show (p = 0.14). Most of the gap between the groups on the seconds axis is duration.
+# those of the default run. In quick mode the median stroke scores at the far-centre target fall from 98.0 to 45.0
+# nats for EE, from 1564.8 to 88.6 for SA and from 1110.9 to 2.9 for SE, while the controls' stay below 1 nat; the
+# stroke group's SE scores drop to 3-6 nats at every target. In a full run the EE scores of this target fall from
+# 189.7 to 53.2 nats (section 2, "One cell on both time axes"). Most of the gap between the groups on the seconds axis is duration.
 
 # %% [markdown]
 # ## 1. The trajectories
@@ -289,17 +287,17 @@ print(f"nearest-neighbour scores, {worked_joint} to {worked_target} (nats), equa
 print(by_hand.round(2).to_string(index=False))
 
 # %% [markdown]
-# Read the `neighbour` column. Every subject with stroke has the same nearest control here (C05, in quick mode and in
-# the full run alike): the stroke models all lie on one side of the control group, and the control nearest to that
-# side is the nearest for all of them. A stroke score is then the distance to one control model at the edge of the
+# Read the `neighbour` column. The subjects with stroke share one nearest control here (in quick mode all four have
+# C05; in the full run 13 of the 16 have C06 and the other three C11): the stroke models all lie on one side of the
+# control group, and the control nearest to that side is the nearest for most of them. A stroke score is then the distance to one control model at the edge of the
 # control group, not to a typical control, and it says nothing about which control the subject "resembles". Section 5
 # counts how often this happens over all joints and targets.
 #
 # **Try it.** In a new cell, score the subjects without that shared neighbour:
 # `nearest_neighbour_scores(kl_matrix(cell_models, reference=[c for c in controls if c != by_hand["neighbour"].mode()[0]]), cell_groups)`.
-# In the full run the stroke scores rise by 31 to 77 % without C05 (median 103 to 175 nats) and the nearest control
-# becomes C04 or C06; in quick mode, with four controls, they roughly double (+83 to +106 %, median 98.0 to 196.2 nats). Of the controls, only
-# those whose own neighbour was C05 change (two in the full run, none in quick mode). A nearest-neighbour score therefore depends on which controls were recruited:
+# In quick mode, with four controls, the stroke scores roughly double without C05 (+83 to +106 %, median 98.0 to
+# 196.2 nats) and the nearest control becomes C01; no control's score changes, since none had C05 as its neighbour.
+# A nearest-neighbour score therefore depends on which controls were recruited:
 # one control more or less at the edge of the group moves every stroke score of the cell.
 
 # %% [markdown]
@@ -371,8 +369,8 @@ plt.show()
 # of the two models barely overlap. Over normalised time they share the start and the end of the reach; what still
 # separates them is the shape: the synthetic subjects with stroke hold the elbow near its start angle for the first
 # part of the reach and extend it late. The table puts numbers on it: in quick mode the median stroke score of the cell falls
-# from 98.0 to 45.0 nats on `t` (controls 1.00 to 0.79); in the full run from 103.3 to 48.6 nats (controls 0.50 to
-# 0.42), and the 16 subjects with stroke then have four different nearest controls instead of one. The BIC also
+# from 98.0 to 45.0 nats on `t` (controls 1.00 to 0.79); in the full run from 189.7 to 53.2 nats (controls 1.26 to
+# 0.45), with two different nearest controls of the 16 subjects with stroke on either axis. The BIC also
 # selects different K on the two axes (the mean K columns), so the axis changes the models, not only their distance.
 
 # %% [markdown] nbgrader={"grade": false, "grade_id": "ex04_stretch_time_prompt", "locked": true, "schema_version": 3, "solution": false, "task": false}
@@ -418,8 +416,8 @@ print(f"control {controls[0]}'s model against its own copy {duration_ratio:.2f} 
 
 # %% [markdown]
 # What the number says: on the seconds axis a reach identical to a control's, only as slow as the median subject
-# with stroke, scores about 200 nats against the original (201 in quick mode, 218 in the full run, where the ratio is
-# 2.99), twice the median stroke score of the cell (97.5 and 103.3 nats). On this axis a stroke score of that size
+# with stroke, scores 139.0 nats against the original in quick mode (ratio 2.85) and 235.4 in the full run (ratio
+# 2.99), more than the median stroke score of the cell (98.0 and 189.7 nats). On this axis a stroke score of that size
 # says nothing about the shape of the movement. Over normalised time the same copy scores 0 nats: $t$ removes the
 # stretch by construction.
 
@@ -547,12 +545,12 @@ print("nearest controls of the subjects with stroke, per joint and target:")
 print(shared.round(2).to_string())
 
 # %% [markdown]
-# In the full run the subjects with stroke share a single nearest control in 10 of the 12 cells (quick mode: 7), and
-# four controls (C01, C02, C05, C06) are all of these shared neighbours. Each cell's stroke scores then measure the
-# distance to one control's model; section 2's Try-it shows how far they move without it. The medians below are large
-# for the same reason as in section 2, duration: the full run's 739 nats for SA at the far-centre target, against the
-# thesis's mean of 36.0 (Table 1), become 46.6 nats over normalised time, and the neighbours spread out (one to six
-# distinct nearest controls per cell).
+# In the full run the subjects with stroke share a single nearest control in 4 of the 12 cells and have at most three
+# per cell, the most frequent one taking 56 to 100 % of them (C06 in 7 of the 12 cells); in quick mode they share one
+# in 7 cells. Each cell's stroke scores then measure the distance to one or two controls' models; section 2's Try-it
+# shows how far they move without the shared one. The medians below are large for the same reason as in section 2,
+# duration: the full run's 754 nats for SA at the far-centre target, against the thesis's mean of 36.0 (Table 1), and
+# quick mode's 1565 fall to 88.6 nats over normalised time in quick mode.
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -572,8 +570,8 @@ print("mean nearest-neighbour KLD over subjects (nats), the KLD rows of Table 1:
 print(kld_means.round(1).astype(str) + " (" + thesis_means.reindex(kld_means.index).astype(str) + ")")
 
 # %% [markdown]
-# In full mode the controls' mean scores lie between 1 and 8 nats, the range of the thesis's control rows of Table 1;
-# the scores of the subjects with stroke (70 to 1200 nats) lie far above the thesis's (15 to 77). The synthetic
+# In full mode the controls' mean scores lie between 0.9 and 7.5 nats, the range of the thesis's control rows of Table 1;
+# the scores of the subjects with stroke (69 to 1234 nats) lie far above the thesis's (15 to 77). The synthetic
 # stroke reaches (the elbow held near its start angle, then a late extension) and the controls' reaches occupy
 # different parts of the (time, scaled angle) plane, and the variational KL between narrow Gaussians that do not
 # overlap grows with the square of their distance in units of their widths. Notebook 05 tests the group and target
@@ -619,7 +617,7 @@ plt.show()
 # Thesis 2.2.4 calls the approximations "lower bound approximations". A lower bound never exceeds what it bounds,
 # yet the variational value lies above the Monte Carlo estimate for most score pairs: the next cell counts, per group,
 # the pairs whose variational value is more than 5 % above the Monte Carlo value, more than 5 % below it, or within
-# 5 % (the relative error of the table above). In the full run it is above for 134 of the 156 control pairs and never
+# 5 % (the relative error of the table above). In the full run it is above for 152 of the 156 control pairs and never
 # more than 5 % below; notebook 01 shows pairs of mixtures where it falls below, so it is no upper bound either.
 
 # %%
@@ -630,12 +628,8 @@ print(pd.crosstab(sides["group"], sides["side"]).to_string())
 
 # %% [markdown]
 # **Try it.** Set `kl_method = "matched_bound"` (or `"product"`) in the parameter cell and rerun the notebook: the
-# fits come from the cache, only the divergences are recomputed. With the matched bound the scores hardly move (in a
-# full run the median relative error to Monte Carlo of the EE control pairs is 0.165 instead of 0.163, the stroke
-# medians agree to 0.01 nats): between narrow components far apart, the best match dominates the sums of the
-# variational formula. With the product approximation the scores fall far below Monte Carlo (median relative error
-# -0.93 for the EE stroke pairs, -0.60 for the controls; median stroke score 13.1 instead of 146.3 nats) and the nearest
-# neighbours change: the subjects with stroke then have one to four distinct nearest controls per cell.
+# fits come from the cache, only the divergences are recomputed. Compare the median relative errors to Monte Carlo
+# in the table above and the number of distinct nearest controls in section 5 with those of the default run.
 
 # %% [markdown] nbgrader={"grade": false, "grade_id": "ex04_matched_bound_prompt", "locked": true, "schema_version": 3, "solution": false, "task": false}
 # ### Exercise 2 (2 points): Goldberger's matched bound
