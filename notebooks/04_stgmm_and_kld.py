@@ -93,10 +93,13 @@ settings = sweep_settings(ctx.quick)
 # %% [markdown]
 # **Try it.** Set `time_column = "t"` in the parameter cell and run the notebook: every model is then fitted over
 # normalised time, so a score no longer counts how long a reach took. Compare the median scores of section 5 with
-# those of the default run. In quick mode the median stroke scores at the far-centre target fall from 98.0 to 45.0
-# nats for EE, from 1564.8 to 88.6 for SA and from 1110.9 to 2.9 for SE, while the controls' stay below 1 nat; the
-# stroke group's SE scores drop to 3-6 nats at every target. In a full run the EE scores of this target fall from
-# 189.7 to 53.2 nats (section 2, "One cell on both time axes"). Most of the gap between the groups on the seconds axis is duration.
+# those of the default run. In quick mode the median stroke scores at the far-centre target fall from 114.2 to 52.7
+# nats for EE, from 97.6 to 2.7 for SA and from 458.5 to 2.0 for SE, to or below the controls' (37.2 nats for SA,
+# 0.4 for SE); at every target the stroke group's SA and SE medians drop to 2.0-33.3 nats. In a full run the mean
+# stroke scores of this target (the rows of Table 1) fall from 139 to 36 nats for EE, from 123 to 4.5 for SA and from
+# 647 to 10 for SE (`environment_docs/arm_model_and_angles.md`, measured with `benchmarks/kld_time_axis.py`; section
+# 2, "One cell on both time axes", shows the EE cell). Most of the gap between the groups on the seconds axis is
+# duration.
 
 # %% [markdown]
 # ## 1. The trajectories
@@ -287,18 +290,22 @@ print(f"nearest-neighbour scores, {worked_joint} to {worked_target} (nats), equa
 print(by_hand.round(2).to_string(index=False))
 
 # %% [markdown]
-# Read the `neighbour` column. The subjects with stroke share one nearest control here (in quick mode all four have
-# C05; in the full run 13 of the 16 have C06 and the other three C11): the stroke models all lie on one side of the
-# control group, and the control nearest to that side is the nearest for most of them. A stroke score is then the distance to one control model at the edge of the
+# Read the `neighbour` column. The subjects with stroke mostly share one nearest control here (in quick mode three of
+# the four have C13, the slowest of the four controls, 0.83 s to this target against 0.61-0.67 s; a full run prints
+# its own table): the stroke models all lie on one side of the control group, and the control nearest to that side
+# is the nearest for most of them. A stroke score is then the distance to one control model at the edge of the
 # control group, not to a typical control, and it says nothing about which control the subject "resembles". Section 5
 # counts how often this happens over all joints and targets.
 #
 # **Try it.** In a new cell, score the subjects without that shared neighbour:
-# `nearest_neighbour_scores(kl_matrix(cell_models, reference=[c for c in controls if c != by_hand["neighbour"].mode()[0]]), cell_groups)`.
-# In quick mode, with four controls, the stroke scores roughly double without C05 (+83 to +106 %, median 98.0 to
-# 196.2 nats) and the nearest control becomes C01; no control's score changes, since none had C05 as its neighbour.
-# A nearest-neighbour score therefore depends on which controls were recruited:
-# one control more or less at the edge of the group moves every stroke score of the cell.
+# `shared_control = by_hand.loc[by_hand["group"] == "stroke", "neighbour"].mode()[0]`, then
+# `nearest_neighbour_scores(kl_matrix(cell_models, reference=[c for c in controls if c != shared_control]), cell_groups)`.
+# In quick mode, with four controls, the nearest control without C13 becomes C01 for all four subjects with stroke,
+# and their scores rise by 0 to 54 % (S03 from 206.0 to 318.0 nats, S05 unchanged since C01 was already its
+# neighbour; median 114.2 to 117.8 nats); no control's score changes, since none had C13 as its neighbour. How far a
+# score moves depends on how far the next control lies.
+# A nearest-neighbour score therefore depends on which controls were recruited: one control more or less at the
+# edge of the group moves the score of every subject with stroke that had it as its neighbour.
 
 # %% [markdown]
 # ### Monte Carlo and the noise floor for the same cell
@@ -365,13 +372,15 @@ ctx.save_figure(fig, "figure_time_axes", caption=f"{worked_joint} trials of a co
 plt.show()
 
 # %% [markdown]
-# On the seconds axis the stroke trials stretch over about three times the control's interval, and the components
-# of the two models barely overlap. Over normalised time they share the start and the end of the reach; what still
+# On the seconds axis the stroke trials stretch over more than four times the control's interval (in quick mode S03
+# takes 2.87 s to this target, C01 0.67 s), and the components of the two models barely overlap. Over normalised time they share the start and the end of the reach; what still
 # separates them is the shape: the synthetic subjects with stroke hold the elbow near its start angle for the first
-# part of the reach and extend it late. The table puts numbers on it: in quick mode the median stroke score of the cell falls
-# from 98.0 to 45.0 nats on `t` (controls 1.00 to 0.79); in the full run from 189.7 to 53.2 nats (controls 1.26 to
-# 0.45), with two different nearest controls of the 16 subjects with stroke on either axis. The BIC also
-# selects different K on the two axes (the mean K columns), so the axis changes the models, not only their distance.
+# part of the reach and extend it late. The table puts numbers on it: in quick mode the median stroke score of the
+# cell falls from 114.20 to 52.65 nats on `t`, while the controls' stays near 1 nat (1.25 and 1.41), and the subjects
+# with stroke have one nearest control on `t` instead of two. In a full run the mean stroke score of this cell (the
+# Table 1 row) falls from 139 to 36 nats and the controls' from 2.5 to 0.86
+# (`environment_docs/arm_model_and_angles.md`). The BIC also selects different K for the subjects with stroke on the
+# two axes (the mean K columns), so the axis changes the models, not only their distance.
 
 # %% [markdown] nbgrader={"grade": false, "grade_id": "ex04_stretch_time_prompt", "locked": true, "schema_version": 3, "solution": false, "task": false}
 # ### Exercise 1 (2 points): how many nats is a slower movement worth?
@@ -416,9 +425,9 @@ print(f"control {controls[0]}'s model against its own copy {duration_ratio:.2f} 
 
 # %% [markdown]
 # What the number says: on the seconds axis a reach identical to a control's, only as slow as the median subject
-# with stroke, scores 139.0 nats against the original in quick mode (ratio 2.85) and 235.4 in the full run (ratio
-# 2.99), more than the median stroke score of the cell (98.0 and 189.7 nats). On this axis a stroke score of that size
-# says nothing about the shape of the movement. Over normalised time the same copy scores 0 nats: $t$ removes the
+# with stroke, scores 99.1 nats against the original in quick mode (ratio 2.61), close to the median stroke score of
+# the cell (114.2 nats); a full run prints its own pair of numbers, on the whole cohort. On this axis most of a stroke
+# score of that size is duration, and it says little about the shape of the movement. Over normalised time the same copy scores 0 nats: $t$ removes the
 # stretch by construction.
 
 # %% [markdown]
@@ -480,11 +489,12 @@ if {"control", "stroke"} <= set(mean_k.index):
           f"stroke above control (thesis 3.7): {bool(mean_k['stroke'] > mean_k['control'])}")
 
 # %% [markdown]
-# On the kit's synthetic cohort in full mode (K = 2..30, `stgmm reproduce`), every model's K is the lowest BIC (one
-# stroke model selects the top of the range and warns); the mean K is 12.5 for the controls and 14.4 for the
-# subjects with stroke, so the thesis's finding holds by the criterion itself. Without the floor, most fits of these
-# data have a collapsed component at the pinned ends, and a rule that rejects such fits, not BIC, would decide K.
-# In quick mode the range ends at 8, below the BIC minimum of most models, and the table shows them at the cap.
+# In quick mode the range ends at 8, below the BIC minimum of most models: the table shows nearly all of them at the
+# cap, and the mean K of the two groups (8.0 and 7.9) says nothing about the thesis's finding. In full mode
+# (K = 2..30, `stgmm reproduce --only 04`) the same table says how many models reach their BIC minimum inside the
+# range, and the line under it whether the models of subjects with stroke have more components.
+# Without the floor, most fits of these data have a collapsed component at the pinned ends, and a rule that rejects
+# such fits, not BIC, would decide K.
 
 # %%
 fig = plot_bic_curves(run.models, joint="EE")
@@ -545,12 +555,14 @@ print("nearest controls of the subjects with stroke, per joint and target:")
 print(shared.round(2).to_string())
 
 # %% [markdown]
-# In the full run the subjects with stroke share a single nearest control in 4 of the 12 cells and have at most three
-# per cell, the most frequent one taking 56 to 100 % of them (C06 in 7 of the 12 cells); in quick mode they share one
-# in 7 cells. Each cell's stroke scores then measure the distance to one or two controls' models; section 2's Try-it
-# shows how far they move without the shared one. The medians below are large for the same reason as in section 2,
-# duration: the full run's 754 nats for SA at the far-centre target, against the thesis's mean of 36.0 (Table 1), and
-# quick mode's 1565 fall to 88.6 nats over normalised time in quick mode.
+# In quick mode the subjects with stroke share a single nearest control in 7 of the 12 cells and have at most two
+# per cell, the most frequent one taking 50 to 100 % of them (C01 in 6 of the 12 cells); with 13 controls
+# in a full run a cell has more controls to choose from, and the table above, printed by that run, shows how
+# concentrated its neighbours are. Each cell's stroke scores then measure the distance to one or two controls' models;
+# section 2's Try-it shows how far they move without the shared one. The scores below are large for the same reason
+# as in section 2, duration: the full run's mean of 123 nats for SA at the far-centre target, against the thesis's
+# 36.0 (Table 1), falls to 4.5 nats over normalised time (`environment_docs/arm_model_and_angles.md`), and in quick
+# mode the median of 97.6 falls to 2.7 nats.
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -570,13 +582,16 @@ print("mean nearest-neighbour KLD over subjects (nats), the KLD rows of Table 1:
 print(kld_means.round(1).astype(str) + " (" + thesis_means.reindex(kld_means.index).astype(str) + ")")
 
 # %% [markdown]
-# In full mode the controls' mean scores lie between 0.9 and 7.5 nats, the range of the thesis's control rows of Table 1;
-# the scores of the subjects with stroke (69 to 1234 nats) lie far above the thesis's (15 to 77). The synthetic
+# In quick mode the controls' mean scores lie between 4.4 and 93.9 nats, with four controls per cell and K capped at
+# 8; in a full run of the calibrated cohort they come within a factor of 2 of the thesis's control rows of Table 1 in
+# 9 of the 12 cells (`environment_docs/arm_model_and_angles.md`, "Calibration"). The means of the subjects with stroke
+# lie far above the thesis's (15 to 77 nats): 44 to 783 nats here, 3.4 to 16 times the thesis's in a full run. The synthetic
 # stroke reaches (the elbow held near its start angle, then a late extension) and the controls' reaches occupy
 # different parts of the (time, scaled angle) plane, and the variational KL between narrow Gaussians that do not
 # overlap grows with the square of their distance in units of their widths. Notebook 05 tests the group and target
-# effects (`table_ch3_findings`): stroke above control for all three joints and the EE KLD rising with the Biceps MAS
-# are shown; the thesis's absence of target effects is not.
+# effects (`table_ch3_findings`). In a full run the EE KLD rises with the Biceps MAS only when MAS is read as a
+# number (p = 0.044; p = 0.14 as a factor, the thesis's reading), and the thesis's absence of target effects is not
+# shown: the stroke SA and SE scores vary strongly between targets.
 
 # %%
 fig = plot_kld_by_target(scores)
@@ -617,8 +632,9 @@ plt.show()
 # Thesis 2.2.4 calls the approximations "lower bound approximations". A lower bound never exceeds what it bounds,
 # yet the variational value lies above the Monte Carlo estimate for most score pairs: the next cell counts, per group,
 # the pairs whose variational value is more than 5 % above the Monte Carlo value, more than 5 % below it, or within
-# 5 % (the relative error of the table above). In the full run it is above for 152 of the 156 control pairs and never
-# more than 5 % below; notebook 01 shows pairs of mixtures where it falls below, so it is no upper bound either.
+# 5 % (the relative error of the table above). In quick mode it is above for 41 of the 48 control pairs and never
+# more than 5 % below (one stroke pair of 48 is); notebook 01 shows pairs of mixtures where it falls below, so it is
+# no upper bound either.
 
 # %%
 # NBVAL_CHECK_OUTPUT
