@@ -112,12 +112,13 @@ pd.set_option("display.max_colwidth", 70)
 
 # %% [markdown]
 # **Try it.** Set `ddf = "kenward-roger"` in the parameter cell and run the notebook down to section 3.
-# In a full run the group x target models keep their 27 and 81 df (a complete, balanced design, where the two methods
-# agree), the covariate models' df move a little (`fma_EE | fma`: 14.35 to 14.08), and the singular fits change most:
-# Satterthwaite gives them the df of the rows (38 for the MAS model), Kenward-Roger keeps a subject stratum (8.05 for
-# Biceps MAS, p 0.144 to 0.206). No finding of section 7 changes (section 8 counts the same: Kenward-Roger changes 0
-# of 31 verdicts). In quick mode, with 4 subjects per group, the singular FMA model of SA changes most: the df of
-# `fma` fall from 5 to 1.23 and those of movement time from 5 to 1.41 (p 0.021 to 0.17).
+# Where the design is complete and balanced, the group x target models keep their df (6 and 18 in quick mode, 27 and
+# 81 in a full run: there the two methods agree); the covariate models' df move a little (in quick mode
+# `fma_EE | fma`: 2.91 to 2.97); and the singular fit changes most: Satterthwaite gives it the df of the rows (5 for
+# the FMA model of SE in quick mode), Kenward-Roger keeps a subject stratum of four subjects with stroke, and its df
+# fall to 0.15 for `fma` and 0.27 for movement time (p 0.115 to 0.66; `fma:target` p 0.017 to 0.71). No finding of
+# section 7 changes (section 8 counts the same in quick mode, Kenward-Roger changes 0 of 31 verdicts; a full run
+# prints its own count there).
 
 # %% [markdown]
 # ## 1. Inputs
@@ -350,7 +351,7 @@ if singular_notes(models):
 # every target) the group x target models get the classical split-plot df (in a full run 27 and 81, those of the
 # thesis's design); covariates and missing rows give non-integer df; and a singular fit (subject SD 0) has no subject
 # stratum left, so its tests use the df of a model without the random intercept, the number of rows minus the number
-# of coefficients (in a full run 64 - 26 = 38 for the MAS model):
+# of coefficients (in quick mode 16 - 11 = 5 for the FMA model of SE, the one singular fit here):
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -394,14 +395,13 @@ print(shown.to_string())
 # %% [markdown]
 # Two things to know when setting these rows beside the thesis's Table 1.
 #
-# * **The shoulder abduction angle is defined differently.** The kit's SA is the upper arm's direction projected on
-#   the frontal plane of the sternum sensor, signed (negative = adduction across the body, see
-#   `environment_docs/arm_model_and_angles.md`), so its final angles are small and change sign between the
-#   contralateral and ipsilateral targets. The thesis's SA FA (42-99 degrees) reads like an unsigned angle between
-#   the upper arm and the trunk. The group and target effects of SA FA can therefore be compared in direction only.
+# * **The shoulder angles are in the thesis's form** (90 deg with the arm hanging), so their rows compare with
+#   Table 1's directly: the thesis's SA FA means lie between 42.8 and 98.7 deg and its SE FA means between 10.6 and
+#   53.6 deg. With the four subjects per group of quick mode the SA FA means here spread further (44.9 to 140.2 deg).
 # * **Erratum (thesis 3.7.2).** The text says "control subjects had lower final angle than subjects with stroke to all
 #   targets" for the elbow. The thesis's own Table 1 and Table A5.2 say the opposite: the controls extend the elbow
-#   further at every target. The kit follows the tables (finding `ee_fa`: stroke below control):
+#   further at every target. The kit follows the tables (finding `ee_fa`: stroke below control). With the four
+#   subjects per group of quick mode the controls' mean is above the stroke group's at only 2 of the 4 targets:
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -606,7 +606,9 @@ for line in sensitivity.summary_lines():
 # %% [markdown]
 # **Try it.** Combine two choices into one of your own and run it beside the thesis's reading, in a new cell:
 # `run_sensitivity(table, [THESIS_READING, THESIS_READING.replace(label="MAS numeric, Kenward-Roger", mas="numeric", ddf="kenward-roger")]).summary_lines()`.
-# In a full run it changes 1 of 31 verdicts, `mas_biceps` (no to yes), exactly the verdict that "MAS numeric" changes
-# on its own; in quick mode 3 (`mas_biceps`, `mas_triceps`, `mas_target`), again those of "MAS numeric". On these data
-# Kenward-Roger adds nothing to the verdicts.
+# In quick mode it changes 3 of 31 verdicts, `mas_biceps`, `mas_triceps` and `mas_target` (from n/a: with MAS as a
+# factor the MAS model cannot be fitted on four subjects with stroke), exactly those that "MAS numeric" changes on
+# its own: on these data Kenward-Roger adds nothing to the verdicts. In a full run the Biceps MAS relation of the EE
+# KLD is shown with MAS numeric only (p = 0.044, against 0.14 as a factor; `environment_docs/arm_model_and_angles.md`),
+# and the same line of that run says whether Kenward-Roger adds anything there.
 
