@@ -9,7 +9,7 @@ from teaching_counts import NOTEBOOKS, count_equations, teaching_counts
 
 SCRIPTS = sorted(NOTEBOOKS.glob("[0-9][0-9]_*.py"))
 
-NOT_YET_REWRITTEN = {"03", "04", "05"}
+NOT_YET_REWRITTEN = {"03"}
 """Notebooks that do not meet the counts yet (03: markdown / code 0.58); remove a number once its notebook does."""
 
 
