@@ -786,3 +786,14 @@ _ = ctx.note(
                 for j, r in printed_check.iterrows())
     + "); here the total is the mean Euclidean distance, which is never smaller than a coordinate error."
 )
+
+# %% [markdown]
+# ## What you can do now
+#
+# - Build a sensor's rotation from azimuth, elevation and roll (eq. 3.2) and move a point between the sensor's frame
+#   and the transmitter's.
+# - Compute the elbow extension and the two shoulder angles from two sensor frames, and say which sensor errors move
+#   them (elevation) and which do not (roll about the segment's own axis).
+# - Solve a joint centre by least squares, recognise a near-hinge from its singular values, and keep apart the
+#   agreement that Table A3.1 measures (c against l) from accuracy (the distance to the true centre).
+# - Scale and resample a trajectory (eq. 3.3 and the GRNN) as the models of notebook 04 need it.

@@ -1,5 +1,5 @@
-"""Every notebook teaches: a method cell checked by an assert, equations, Try-it prompts, graded exercises and more
-narrative than half its code (counted by ``tests/teaching_counts.py``)."""
+"""Every notebook teaches: a method cell checked by an assert, equations, Try-it prompts, graded exercises and at
+least 0.6 lines of narrative per line of code (counted by ``tests/teaching_counts.py``)."""
 
 from pathlib import Path
 
@@ -9,14 +9,10 @@ from teaching_counts import NOTEBOOKS, count_equations, teaching_counts
 
 SCRIPTS = sorted(NOTEBOOKS.glob("[0-9][0-9]_*.py"))
 
-NOT_YET_REWRITTEN = {"03"}
-"""Notebooks that do not meet the counts yet (03: markdown / code 0.58); remove a number once its notebook does."""
-
 
 @pytest.mark.parametrize(
     "script",
-    [pytest.param(s, marks=pytest.mark.xfail(reason="does not meet the teaching counts yet", strict=False))
-     if s.name[:2] in NOT_YET_REWRITTEN else s for s in SCRIPTS],
+    SCRIPTS,
     ids=[s.stem for s in SCRIPTS],
 )
 def test_notebook_meets_the_teaching_counts(script: Path):
