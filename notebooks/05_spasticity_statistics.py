@@ -314,11 +314,13 @@ assert np.isclose(df_tiny, library_tiny["den_df"]), "den_df differs from the lib
 assert np.isclose(f_tiny, library_tiny["F"], rtol=1e-6), "F differs from the library's type III F"
 real = table[["subject", "group", "target", "kld_EE"]].dropna()
 if real.groupby("subject")["target"].nunique().eq(real["target"].nunique()).all():
-    f_real, df_real = split_plot_group_test(real, "kld_EE")
-    library_real = fit_lmm(real, "kld_EE ~ group * target", "subject").anova().set_index("term").loc["group"]
-    assert np.isclose(df_real, library_real["den_df"]) and np.isclose(f_real, library_real["F"], rtol=1e-6), (
-        "the EE KLD of these data: differs from the library")
-    print(f"EE KLD of these data: F = {f_real:.2f} on 1 and {df_real} df, as the library's type III test")
+    real_fit = fit_lmm(real, "kld_EE ~ group * target", "subject")
+    if not real_fit.singular:  # a subject SD of 0 leaves no subject stratum: then the classical df do not apply
+        f_real, df_real = split_plot_group_test(real, "kld_EE")
+        library_real = real_fit.anova().set_index("term").loc["group"]
+        assert np.isclose(df_real, library_real["den_df"]) and np.isclose(f_real, library_real["F"], rtol=1e-6), (
+            "the EE KLD of these data: differs from the library")
+        print(f"EE KLD of these data: F = {f_real:.2f} on 1 and {df_real} df, as the library's type III test")
 print(f"tiny design: F = {f_tiny:.3f} on 1 and {df_tiny} df, as the library's type III test")
 
 # %% [markdown]
@@ -360,7 +362,11 @@ complete = bool(table.dropna(subset=["kld_EE"]).groupby("subject")["target"].nun
 between_df = int(groups_here.sum() - len(groups_here))
 print(f"{groups_here.sum()} subjects in {len(groups_here)} groups, design complete: {complete}; classical df: "
       f"between {between_df}, within {between_df * (len(TARGETS) - 1)}")
-print(anova.loc[[f"kld_EE | {term}" for term in ("group", "target", "group:target")], ["num_df", "den_df"]].to_string())
+kld_rows = [f"kld_EE | {term}" for term in ("group", "target", "group:target")]
+if anova.index.isin(kld_rows).sum() == len(kld_rows):
+    print(anova.loc[kld_rows, ["num_df", "den_df"]].to_string())
+else:
+    print("kld_EE: the group x target model could not be fitted on these data (see above)")
 if "fma_EE" in models.fits:
     fma_df = anova.loc[anova.index.str.startswith("fma_EE |"), "den_df"]
     print(f"fma_EE (covariates): den_df from {fma_df.min():.2f} to {fma_df.max():.2f}")
