@@ -68,27 +68,29 @@ def write(frame: pd.DataFrame, path: Path) -> Path:
     return path
 
 
+CORPUS_SUBJECTS = pd.DataFrame(
+    {
+        "subject_id": ["S01", "C01"],
+        "group": ["stroke", "control"],
+        "country": ["IL", "CA"],
+        "initials": ["DAk", "RSb"],
+        "age_years": [59, 57],
+        "gender": ["F", "M"],
+        "affected_side": ["R", ""],
+        "fma_arm56": [26, ""],
+        "mas_biceps": ["1+", ""],
+        "mas_triceps": ["0", ""],
+    }
+)
+
+
 def small_dataset(root: Path) -> dict[str, str]:
     """A two-subject dataset folder with one file of every kind the batch must handle.
 
     Returns the expected skip stage per file name on disk (files not listed are expected to be analysed).
     """
-    subjects = pd.DataFrame(
-        {
-            "subject_id": ["S01", "C01"],
-            "group": ["stroke", "control"],
-            "country": ["IL", "CA"],
-            "initials": ["DAk", "RSb"],
-            "age_years": [59, 57],
-            "gender": ["F", "M"],
-            "affected_side": ["R", ""],
-            "fma_arm56": [26, ""],
-            "mas_biceps": ["1+", ""],
-            "mas_triceps": ["0", ""],
-        }
-    )
     root.mkdir(parents=True, exist_ok=True)
-    subjects.to_csv(root / "subjects.csv", index=False)
+    CORPUS_SUBJECTS.to_csv(root / "subjects.csv", index=False)
     targets = ["NC", "FC", "FCL", "FIL"]
     rows = []
     for sid, country, initials in (("S01", "IL", "DAk"), ("C01", "CA", "RSb")):
@@ -147,20 +149,6 @@ def small_dataset(root: Path) -> dict[str, str]:
 
 
 # ------------------------------------------------------------------------------------------- bad-input corpus
-CORPUS_SUBJECTS = pd.DataFrame(
-    {
-        "subject_id": ["S01", "C01"],
-        "group": ["stroke", "control"],
-        "country": ["IL", "CA"],
-        "initials": ["DAk", "RSb"],
-        "age_years": [59, 57],
-        "gender": ["F", "M"],
-        "affected_side": ["R", ""],
-        "fma_arm56": [26, ""],
-        "mas_biceps": ["1+", ""],
-        "mas_triceps": ["0", ""],
-    }
-)
 
 CORPUS_TRIALS = 16
 """Trials of set 1 listed in the corpus's trials.csv for each subject."""
