@@ -56,9 +56,10 @@ def bhatia_davis_sd(low: float, high: float, mean: float, n: int) -> float:
     return float(np.sqrt((high - mean) * (mean - low) * n / (n - 1)))
 
 
-def _posture_grid(group: str, target: str, elbow_mean: float, elbow_sd: float) -> dict[str, np.ndarray]:
+def _posture_grid(group: str, target: str, elbow_mean: float, elbow_sd: float, span_sd: float
+                  ) -> dict[str, np.ndarray]:
     swivel = np.arange(-180.0, 180.0, 5.0)
-    elbow = np.clip(np.linspace(elbow_mean - 2 * elbow_sd, elbow_mean + 2 * elbow_sd, 7), 60.0, 172.0)
+    elbow = np.clip(np.linspace(elbow_mean - span_sd * elbow_sd, elbow_mean + span_sd * elbow_sd, 7), 60.0, 172.0)
     trunk = np.linspace(0.0, 20.0, 9)
     rotation = np.linspace(*TRUNK_ROTATION_BOUNDS[target], 3)
     s, e, t, r = (a.ravel() for a in np.meshgrid(swivel, elbow, trunk, rotation, indexing="ij"))
@@ -71,7 +72,7 @@ def _posture_grid(group: str, target: str, elbow_mean: float, elbow_sd: float) -
 
 
 def reachable_angles(subject, target: str, *, elbow_mean: float, elbow_sd: float, gap_cm: float = 3.0,
-                     lateral_cm: float | None = None) -> pd.DataFrame:
+                     lateral_cm: float | None = None, elbow_span_sd: float = 2.0) -> pd.DataFrame:
     """Thesis-form SA and SE (deg) of every grid posture of one subject that puts the hand on a target.
 
     Parameters
@@ -84,6 +85,8 @@ def reachable_angles(subject, target: str, *, elbow_mean: float, elbow_sd: float
         Largest distance of the grasp point from the target, cm.
     lateral_cm : float, optional
         Distance of the lateral targets from the mid-sagittal plane, cm; default: the subject's own.
+    elbow_span_sd : float
+        Elbow angles searched: ``elbow_mean`` +- this many ``elbow_sd`` (0: the published mean only).
 
     Returns
     -------
@@ -91,7 +94,7 @@ def reachable_angles(subject, target: str, *, elbow_mean: float, elbow_sd: float
         One row per kept posture: ``swivel, elbow_extension, trunk_flexion, trunk_rotation`` (deg) and
         ``SA FA, SE FA`` (deg, thesis form).
     """
-    grid = _posture_grid(subject.group, target, elbow_mean, elbow_sd)
+    grid = _posture_grid(subject.group, target, elbow_mean, elbow_sd, elbow_span_sd)
     swivel = grid.pop("swivel")
     targets = (subject.targets if lateral_cm is None
                else place_targets(subject.geometry, lateral_cm, stroke=subject.stroke))
@@ -107,7 +110,7 @@ def reachable_angles(subject, target: str, *, elbow_mean: float, elbow_sd: float
 
 
 def shoulder_feasibility(*, seed: int = 0, groups=("stroke", "control"), targets=TARGETS, gap_cm: float = 3.0,
-                         lateral_cm: float | None = None) -> pd.DataFrame:
+                         lateral_cm: float | None = None, elbow_span_sd: float = 2.0) -> pd.DataFrame:
     """Bounds of the cohort's Table 1 shoulder cells over every posture the arm model allows (module docstring).
 
     Parameters
@@ -121,6 +124,8 @@ def shoulder_feasibility(*, seed: int = 0, groups=("stroke", "control"), targets
     lateral_cm : float, optional
         Distance of the lateral targets from the mid-sagittal plane for every subject, cm (thesis 3.2.2: about
         20-30); default: the generator's (25 +- 3).
+    elbow_span_sd : float
+        Elbow angles searched: the published mean +- this many published SDs.
 
     Returns
     -------
@@ -142,7 +147,7 @@ def shoulder_feasibility(*, seed: int = 0, groups=("stroke", "control"), targets
             ranges = []
             for subject in subjects:
                 angles = reachable_angles(subject, target, elbow_mean=elbow["mean"], elbow_sd=elbow["SD"],
-                                          gap_cm=gap_cm, lateral_cm=lateral_cm)
+                                          gap_cm=gap_cm, lateral_cm=lateral_cm, elbow_span_sd=elbow_span_sd)
                 ranges.append(angles[list(MEASURES)].agg(["min", "max"]))
             for measure in MEASURES:
                 low = np.array([r.loc["min", measure] for r in ranges])

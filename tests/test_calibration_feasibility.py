@@ -40,3 +40,11 @@ def test_stroke_shoulder_flexion_spread_at_the_ipsilateral_target_is_out_of_reac
     assert se["sd_max"] < se["sd"] - se["sd_tol"]
     assert not se["sd_reachable"] and se["mean_reachable"]
     assert table.loc["SA FA", "both_reachable"]
+
+
+def test_the_stroke_shoulder_flexion_spread_at_far_centre_needs_the_elbow_spread():
+    with_mean_elbow = shoulder_feasibility(groups=["stroke"], targets=["FC"], elbow_span_sd=0.0).set_index("measure")
+    with_spread = shoulder_feasibility(groups=["stroke"], targets=["FC"]).set_index("measure")
+    accepted = with_spread.loc["SE FA", "sd"] - with_spread.loc["SE FA", "sd_tol"]
+    # every subject at the group's published elbow angle: SE cannot spread as widely as Table 1's 38.5 deg
+    assert with_mean_elbow.loc["SE FA", "sd_max"] < accepted < with_spread.loc["SE FA", "sd_max"]
