@@ -347,6 +347,10 @@ class MixtureStack:
         return np.concatenate([np.arange(s, s + k) for s, k in zip(self._start[members], self.n_components[members])])
 
 
+def _as_stack(mixtures: MixtureStack | Sequence[GMM]) -> MixtureStack:
+    return mixtures if isinstance(mixtures, MixtureStack) else MixtureStack(mixtures)
+
+
 def _chunks(members: np.ndarray, n_components: np.ndarray, n_columns: int) -> list[np.ndarray]:
     """Split ``members`` so that each chunk's components times ``n_columns`` stay under :data:`_BLOCK_ENTRIES`."""
     budget = max(1, _BLOCK_ENTRIES // max(n_columns, 1))
@@ -394,8 +398,7 @@ def variational_kl_matrix(p: MixtureStack | Sequence[GMM], q: MixtureStack | Seq
     ndarray, shape (len(p), len(q))
         In nats; entry ``[i, j]`` equals ``stgmm_lib.divergence.kl(p_i, q_j)`` exactly.
     """
-    p = p if isinstance(p, MixtureStack) else MixtureStack(p)
-    q = q if isinstance(q, MixtureStack) else MixtureStack(q)
+    p, q = _as_stack(p), _as_stack(q)
     if p.dim != q.dim:
         raise ValueError(f"the two sets have different dimensions ({p.dim} and {q.dim})")
     out = np.empty((len(p), len(q)))
@@ -414,6 +417,5 @@ def symmetric_kl_matrix(p: MixtureStack | Sequence[GMM], q: MixtureStack | Seque
     ndarray, shape (len(p), len(q))
         In nats; entry ``[i, j]`` equals ``stgmm_lib.divergence.symmetric_kl(p_i, q_j)`` exactly.
     """
-    p = p if isinstance(p, MixtureStack) else MixtureStack(p)
-    q = q if isinstance(q, MixtureStack) else MixtureStack(q)
+    p, q = _as_stack(p), _as_stack(q)
     return 0.5 * (variational_kl_matrix(p, q) + variational_kl_matrix(q, p).T)

@@ -17,11 +17,12 @@ import pandas as pd
 
 from stgmm_lib.rl.adaptation import ALGORITHMS, AdaptationTask
 from stgmm_lib.rl.experiment import flange_position
+from stgmm_lib.rl.settings import THESIS_TABLE_2_MOC
 from stgmm_lib.robot import LEARNING_GOALS, RV2F
 
 GOALS = ("B1", "A2", "B2")
 N_RUNS = 24
-MOC = (5.16, 19.80, 44.81, 0.09, 30.09, 0.04)  # thesis Table 2, percent
+MOC = THESIS_TABLE_2_MOC  # thesis Table 2, percent
 NON_PRINCIPAL = (0, 3, 5)
 ABORT_AFTER = 300
 WINDOW = 40

@@ -13,8 +13,7 @@ import pytest
 
 from stgmm_lib.parallel import ClusterError, DaskCluster, dask_cluster, installation, installation_problems, \
     parse_address
-from stgmm_lib.rl import ExperimentSetup, mountain_car_sweep, run_experiment
-from stgmm_lib.robot import LEARNING_GOALS, RV2F
+from stgmm_lib.rl import THESIS_TABLE_2_MOC, ExperimentSetup, mountain_car_sweep, run_experiment
 from stgmm_lib.stroke import run_kld_analysis
 
 
@@ -87,10 +86,8 @@ def test_ch3_fits_and_scores_on_the_cluster_equal_the_serial_run(on_cluster, tmp
     pd.testing.assert_frame_equal(again.scores, serial.scores, check_exact=True)
 
 
-def test_rl_experiment_and_mountain_car_on_the_cluster_equal_the_serial_run(on_cluster):
-    robot = RV2F()
-    trajectory = np.linspace(robot.home, robot.ik(LEARNING_GOALS["A1"], orientation="down"), 60)
-    setup = ExperimentSetup(trajectory, 0.05, np.array([5.16, 19.80, 44.81, 0.09, 30.09, 0.04]), (0, 3, 5))
+def test_rl_experiment_and_mountain_car_on_the_cluster_equal_the_serial_run(on_cluster, trajectory):
+    setup = ExperimentSetup(trajectory, 0.05, np.array(THESIS_TABLE_2_MOC), (0, 3, 5))
     kwargs = dict(goals=("C1", "B1"), n_runs=2, seed=5, setup=setup, progress=False)
     on_cluster.deactivate()
     serial = run_experiment(n_jobs=1, **kwargs)

@@ -8,18 +8,10 @@ import pytest
 from stgmm_lib.rl.action_space import EPSILON_FLOOR, AdaptiveEpsilon, JointActions, PlateauDetector, expansion_order
 from stgmm_lib.rl.adaptation import AdaptationTask, adapted_trajectory, run_dynamic_as, run_static_as
 from stgmm_lib.rl.experiment import ExperimentSetup, flange_position, run_experiment, run_procedure, table_b4_1
+from stgmm_lib.rl.settings import THESIS_TABLE_2_MOC as THESIS_MOC
 from stgmm_lib.robot import LEARNING_GOALS, RV2F
 
-THESIS_MOC = [5.16, 19.80, 44.81, 0.09, 30.09, 0.04]  # Table 2, percent
 NON_PRINCIPAL = (0, 3, 5)  # J1, J4, J6
-
-
-@pytest.fixture(scope="module")
-def trajectory():
-    """A reach from the home posture to A1 with the tool down (stands in for the GMR trajectory)."""
-    robot = RV2F()
-    end = robot.ik(LEARNING_GOALS["A1"], orientation="down")
-    return np.linspace(robot.home, end, 60)
 
 
 def make_task(trajectory, goal, **kwargs):

@@ -26,14 +26,6 @@ NON_PRINCIPAL = (0, 3, 5)  # J1, J4, J6
 
 
 @pytest.fixture(scope="module")
-def trajectory():
-    """A reach from the home posture to A1 with the tool down (stands in for the GMR trajectory)."""
-    robot = RV2F()
-    end = robot.ik(LEARNING_GOALS["A1"], orientation="down")
-    return np.linspace(robot.home, end, 60)
-
-
-@pytest.fixture(scope="module")
 def setup(trajectory):
     return ExperimentSetup(trajectory, 0.05, np.array(THESIS_TABLE_2_MOC), NON_PRINCIPAL)
 
