@@ -156,9 +156,10 @@ def shoulder_feasibility(*, seed: int = 0, groups=("stroke", "control"), targets
                 mean, sd = cell.loc["mean", "value"], cell.loc["SD", "value"]
                 mean_tol, sd_tol = cell.loc["mean", "tolerance"], cell.loc["SD", "tolerance"]
                 a, b, n = float(np.nanmin(low)), float(np.nanmax(high)), len(subjects)
-                band = np.linspace(max(mean - mean_tol, low.mean()), min(mean + mean_tol, high.mean()), 41)
-                in_band = max((bhatia_davis_sd(a, b, m, n) for m in band), default=float("nan")) \
-                    if band[0] <= band[-1] else float("nan")
+                # the bound is concave in the mean, largest at (a + b) / 2: take the band's point nearest to it
+                band = (max(mean - mean_tol, low.mean()), min(mean + mean_tol, high.mean()))
+                in_band = (bhatia_davis_sd(a, b, float(np.clip(0.5 * (a + b), *band)), n)
+                           if band[0] <= band[1] else float("nan"))
                 rows.append({"group": group, "target": target, "measure": measure, "mean": mean, "sd": sd,
                              "mean_tol": mean_tol, "sd_tol": sd_tol, "low": a, "high": b,
                              "mean_low": float(low.mean()), "mean_high": float(high.mean()),
