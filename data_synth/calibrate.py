@@ -4,27 +4,33 @@ Targets (``data_synth/calibration_targets.csv``, one row per published cell): Ta
 of the final angles (EE, SA, SE) and of the movement time, per group and target, and the stroke group's excess
 forward trunk displacement of thesis 3.7 (5.08 cm to NC, 6.35 cm to the other targets), anchored at the controls'
 2 cm (an assumption: the thesis gives only the excess). Shoulder angles are in the thesis's form
-(:func:`stgmm_lib.stroke.thesis_shoulder_angle`, ``environment_docs/arm_model_and_angles.md``). Nothing else is a target: the KLD, the mixed models, the ordinal
-model and the findings are left to validate the cohort.
+(:func:`stgmm_lib.stroke.thesis_shoulder_angle`, ``environment_docs/arm_model_and_angles.md``). Nothing else is a
+target: the KLD, the mixed models, the ordinal model and the findings are left to validate the cohort.
 
 Procedure (simulated method of moments, McFadden 1989, Pakes and Pollard 1989; exactly identified): for generator
-parameters theta (:data:`data_synth.movements.PARAMETER_NAMES`, 10 per group and target) the cohort of one seed is
+parameters theta (:data:`data_synth.movements.PARAMETER_NAMES`, 11 per group and target) the cohort of one seed is
 simulated with common random numbers (the draws do not depend on theta) and its moments m(theta) are computed as
 Table 1 computes them from the recordings (mean per subject over its analysed trials, then mean and SD over the
-group's subjects). theta minimises ``sum(((m(theta) - m*) / tol)**2)`` (``scipy.optimize.least_squares``, trust-region
-reflective with bounds; the moments of a group and target depend only on that cell's parameters, a sparsity that the
-finite-difference Jacobian uses). ``tol`` is each cell's acceptance tolerance (:func:`tolerance`). The parameters are
-fitted in blocks, each to the moments it is named for (:data:`BLOCKS`: elbow -> EE final angle, time -> movement time,
-trunk -> trunk displacement, then elbow swivel, trunk rotation and the spread of trunk use -> SA and SE final
-angles), so that no published quantity is traded for another.
+group's subjects). theta minimises ``sum(rho(((m(theta) - m*) / tol)**2))`` with the Cauchy loss rho
+(``scipy.optimize.least_squares``, trust-region reflective with bounds; the moments of a group and target depend only
+on that cell's parameters, a sparsity that the finite-difference Jacobian uses), so that a target out of reach does
+not pull the others out of theirs; a cell keeps its previous parameters where a fit would leave fewer of its targets
+within tolerance. ``tol`` is each cell's acceptance tolerance (:func:`tolerance`). The parameters are fitted in
+blocks, each to the moments it is named for (:data:`BLOCKS`: elbow -> EE final angle, time -> movement time, trunk
+-> trunk displacement, then elbow swivel, trunk rotation, the spread of trunk use and the weight of trunk
+compensation -> SA and SE final angles), so that no published quantity is traded for another.
 
-The inner loop evaluates m(theta) on the trials' final postures (fast: no trajectories); the angles and times the
-10 %-of-peak rule measures at the movement offset differ from those (e.g. a spastic catch ends a stroke reach before
-the elbow completes its extension). An outer loop therefore simulates the full reaches with the fitted theta,
-measures the moments at the true offsets (as the ground truth does; they match the recordings pipeline's to a few
-tenths of a degree) and refits with the targets shifted by the difference (iterated bias correction, the shift
-updated half-way each time, since it moves with the parameters), until the simulated moments are within tolerance or
-the iterations run out; the parameters of the best iteration (most targets within tolerance) are returned.
+The inner loop evaluates m(theta) on the trials' planned postures (fast: no trajectories; under a spastic catch the
+elbow and shoulder as they are when the other joints stop, where the 10 %-of-peak rule ends the movement). The
+angles and times the rule measures on the simulated reaches still differ a little from those, so an outer loop
+simulates the full reaches with the fitted theta, measures the moments at the true offsets (as the ground truth
+does; they match the recordings pipeline's to a few tenths of a degree) and refits with the targets shifted by the
+difference (iterated bias correction, the shift updated half-way each time, since it moves with the parameters),
+until the simulated moments are within tolerance or the iterations run out; the parameters of the best iteration
+(most targets within tolerance) are returned. From the second outer iteration on (when the shift is known), a cell
+whose shoulder targets are not all within tolerance is first restarted from the best point of
+:data:`SHOULDER_GRID` (multi-start: the shoulder angles are hump-shaped in the elbow swivel, and the least squares
+alone stop in local optima).
 
 ``benchmarks/calibrate_cohort.py`` reruns the fit (``environment_docs/arm_model_and_angles.md`` gives the run
 time); the fitted parameters ship as ``data_synth/cohort_parameters.csv``, so writing a cohort needs no fit.
@@ -32,6 +38,7 @@ time); the fitted parameters ship as ``data_synth/cohort_parameters.csv``, so wr
 
 from __future__ import annotations
 
+import itertools
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,8 +54,9 @@ from stgmm_lib.thesis import calibration_tolerance
 
 from .arm_model import forward_kinematics
 from .cohort import CohortDraws, cohort_draws, exclusion_reason, simulate_reach, subject_finals
-from .movements import PARAMETER_NAMES, GeneratorParameters, final_postures, posture_draws
-from .reaching import FS_HZ
+from .movements import (PARAMETER_NAMES, GeneratorParameters, elbow_at_stop, final_postures, posture_draws,
+                        shoulder_at_stop, trial_draws)
+from .reaching import FS_HZ, caught_elbow_progress_at_stop
 
 __all__ = [
     "TARGETS_FILE",
@@ -79,6 +87,7 @@ BOUNDS = {
     "trunk_rotation_subject_sd_deg": (0.0, 15.0),
     "trunk_cm": (0.0, 18.0),
     "trunk_subject_sd_cm": (0.0, 8.0),
+    "compensation_weight": (0.0, 0.95),
 }
 """Bounds of the parameters during the fit."""
 TRUNK_ROTATION_BOUNDS = {"NC": (-10.0, 10.0), "FC": (-10.0, 10.0), "FCL": (-30.0, 0.0), "FIL": (0.0, 30.0)}
@@ -137,39 +146,92 @@ def calibrated_cells(table_id: str, path: str | Path | None = None) -> list[tupl
 
 
 # ------------------------------------------------------------------------------------------------------- outcomes
+@dataclass(frozen=True)
+class _FastSubject:
+    """The parameter-independent part of one subject's trials (see :class:`_FastCohort`)."""
+
+    subject: object
+    style: object
+    trials: list
+    draws: np.ndarray  # (M, len(POSTURE_DRAWS)) posture draws
+    excluded: np.ndarray  # (M,) experimenter exclusions
+    caught: np.ndarray  # (M,) trials with a spastic catch
+    rest_elbow: np.ndarray  # (M,) what the elbow angle at the other joints' stop depends on besides the final
+    raise_flex: np.ndarray  # elbow angle (TrialDraws.elbow_at_stop), as arrays
+    stop_weights: np.ndarray  # (M, 2)
+    rest_sternum: np.ndarray
+    rest_forward: np.ndarray
+
+    @classmethod
+    def build(cls, subject, style, trials: list) -> "_FastSubject":
+        index = np.array([(s - 1, t - 1) for s, t, _ in trials])
+        reasons = [exclusion_reason(subject.group, subject.rng(700, s, t)) for s, t, _ in trials]
+        plans = [trial_draws(subject, style, subject.rng(500, s, t), short_hold=reason.startswith("did not wait"))
+                 for (s, t, _), reason in zip(trials, reasons)]
+        rest = forward_kinematics(subject.geometry, {"elbow_extension": 170.0})
+        return cls(subject, style, trials, posture_draws(subject)[index[:, 0], index[:, 1]],
+                   np.array([bool(r) for r in reasons]), np.array([d.elbow_catch is not None for d in plans]),
+                   np.array([d.rest["elbow_extension"] for d in plans]),
+                   np.array([d.raise_flex_deg for d in plans]),
+                   np.array([caught_elbow_progress_at_stop(d.raise_fraction, d.reach_fraction, d.elbow_catch)
+                             if d.elbow_catch is not None else (1.0, 1.0) for d in plans]).reshape(-1, 2),
+                   rest.positions[0, 4], rest.rotations[0, 4, :, 0])
+
+    def restricted(self, target: str) -> "_FastSubject":
+        """The same subject with only its trials to one target."""
+        rows = np.array([t == target for _, _, t in self.trials])
+        return _FastSubject(self.subject, self.style, [tr for tr, keep in zip(self.trials, rows) if keep],
+                            self.draws[rows], self.excluded[rows], self.caught[rows], self.rest_elbow[rows],
+                            self.raise_flex[rows], self.stop_weights[rows], self.rest_sternum, self.rest_forward)
+
+    def outcomes(self, params: GeneratorParameters) -> pd.DataFrame:
+        subject, trials = self.subject, self.trials
+        targets = [target for _, _, target in trials]
+        final = final_postures(params, subject, self.style, targets, self.draws)
+        if self.caught.any():  # the shoulder as it is when the other joints stop (ReachPlan.shoulder_stop)
+            elbow = elbow_at_stop(self.rest_elbow, final["elbow_extension"], self.raise_flex, self.stop_weights.T)
+            caught = {k: np.asarray(v)[self.caught] for k, v in final.items()}
+            aim = shoulder_at_stop(subject, caught, np.asarray(targets)[self.caught], elbow[self.caught])
+            final["elbow_extension"] = elbow
+            for k, v in aim.items():
+                final[k] = final[k].copy()
+                final[k][self.caught] = v
+        pose = forward_kinematics(subject.geometry, {"elbow_extension": 170.0,
+                                                     "trunk_flexion": final["trunk_flexion"],
+                                                     "trunk_rotation": final["trunk_rotation"]})
+        return pd.DataFrame({
+            "subject": subject.row["subject_id"], "group": subject.group, "target": targets,
+            "set": [s for s, _, _ in trials], "trial": [t for _, t, _ in trials], "excluded": self.excluded,
+            "ee_deg": final["elbow_extension"], "sa_anatomical_deg": final["shoulder_abduction"],
+            "se_anatomical_deg": final["shoulder_flexion"], "time_s": final["time_s"],
+            "trunk_cm": (pose.positions[:, 4] - self.rest_sternum) @ self.rest_forward})
+
+
 class _FastCohort:
     """The parameter-independent part of a cohort (subjects, styles, trials, draws, exclusions), kept for repeated
-    evaluations of the planned outcomes."""
+    evaluations of the planned outcomes: the trials' final postures, with the shoulder where it is when the other
+    joints stop under a spastic catch (as at the offset of the 10 %-of-peak rule)."""
 
-    def __init__(self, seed: int, trials_per_target: int, subjects=None) -> None:
+    def __init__(self, seed: int, trials_per_target: int, subjects=None, *, items: list | None = None) -> None:
+        if items is not None:
+            self.items = items
+            return
         draws = cohort_draws(seed)
         ids = list(draws.all_subjects["subject_id"]) if subjects is None else list(subjects)
         self.items = []
         for sid in ids:
             subject, style = draws.subject(sid)
-            trials = draws.trials(subject, trials_per_target=trials_per_target)
-            index = np.array([(s - 1, t - 1) for s, t, _ in trials])
-            excluded = [bool(exclusion_reason(subject.group, subject.rng(700, s, t))) for s, t, _ in trials]
-            rest = forward_kinematics(subject.geometry, {"elbow_extension": 170.0})
-            self.items.append((subject, style, trials, posture_draws(subject)[index[:, 0], index[:, 1]],
-                               np.array(excluded), rest.positions[0, 4], rest.rotations[0, 4, :, 0]))
+            self.items.append(_FastSubject.build(subject, style, draws.trials(subject,
+                                                                               trials_per_target=trials_per_target)))
+
+    def cell(self, group: str, target: str) -> "_FastCohort":
+        """The cohort of one group's trials to one target."""
+        return _FastCohort(0, 0, items=[item.restricted(target) for item in self.items
+                                        if item.subject.group == group])
 
     def outcomes(self, params: GeneratorParameters) -> pd.DataFrame:
         """Per-trial planned outcomes (columns of :func:`trial_outcomes`)."""
-        parts = []
-        for subject, style, trials, draws, excluded, rest_sternum, rest_forward in self.items:
-            targets = [target for _, _, target in trials]
-            final = final_postures(params, subject, style, targets, draws)
-            pose = forward_kinematics(subject.geometry, {"elbow_extension": 170.0,
-                                                         "trunk_flexion": final["trunk_flexion"],
-                                                         "trunk_rotation": final["trunk_rotation"]})
-            parts.append(pd.DataFrame({
-                "subject": subject.row["subject_id"], "group": subject.group, "target": targets,
-                "set": [s for s, _, _ in trials], "trial": [t for _, t, _ in trials], "excluded": excluded,
-                "ee_deg": final["elbow_extension"], "sa_anatomical_deg": final["shoulder_abduction"],
-                "se_anatomical_deg": final["shoulder_flexion"], "time_s": final["time_s"],
-                "trunk_cm": (pose.positions[:, 4] - rest_sternum) @ rest_forward}))
-        return pd.concat(parts, ignore_index=True)
+        return pd.concat([item.outcomes(params) for item in self.items], ignore_index=True)
 
 
 def _simulated_outcomes(params: GeneratorParameters, draws: CohortDraws, subject_id: str,
@@ -178,7 +240,7 @@ def _simulated_outcomes(params: GeneratorParameters, draws: CohortDraws, subject
     trials = draws.trials(subject, trials_per_target=trials_per_target)
     out = []
     for (s, t, target), final in zip(trials, subject_finals(params, subject, style, trials)):
-        reason, _, q, pose, (onset, _, offset), _ = simulate_reach(subject, style, final, s, t)
+        reason, _, q, pose, (onset, _, offset), _ = simulate_reach(subject, style, final, s, t, target)
         sternum = pose.positions[:, 4]
         out.append({"subject": subject_id, "group": subject.group, "target": target, "set": s, "trial": t,
                     "excluded": bool(reason), "ee_deg": q["elbow_extension"][offset],
@@ -275,11 +337,19 @@ BLOCKS: tuple[tuple[tuple[str, ...], tuple[str, ...]], ...] = (
     (("Time",), ("time_s", "time_subject_log_sd")),
     (("Trunk",), ("trunk_cm",)),
     (("SA FA", "SE FA"), ("swivel_deg", "swivel_subject_sd_deg", "trunk_rotation_deg", "trunk_rotation_subject_sd_deg",
-                          "trunk_subject_sd_cm")),
+                          "trunk_subject_sd_cm", "compensation_weight")),
 )
 """Measures and the parameters fitted to them: every parameter moves only the moments it is named for, so the fit
 never trades one published quantity for another through a side effect (e.g. a smaller elbow angle for a wider spread
 of shoulder angles). The shoulder block comes last, so it is fitted given the elbow and trunk."""
+SHOULDER_GRID = {
+    "swivel_deg": (-30.0, 0.0, 20.0, 40.0, 60.0, 90.0, 120.0, 150.0),
+    "swivel_subject_sd_deg": (20.0, 40.0, 60.0, 80.0, 90.0),
+    "trunk_subject_sd_cm": (0.5, 2.0, 5.0, 8.0),
+    "compensation_weight": (0.0, 0.5, 0.8, 0.95),
+}
+"""Coarse grid of the shoulder block (values clipped to each cell's bounds) from which a cell that the local fit
+leaves outside tolerance is restarted; the trunk rotation keeps its fitted mean and subject SD."""
 
 
 def _sparsity(targets: pd.DataFrame, params: GeneratorParameters, names: tuple[str, ...]) -> csr_matrix:
@@ -340,7 +410,9 @@ def calibrate(start: GeneratorParameters | None = None, *, seed: int = 0, target
     history, best = [], None
     for iteration in range(outer_iterations):
         start_time = time.perf_counter()
-        params, nfev = _fit_planned(params, cohort, targets, value - bias, tol, inner_max_nfev)
+        # the grid restart needs the offset-minus-plan differences of a simulation
+        params, nfev = _fit_planned(params, cohort, targets, value - bias, tol, inner_max_nfev,
+                                    grid=iteration > 0, n_jobs=n_jobs)
         fast = cohort_moments(_with_thesis_angles(cohort.outcomes(params)), targets)
         simulated = cohort_moments(trial_outcomes(params, seed=seed, trials_per_target=trials_per_target,
                                                   subjects=subjects, simulate=True, n_jobs=n_jobs), targets)
@@ -365,34 +437,106 @@ def calibrate(start: GeneratorParameters | None = None, *, seed: int = 0, target
 
 
 def _fit_planned(params: GeneratorParameters, cohort: _FastCohort, targets: pd.DataFrame, goal: np.ndarray,
-                 tol: np.ndarray, max_nfev: int) -> tuple[GeneratorParameters, int]:
+                 tol: np.ndarray, max_nfev: int, *, grid: bool = False, n_jobs: int = 1
+                 ) -> tuple[GeneratorParameters, int]:
     """One inner fit, block by block (:data:`BLOCKS`): the parameters whose planned moments are nearest ``goal`` (in
-    tolerances), and the number of moment evaluations."""
+    tolerances), and the number of moment evaluations. ``grid``: first restart the shoulder block of every cell
+    outside tolerance from the best point of :data:`SHOULDER_GRID`."""
     nfev = 0
     for measures, names in BLOCKS:
         rows = targets["measure"].isin(measures).to_numpy()
-        if rows.any():
-            params, n = _fit_block(params, cohort, targets[rows], goal[rows], tol[rows], names, max_nfev)
+        if not rows.any():
+            continue
+        if grid and set(names) >= set(SHOULDER_GRID):
+            params, n = _restart_from_grid(params, cohort, targets[rows], goal[rows], tol[rows], n_jobs)
             nfev += n
+        params, n = _fit_block(params, cohort, targets[rows], goal[rows], tol[rows], names, max_nfev)
+        nfev += n
     return params, nfev
+
+
+def _cells(targets: pd.DataFrame) -> dict[tuple[str, str], np.ndarray]:
+    """Per (group, target) cell of the parameters, the rows of the targets that depend on it (a difference between
+    groups depends on both)."""
+    out: dict[tuple[str, str], list[int]] = {}
+    for i, (groups, target) in enumerate(zip(targets["group"], targets["target"])):
+        for group in (g.strip() for g in groups.split(" - ")):
+            out.setdefault((group, target), []).append(i)
+    return {cell: np.array(rows) for cell, rows in out.items()}
+
+
+def _score(moments: np.ndarray, goal: np.ndarray, tol: np.ndarray) -> tuple[int, float]:
+    """Targets within tolerance, then closeness (minus the squared distances in tolerances, each capped at 9)."""
+    r = (moments - goal) / tol
+    return int(np.sum(np.abs(r) <= 1.0)), -float(np.sum(np.minimum(r**2, 9.0)))
+
+
+def _grid_scores(cohort: _FastCohort, params: GeneratorParameters, cell: tuple[str, str], points: list,
+                 targets: pd.DataFrame, goal: np.ndarray, tol: np.ndarray) -> list[tuple[int, float]]:
+    table = params.table.copy()
+    scores = []
+    for point in points:
+        table.loc[cell, list(SHOULDER_GRID)] = point
+        moments = cohort_moments(_with_thesis_angles(cohort.outcomes(GeneratorParameters(table))), targets)
+        scores.append(_score(moments, goal, tol))
+    return scores
+
+
+def _restart_from_grid(params: GeneratorParameters, cohort: _FastCohort, targets: pd.DataFrame, goal: np.ndarray,
+                       tol: np.ndarray, n_jobs: int) -> tuple[GeneratorParameters, int]:
+    """Per cell with a target outside tolerance, the point of :data:`SHOULDER_GRID` with the best :func:`_score`,
+    where it beats the cell's current parameters."""
+    lower, upper = (bound.reshape(len(params.table), -1) for bound in _bounds(params))
+    columns = [PARAMETER_NAMES.index(n) for n in SHOULDER_GRID]
+    moments = cohort_moments(_with_thesis_angles(cohort.outcomes(params)), targets)
+    table, nfev = params.table.copy(), 1
+    for cell, rows in _cells(targets).items():
+        current = _score(moments[rows], goal[rows], tol[rows])
+        if current[0] == len(rows):
+            continue
+        i = params.table.index.get_loc(cell)
+        axes = [np.unique(np.clip(values, lower[i, c], upper[i, c])) for values, c in zip(SHOULDER_GRID.values(),
+                                                                                         columns)]
+        points = [tuple(p) for p in itertools.product(*axes)]
+        chunks = [points[k::max(n_jobs, 1)] for k in range(max(n_jobs, 1))]
+        sub = cohort.cell(*cell)
+        parts = Parallel(n_jobs=n_jobs)(delayed(_grid_scores)(sub, params, cell, chunk, targets.iloc[rows],
+                                                              goal[rows], tol[rows]) for chunk in chunks)
+        scored = [(score, point) for chunk, part in zip(chunks, parts) for point, score in zip(chunk, part)]
+        nfev += len(scored)
+        score, point = max(scored, key=lambda item: item[0])
+        if score > current:
+            table.loc[cell, list(SHOULDER_GRID)] = point
+    return GeneratorParameters(table), nfev
 
 
 def _fit_block(params: GeneratorParameters, cohort: _FastCohort, targets: pd.DataFrame, goal: np.ndarray,
                tol: np.ndarray, names: tuple[str, ...], max_nfev: int) -> tuple[GeneratorParameters, int]:
-    """Least squares over the parameters ``names`` of the cells the targets belong to, the others fixed."""
+    """Robust least squares (Cauchy loss on the distances in tolerances, so that a target out of reach does not pull
+    the others out) over the parameters ``names`` of the cells the targets belong to, the others fixed; a cell keeps
+    its starting parameters where the fit leaves fewer of its targets within tolerance (:func:`_score`)."""
     lower, upper = _bounds(params)
     sparsity = _sparsity(targets, params, names)
     active = np.flatnonzero(np.asarray(sparsity.sum(axis=0)).ravel() > 0)
     theta = np.clip(params.as_vector(), lower, upper)
 
+    def moments_of(vector: np.ndarray) -> np.ndarray:
+        return cohort_moments(_with_thesis_angles(cohort.outcomes(params.from_vector(vector))), targets)
+
     def residuals(free: np.ndarray) -> np.ndarray:
         full = theta.copy()
         full[active] = free
-        moments = cohort_moments(_with_thesis_angles(cohort.outcomes(params.from_vector(full))), targets)
-        return (moments - goal) / tol
+        return (moments_of(full) - goal) / tol
 
     fit = least_squares(residuals, theta[active], bounds=(lower[active], upper[active]),
-                        jac_sparsity=sparsity[:, active], diff_step=1e-3, x_scale="jac", max_nfev=max_nfev)
-    theta[active] = fit.x
-    theta = np.where(np.isclose(theta, lower, atol=1e-6), lower, theta)  # least_squares keeps off the bounds
-    return params.from_vector(theta), int(fit.nfev)
+                        jac_sparsity=sparsity[:, active], diff_step=1e-3, x_scale="jac", max_nfev=max_nfev,
+                        loss="cauchy", f_scale=1.0)
+    fitted = theta.copy()
+    fitted[active] = fit.x
+    fitted = np.where(np.isclose(fitted, lower, atol=1e-6), lower, fitted)  # least_squares keeps off the bounds
+    before, after = moments_of(theta), moments_of(fitted)
+    start, result = params.table.copy(), params.from_vector(fitted).table
+    for cell, rows in _cells(targets).items():
+        if _score(after[rows], goal[rows], tol[rows]) >= _score(before[rows], goal[rows], tol[rows]):
+            start.loc[cell] = result.loc[cell]
+    return GeneratorParameters(start), int(fit.nfev) + 2

@@ -50,6 +50,7 @@ from .movements import (
     posture_draws,
     reach_plan,
     subject_effects,
+    trial_draws,
     subject_style,
 )
 from .reaching import FS_HZ, ReachPlan, reach_trajectory, segment_true, speed
@@ -551,7 +552,8 @@ def _disk_stem(plan: _CohortPlan, row: pd.Series, set_no: int, trial: int, wrong
     return _erroneous_stem(row, set_no, trial, error_kind, rng, wrong_initials), error_kind
 
 
-def simulate_reach(subject: Subject, style: SubjectStyle, final: dict[str, float], set_no: int, trial: int):
+def simulate_reach(subject: Subject, style: SubjectStyle, final: dict[str, float], set_no: int, trial: int,
+                   target: str):
     """The experimenter's note and the simulated reach of one trial to its final posture.
 
     Returns
@@ -562,8 +564,8 @@ def simulate_reach(subject: Subject, style: SubjectStyle, final: dict[str, float
         As :func:`_simulate_trial`: joint coordinates, right-arm pose, true (onset, split, offset), duration (s).
     """
     reason = exclusion_reason(subject.group, subject.rng(700, set_no, trial))
-    plan = reach_plan(subject, style, final, subject.rng(500, set_no, trial),
-                      short_hold=reason.startswith("did not wait"))
+    draws = trial_draws(subject, style, subject.rng(500, set_no, trial), short_hold=reason.startswith("did not wait"))
+    plan = reach_plan(subject, style, final, draws, target=target)
     return (reason, plan, *_simulate_trial(subject, plan, final["time_s"]))
 
 
@@ -573,7 +575,7 @@ def _write_trial(plan: _CohortPlan, session: _Session, set_no: int, trial: int, 
     subject = session.subject
     row = subject.row
     reason, reach, q, pose_right, (onset, split, offset), duration = simulate_reach(
-        subject, session.style, final, set_no, trial)
+        subject, session.style, final, set_no, trial, target)
     n = pose_right.positions.shape[0]
     time = np.arange(n) / FS_HZ
     data, _ = _record(session, pose_right, time, plan.noise)

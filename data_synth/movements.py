@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .arm_model import ArmGeometry, forward_kinematics
-from .reaching import ReachPlan, aim_shoulder
+from .arm_model import JOINT_COORDINATES, ArmGeometry, forward_kinematics
+from .reaching import ReachPlan, aim_shoulder, caught_elbow_progress_at_stop
 from .replicate import subject_stream
 
 __all__ = [
@@ -46,6 +46,11 @@ __all__ = [
     "subject_style",
     "posture_draws",
     "final_postures",
+    "TrialDraws",
+    "trial_draws",
+    "mid_elbow",
+    "elbow_at_stop",
+    "shoulder_at_stop",
     "reach_plan",
 ]
 
@@ -65,6 +70,7 @@ PARAMETER_NAMES: tuple[str, ...] = (
     "trunk_rotation_subject_sd_deg",
     "trunk_cm",
     "trunk_subject_sd_cm",
+    "compensation_weight",
 )
 """Generator parameters per group and target, fitted by :mod:`data_synth.calibrate`:
 
@@ -81,7 +87,12 @@ PARAMETER_NAMES: tuple[str, ...] = (
 * ``trunk_rotation_subject_sd_deg``: SD of the subject effect on it (deg);
 * ``trunk_cm``: forward trunk (sternum) displacement at the target (cm);
 * ``trunk_subject_sd_cm``: SD of the subject effect on it (cm; the thesis gives only group means: the spread is
-  fitted with the shoulder angles, since leaning the trunk forward takes shoulder flexion off a reach).
+  fitted with the shoulder angles, since leaning the trunk forward takes shoulder flexion off a reach);
+* ``compensation_weight``: correlation (0..1) of a subject's trunk, elbow and swivel effects with its reliance on
+  trunk compensation (subject effect ``compensation``, see :func:`subject_effects`): a subject who leans the trunk
+  forward more also extends the elbow less and keeps the elbow lower (swivel toward below the shoulder-target line,
+  the upper arm hanging), as the trunk takes over part of the reach from elbow extension and shoulder flexion after
+  stroke (Cirstea and Levin 2000; Levin et al. 2002).
 """
 
 PARAMETERS_FILE = Path(__file__).with_name("cohort_parameters.csv")
@@ -90,8 +101,11 @@ PARAMETERS_FILE = Path(__file__).with_name("cohort_parameters.csv")
 MAS_GRADES = {"0": 0.0, "1": 1.0, "1+": 1.5, "2": 2.0, "3": 3.0, "4": 4.0}
 """Modified Ashworth grades as numbers (1+ = 1.5)."""
 
-LATERAL_TARGET_CM = 25.0
-"""Thesis 3.2.2: FCL and FIL 20-30 cm from the mid-sagittal plane (each subject: 25 +- 3 cm)."""
+LATERAL_TARGET_CM = {"stroke": (22.0, 28.0), "control": (20.0, 23.0)}
+"""Range (cm) of the FCL and FIL targets' distance from the mid-sagittal plane per group, each subject's drawn
+uniformly from it. Thesis 3.2.2 places them about 20-30 cm from the plane, for a subject with stroke "depending on
+and within reaching distance"; the controls' lie at the near end of that range, where their published shoulder
+abduction at the far contralateral target (Table 1) is reachable."""
 TABLE_GRASP_Z_CM = 2.0
 """Grasp height (global z, down): 2 cm above the table top, which lies 28 cm below the shoulder of the 170 cm
 reference subject (a standard 73 cm table and 45 cm chair; the thesis does not give the table height)."""
@@ -127,8 +141,11 @@ TRIAL_SD = {
 POSTURE_DRAWS = ("elbow", "trunk", "rotation", "girdle_elevation", "girdle_protraction", "pronation",
                  "wrist_flexion", "wrist_abduction", "swivel", "time")
 """Standard-normal draws of a trial's final posture and movement time, in the order of :func:`posture_draws`."""
-SUBJECT_EFFECTS = ("time", "elbow", "trunk", "swivel", "rotation", "girdle", "rest_elbow")
+SUBJECT_EFFECTS = ("time", "elbow", "trunk", "swivel", "rotation", "girdle", "rest_elbow", "compensation")
 """Standard-normal subject effects (:func:`subject_effects`)."""
+COMPENSATED_EFFECTS = {"trunk": 1.0, "elbow": -1.0, "swivel": -1.0}
+"""Subject effects that the ``compensation`` effect moves, with the sign of its share (more trunk, less elbow
+extension, lower swivel)."""
 N_PROTOCOL_SETS, N_PROTOCOL_TRIALS = 2, 40
 MIN_HUMERUS_DOWN = 0.1
 """The upper arm stays below the shoulder's horizontal plane: its downward direction cosine is at least this."""
@@ -267,7 +284,7 @@ def make_subject(row: pd.Series, number: int, seed: int) -> Subject:
     rng = np.random.default_rng(subject_stream(seed, 100, number))
     stature = rng.normal(174.0, 6.0) if row["gender"] == "M" else rng.normal(161.0, 6.0)
     geometry = ArmGeometry.for_stature(float(np.clip(stature, 148.0, 195.0)))
-    targets = place_targets(geometry, LATERAL_TARGET_CM + rng.uniform(-3.0, 3.0), stroke=row["group"] == "stroke")
+    targets = place_targets(geometry, rng.uniform(*LATERAL_TARGET_CM[row["group"]]), stroke=row["group"] == "stroke")
     return Subject(row, number, seed, geometry, targets)
 
 
@@ -276,7 +293,9 @@ def subject_effects(subjects_all: pd.DataFrame, seed: int) -> pd.DataFrame:
 
     Each effect has mean 0 and SD 1 (ddof = 1) over the group's subjects, whatever the seed, so that a parameter's
     group mean and subject SD are realised exactly in every cohort; drawing them for all 29 subjects at once keeps a
-    subject's effects independent of the subset written.
+    subject's effects independent of the subset written. The effects of :data:`COMPENSATED_EFFECTS` are
+    uncorrelated with ``compensation`` within each group, so that mixing them with it (:func:`final_postures`) keeps
+    their SD at 1 and gives exactly the correlation asked for.
 
     Returns
     -------
@@ -284,10 +303,19 @@ def subject_effects(subjects_all: pd.DataFrame, seed: int) -> pd.DataFrame:
         Index subject_id, columns :data:`SUBJECT_EFFECTS`.
     """
     rng = np.random.default_rng([seed, 5])
-    z = pd.DataFrame(rng.normal(size=(len(subjects_all), len(SUBJECT_EFFECTS))), columns=list(SUBJECT_EFFECTS),
+    independent = [name for name in SUBJECT_EFFECTS if name != "compensation"]
+    z = pd.DataFrame(rng.normal(size=(len(subjects_all), len(independent))), columns=independent,
                      index=subjects_all["subject_id"].to_numpy())
-    by_group = z.groupby(subjects_all["group"].to_numpy())
-    return (z - by_group.transform("mean")) / by_group.transform("std")
+    z["compensation"] = np.random.default_rng([seed, 6]).normal(size=len(subjects_all))
+    groups = subjects_all["group"].to_numpy()
+    z = z - z.groupby(groups).transform("mean")
+    for group in np.unique(groups):
+        rows = groups == group
+        c = z.loc[rows, "compensation"].to_numpy()
+        for name in COMPENSATED_EFFECTS:
+            v = z.loc[rows, name].to_numpy()
+            z.loc[rows, name] = v - (v @ c) / (c @ c) * c
+    return z / z.groupby(groups).transform("std")
 
 
 @dataclass(frozen=True)
@@ -359,9 +387,12 @@ def final_postures(params: GeneratorParameters, subject: Subject, style: Subject
         return params.values(g, targets, name)
 
     stroke = 1.0 if subject.stroke else 0.0
-    elbow = (param("elbow_deg") + param("elbow_subject_sd_deg") * z["elbow"] + style.elbow_clinical_deg
+    weight = param("compensation_weight")
+    mixed = {name: sign * weight * z["compensation"] + np.sqrt(1.0 - weight**2) * z[name]
+             for name, sign in COMPENSATED_EFFECTS.items()}
+    elbow = (param("elbow_deg") + param("elbow_subject_sd_deg") * mixed["elbow"] + style.elbow_clinical_deg
              + sd["elbow"] * d["elbow"])
-    trunk_cm = np.maximum(0.0, param("trunk_cm") + param("trunk_subject_sd_cm") * z["trunk"]
+    trunk_cm = np.maximum(0.0, param("trunk_cm") + param("trunk_subject_sd_cm") * mixed["trunk"]
                           + style.trunk_clinical_cm + sd["trunk"] * d["trunk"])
     final = {
         "trunk_flexion": np.degrees(np.arcsin(np.minimum(trunk_cm, 20.0) / 35.0)),
@@ -374,7 +405,7 @@ def final_postures(params: GeneratorParameters, subject: Subject, style: Subject
         "wrist_flexion": -10.0 + 15.0 * stroke + 6.0 * d["wrist_flexion"],
         "wrist_abduction": 5.0 + 4.0 * d["wrist_abduction"],
     }
-    swivel = (param("swivel_deg") + param("swivel_subject_sd_deg") * z["swivel"] + style.swivel_clinical_deg
+    swivel = (param("swivel_deg") + param("swivel_subject_sd_deg") * mixed["swivel"] + style.swivel_clinical_deg
               + sd["swivel"] * d["swivel"])
     target_cm = np.stack([subject.targets[t] for t in targets])
     aim, swivel = _aim_below_horizontal(subject.geometry, final, target_cm, swivel)
@@ -386,46 +417,75 @@ def final_postures(params: GeneratorParameters, subject: Subject, style: Subject
     return final
 
 
+def _humerus_down(aim: dict[str, np.ndarray]) -> np.ndarray:
+    """Downward direction cosine of the upper arm of shoulder angles from :func:`aim_shoulder` (-1 where the upper
+    arm points upward)."""
+    f, a = np.radians(aim["shoulder_flexion"]), np.radians(aim["shoulder_abduction"])
+    return np.where(np.cos(f) > 0, 1.0 / np.sqrt(1.0 + np.tan(f) ** 2 + np.tan(a) ** 2), -1.0)
+
+
 def _aim_below_horizontal(geometry: ArmGeometry, posture: dict[str, np.ndarray], target_cm: np.ndarray,
                           swivel: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
     """:func:`aim_shoulder`, with each swivel shrunk toward 0 (by bisection) where it would lift the upper arm
     above the shoulder's horizontal plane (a raised elbow is limited by the shoulder's range)."""
-    def humerus_down(sw: np.ndarray) -> tuple[dict, np.ndarray]:
-        aim = aim_shoulder(geometry, posture_of(np.arange(len(sw))), target_cm, sw, check=False)
-        f, a = np.radians(aim["shoulder_flexion"]), np.radians(aim["shoulder_abduction"])
-        down = 1.0 / np.sqrt(1.0 + np.tan(f) ** 2 + np.tan(a) ** 2)
-        return aim, np.where(np.cos(f) > 0, down, -1.0)
-
     def posture_of(index: np.ndarray) -> dict[str, np.ndarray]:
         return {k: np.asarray(v)[index] for k, v in posture.items()}
 
     swivel = np.asarray(swivel, dtype=float).copy()
-    aim, down = humerus_down(swivel)
-    bad = down < MIN_HUMERUS_DOWN
+    aim = aim_shoulder(geometry, posture, target_cm, swivel, check=False)
+    bad = _humerus_down(aim) < MIN_HUMERUS_DOWN
     if bad.any():
         lo, hi = np.zeros(bad.sum()), np.ones(bad.sum())
         index = np.flatnonzero(bad)
         for _ in range(20):
             mid = 0.5 * (lo + hi)
             sub = aim_shoulder(geometry, posture_of(index), target_cm[index], swivel[index] * mid, check=False)
-            f, a = np.radians(sub["shoulder_flexion"]), np.radians(sub["shoulder_abduction"])
-            ok = 1.0 / np.sqrt(1.0 + np.tan(f) ** 2 + np.tan(a) ** 2) >= MIN_HUMERUS_DOWN
+            ok = _humerus_down(sub) >= MIN_HUMERUS_DOWN
             lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
         swivel[index] *= lo
-        aim, down = humerus_down(swivel)
+        aim = aim_shoulder(geometry, posture, target_cm, swivel, check=False)
     return aim, swivel
 
 
-def reach_plan(subject: Subject, style: SubjectStyle, final: dict[str, float], rng: np.random.Generator, *,
-               short_hold: bool) -> ReachPlan:
-    """The reach of one trial to a final posture (one trial's values of :func:`final_postures`).
+@dataclass(frozen=True)
+class TrialDraws:
+    """The random part of one trial's reach, drawn from the trial's own stream (independent of the parameters).
 
-    ``rng`` is the trial's own stream (rest posture, sub-movement timing, corrections, catch); ``short_hold``:
-    the experimenter noted that the subject did not wait after grasping.
+    Attributes
+    ----------
+    rest : dict of str -> float
+        Joint coordinates at rest (deg).
+    raise_flex_deg : float
+        Elbow flexion of the raising sub-movement (deg).
+    rest_s, hold_s, raise_fraction, reach_fraction, corrections, elbow_catch
+        As :class:`data_synth.reaching.ReachPlan`.
     """
+
+    rest: dict[str, float]
+    raise_flex_deg: float
+    rest_s: float
+    hold_s: float
+    raise_fraction: float
+    reach_fraction: float
+    corrections: tuple
+    elbow_catch: tuple[float, float, float] | None
+
+    def elbow_at_stop(self, final_elbow_deg: np.ndarray) -> np.ndarray:
+        """Elbow extension (deg) when the other joints stop, for final elbow angles ``final_elbow_deg`` (any shape):
+        the final angle without a catch (see :func:`data_synth.reaching.elbow_when_others_stop`)."""
+        final_elbow_deg = np.asarray(final_elbow_deg, dtype=float)
+        if self.elbow_catch is None:
+            return final_elbow_deg
+        return elbow_at_stop(self.rest["elbow_extension"], final_elbow_deg, self.raise_flex_deg,
+                             caught_elbow_progress_at_stop(self.raise_fraction, self.reach_fraction,
+                                                           self.elbow_catch))
+
+
+def trial_draws(subject: Subject, style: SubjectStyle, rng: np.random.Generator, *,
+                short_hold: bool) -> TrialDraws:
+    """The random part of one trial's reach: ``rng`` is the trial's own stream; ``short_hold``: the experimenter
+    noted that the subject did not wait after grasping."""
     stroke = subject.stroke
-    elbow_f = final["elbow_extension"]
-    posture = {k: float(v) for k, v in final.items() if k not in ("time_s", "swivel_deg", "reach_gap_cm")}
     rest = {
         "shoulder_flexion": rng.normal(3.0, 1.5),
         "shoulder_abduction": rng.normal(8.0, 1.5),
@@ -435,21 +495,70 @@ def reach_plan(subject: Subject, style: SubjectStyle, final: dict[str, float], r
         "wrist_flexion": rng.normal(5.0 if stroke else 0.0, 3.0),
         "wrist_abduction": rng.normal(0.0, 2.0),
     }
-    raise_flex = rng.normal(22.0, 5.0) if stroke else rng.normal(18.0, 4.0)
-    mid = {k: rest.get(k, 0.0) + 0.3 * (posture[k] - rest.get(k, 0.0)) for k in posture}
-    for k in ("shoulder_flexion", "shoulder_abduction", "shoulder_rotation", "girdle_elevation"):
-        mid[k] = rest.get(k, 0.0) + RAISE_SHOULDER_SHARE * (posture[k] - rest.get(k, 0.0))
-    mid["elbow_extension"] = max(55.0, min(rest["elbow_extension"], elbow_f) - raise_flex)
-    mid["trunk_flexion"] = 0.25 * posture["trunk_flexion"]
-    time_s = float(final["time_s"])
-    return ReachPlan(
-        rest=rest, mid=mid, final=posture, duration_s=time_s / 0.8,
+    raise_flex = float(rng.normal(22.0, 5.0) if stroke else rng.normal(18.0, 4.0))
+    return TrialDraws(
+        rest=rest, raise_flex_deg=raise_flex,
         rest_s=float(rng.uniform(0.6, 1.0)),
         hold_s=float(rng.uniform(0.12, 0.2) if short_hold else rng.uniform(0.7, 1.1)),
         raise_fraction=float(rng.uniform(0.47, 0.53) if stroke else rng.uniform(0.48, 0.54)),
         reach_fraction=float(rng.uniform(0.64, 0.7) if stroke else rng.uniform(0.66, 0.72)),
         corrections=_corrections(style, rng) if stroke else (),
         elbow_catch=_elbow_catch(style, rng) if stroke and style.biceps_mas > 0.0 else None,
+    )
+
+
+def mid_elbow(rest_deg, final_deg, raise_flex_deg):
+    """Elbow extension (deg) after the raising sub-movement: flexed by ``raise_flex_deg`` from the smaller of the
+    rest and final angles, and at least 55 deg (array or scalar arguments)."""
+    return np.maximum(55.0, np.minimum(rest_deg, final_deg) - raise_flex_deg)
+
+
+def elbow_at_stop(rest_deg, final_deg, raise_flex_deg, progress):
+    """Elbow extension (deg) when the other joints stop under a catch, from the rest and final angles, the raising
+    sub-movement's flexion and the elbow's progress ``(s1, s2)`` at that moment
+    (:func:`data_synth.reaching.caught_elbow_progress_at_stop`); arrays broadcast (``progress`` (2,) or (2, M))."""
+    s1, s2 = progress
+    mid = mid_elbow(rest_deg, final_deg, raise_flex_deg)
+    return rest_deg + (mid - rest_deg) * s1 + (final_deg - mid) * s2
+
+
+def shoulder_at_stop(subject: Subject, posture: dict[str, np.ndarray], targets, elbow_deg: np.ndarray
+                     ) -> dict[str, np.ndarray]:
+    """Shoulder flexion, abduction and rotation (deg, shape (M,)) that point the hand at the targets with the elbow at
+    ``elbow_deg`` (shape (M,)) and the rest of M final postures (:func:`final_postures`, with their ``swivel_deg``)
+    kept: where the shoulder is when the other joints stop during a spastic catch."""
+    at_stop = {k: np.asarray(posture[k], dtype=float) for k in JOINT_COORDINATES if k in posture}
+    at_stop["elbow_extension"] = np.asarray(elbow_deg, dtype=float)
+    target_cm = np.stack([subject.targets[t] for t in targets])
+    aim, _ = _aim_below_horizontal(subject.geometry, at_stop, target_cm, np.asarray(posture["swivel_deg"], float))
+    return {k: aim[k] for k in ("shoulder_flexion", "shoulder_abduction", "shoulder_rotation")}
+
+
+def reach_plan(subject: Subject, style: SubjectStyle, final: dict[str, float], draws: TrialDraws, *,
+               target: str) -> ReachPlan:
+    """The reach of one trial to a final posture (one trial's values of :func:`final_postures`) aimed at ``target``.
+
+    Under a spastic catch the shoulder first goes where it points the hand at the target with the elbow angle of the
+    moment the other joints stop (:func:`shoulder_at_stop`), then follows the completing extension to the final
+    posture (``ReachPlan.shoulder_stop``).
+    """
+    posture = {k: float(v) for k, v in final.items() if k not in ("time_s", "swivel_deg", "reach_gap_cm")}
+    rest = draws.rest
+    stop = {}
+    if draws.elbow_catch is not None:
+        elbow = draws.elbow_at_stop(np.array([posture["elbow_extension"]]))
+        stop = {k: float(v[0]) for k, v in shoulder_at_stop(
+            subject, {k: np.array([v]) for k, v in final.items()}, [target], elbow).items()}
+    mid = {k: rest.get(k, 0.0) + 0.3 * (posture[k] - rest.get(k, 0.0)) for k in posture}
+    for k in ("shoulder_flexion", "shoulder_abduction", "shoulder_rotation", "girdle_elevation"):
+        mid[k] = rest.get(k, 0.0) + RAISE_SHOULDER_SHARE * (stop.get(k, posture[k]) - rest.get(k, 0.0))
+    mid["elbow_extension"] = float(mid_elbow(rest["elbow_extension"], posture["elbow_extension"],
+                                             draws.raise_flex_deg))
+    mid["trunk_flexion"] = 0.25 * posture["trunk_flexion"]
+    return ReachPlan(
+        rest=rest, mid=mid, final=posture, duration_s=float(final["time_s"]) / 0.8, rest_s=draws.rest_s,
+        hold_s=draws.hold_s, raise_fraction=draws.raise_fraction, reach_fraction=draws.reach_fraction,
+        corrections=draws.corrections, elbow_catch=draws.elbow_catch, shoulder_stop=stop or None,
     )
 
 

@@ -30,6 +30,8 @@ __all__ = [
     "ReachPlan",
     "aim_shoulder",
     "elbow_extension_progress",
+    "caught_elbow_progress_at_stop",
+    "elbow_when_others_stop",
     "reach_trajectory",
     "speed",
     "segment_true",
@@ -64,6 +66,12 @@ class ReachPlan:
         The catch lengthens the extension by ``1 / (1 - hold)`` rather than speeding up its moving parts, so the
         elbow is never faster than in a plain extension and the elbow is the last joint to stop; ``duration_s`` spans
         all joints. None: the elbow moves with the others.
+    shoulder_stop : dict of str -> float or None
+        Shoulder coordinates (``shoulder_flexion``, ``shoulder_abduction``, ``shoulder_rotation``) at which the
+        shoulder arrives when the other joints stop during a catch, aimed for the elbow angle of that moment (see
+        :func:`elbow_when_others_stop`); the shoulder then follows the completing extension to its ``final``
+        coordinates, in proportion to the elbow's progress, so that the hand approaches the target along the
+        shoulder-target line. None: the shoulder moves straight to ``final``.
     """
 
     rest: dict[str, float]
@@ -76,6 +84,7 @@ class ReachPlan:
     reach_fraction: float = 0.6
     corrections: tuple = ()
     elbow_catch: tuple[float, float, float] | None = None
+    shoulder_stop: dict[str, float] | None = None
 
     @property
     def n_frames(self) -> int:
@@ -112,6 +121,48 @@ def elbow_extension_progress(v: np.ndarray, level: float, hold: float) -> np.nda
     return (1.0 - CATCH_RESIDUAL_SPEED) * (first + second) + CATCH_RESIDUAL_SPEED * minimum_jerk(v)
 
 
+def _span(plan: ReachPlan) -> float:
+    """Duration of the movement in units of the other joints' movement time (1 without a catch)."""
+    if plan.elbow_catch is None:
+        return 1.0
+    delay, _, hold = plan.elbow_catch
+    return 1.0 + delay + plan.reach_fraction * hold / (1.0 - hold)
+
+
+def _caught_elbow_progress(plan: ReachPlan, tau_others: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Progress (0..1) of the elbow's raising and reach sub-movements under a catch, at the other joints' normalised
+    times ``tau_others``."""
+    delay, level, hold = plan.elbow_catch
+    tau_elbow = np.asarray(tau_others, dtype=float) - delay
+    start = 1.0 - plan.reach_fraction
+    return (minimum_jerk(tau_elbow / plan.raise_fraction),
+            elbow_extension_progress((tau_elbow - start) / (_span(plan) - delay - start), level, hold))
+
+
+def caught_elbow_progress_at_stop(raise_fraction: float, reach_fraction: float,
+                                  elbow_catch: tuple[float, float, float]) -> tuple[float, float]:
+    """Progress (0..1) of the elbow's raising and reach sub-movements under a catch when the other joints stop.
+
+    Parameters are those of :class:`ReachPlan`; the elbow angle at that moment is ``rest + (mid - rest) * s1 +
+    (final - mid) * s2`` for the returned ``(s1, s2)``.
+    """
+    plan = ReachPlan(rest={}, mid={}, final={}, duration_s=1.0, rest_s=0.0, hold_s=0.0,
+                     raise_fraction=raise_fraction, reach_fraction=reach_fraction, elbow_catch=elbow_catch)
+    s1, s2 = _caught_elbow_progress(plan, np.array([1.0]))
+    return float(s1[0]), float(s2[0])
+
+
+def elbow_when_others_stop(plan: ReachPlan) -> float:
+    """Elbow extension (deg) when the joints other than the elbow end their movement (the plan's final elbow angle
+    without a catch)."""
+    qf = plan.final.get("elbow_extension", 0.0)
+    if plan.elbow_catch is None:
+        return float(qf)
+    s1, s2 = caught_elbow_progress_at_stop(plan.raise_fraction, plan.reach_fraction, plan.elbow_catch)
+    q0, qm = plan.rest.get("elbow_extension", 0.0), plan.mid.get("elbow_extension", 0.0)
+    return float(q0 + (qm - q0) * s1 + (qf - qm) * s2)
+
+
 def reach_trajectory(plan: ReachPlan, *, duration_s: float | None = None) -> dict[str, np.ndarray]:
     """Joint-coordinate trajectories of a plan sampled at 120 Hz, shape (N,) each.
 
@@ -125,25 +176,27 @@ def reach_trajectory(plan: ReachPlan, *, duration_s: float | None = None) -> dic
         plan = replace(plan, duration_s=duration_s)
     t = np.arange(plan.n_frames) / FS_HZ
     tau = (t - plan.rest_s) / plan.duration_s
-    delay, level, hold = plan.elbow_catch if plan.elbow_catch is not None else (0.0, 0.5, 0.0)
     # the movement spans the other joints' movement (length 1 in tau_others), the elbow's lag and the catch's extra
-    # extension time; a plan without a catch has span 1
-    span = 1.0 + delay + plan.reach_fraction * hold / (1.0 - hold)
-    tau_others = tau * span
+    # extension time
+    tau_others = tau * _span(plan)
     s1 = minimum_jerk(tau_others / plan.raise_fraction)
     s2 = minimum_jerk((tau_others - (1.0 - plan.reach_fraction)) / plan.reach_fraction)
+    stop = plan.shoulder_stop or {}
     q = {}
     for k in JOINT_COORDINATES:
-        q0, qm, qf = plan.rest.get(k, 0.0), plan.mid.get(k, 0.0), plan.final.get(k, 0.0)
+        q0, qm, qf = plan.rest.get(k, 0.0), plan.mid.get(k, 0.0), stop.get(k, plan.final.get(k, 0.0))
         q[k] = q0 + (qm - q0) * s1 + (qf - qm) * s2
     if plan.elbow_catch is not None:
-        tau_elbow = tau_others - delay
-        start = 1.0 - plan.reach_fraction
-        s1_elbow = minimum_jerk(tau_elbow / plan.raise_fraction)
-        s2_elbow = elbow_extension_progress((tau_elbow - start) / (span - delay - start), level, hold)
+        s1_elbow, s2_elbow = _caught_elbow_progress(plan, tau_others)
         q0, qm, qf = (plan.rest.get("elbow_extension", 0.0), plan.mid.get("elbow_extension", 0.0),
                       plan.final.get("elbow_extension", 0.0))
         q["elbow_extension"] = q0 + (qm - q0) * s1_elbow + (qf - qm) * s2_elbow
+        if stop:
+            e_stop, e_final = elbow_when_others_stop(plan), plan.final.get("elbow_extension", 0.0)
+            follow = np.where(tau_others >= 1.0, (q["elbow_extension"] - e_stop) / max(e_final - e_stop, 1e-9), 0.0)
+            follow = np.clip(follow, 0.0, 1.0)
+            for k, value in stop.items():
+                q[k] = q[k] + (plan.final[k] - value) * follow
     for centre, width, amplitudes in plan.corrections:
         bump = minimum_jerk((tau - centre + width) / width) - minimum_jerk((tau - centre) / width)
         for k, amp in amplitudes.items():

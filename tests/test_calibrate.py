@@ -82,12 +82,12 @@ def test_smm_recovers_known_parameters():
 
 def test_shipped_parameters_meet_the_published_kinematics():
     """Measured on simulated reaches at the offsets of the 10 %-of-peak rule (as the recordings pipeline measures
-    them): every EE final angle, movement time and trunk target within tolerance, and 54 of Table 1's 64 kinematic
-    cells (the stroke SE cells and the SA at the lateral targets are out of the arm model's reach, see
-    environment_docs/arm_model_and_angles.md)."""
+    them): every EE final angle, movement time and trunk target within tolerance, and 59 of Table 1's 64 kinematic
+    cells, more than the 90 % (58) asked for (environment_docs/arm_model_and_angles.md says which five are not and
+    why)."""
     targets = load_targets()
     simulated = cohort_moments(trial_outcomes(GeneratorParameters.load(), simulate=True, n_jobs=2), targets)
     within = np.abs(simulated - targets["value"].to_numpy()) <= targets["tolerance"].to_numpy()
     report = targets.assign(simulated=simulated)[~within].to_string()
     assert within[targets["measure"].isin(["EE FA", "Time", "Trunk"]).to_numpy()].all(), report
-    assert within[(targets["table_id"] == "table_1").to_numpy()].sum() >= 54, report
+    assert within[(targets["table_id"] == "table_1").to_numpy()].sum() >= 59, report
