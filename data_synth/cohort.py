@@ -565,7 +565,7 @@ def simulate_reach(subject: Subject, style: SubjectStyle, final: dict[str, float
     """
     reason = exclusion_reason(subject.group, subject.rng(700, set_no, trial))
     draws = trial_draws(subject, style, subject.rng(500, set_no, trial), short_hold=reason.startswith("did not wait"))
-    plan = reach_plan(subject, style, final, draws, target=target)
+    plan = reach_plan(subject, final, draws, target=target)
     return (reason, plan, *_simulate_trial(subject, plan, final["time_s"]))
 
 

@@ -507,13 +507,15 @@ def trial_draws(subject: Subject, style: SubjectStyle, rng: np.random.Generator,
     )
 
 
-def mid_elbow(rest_deg, final_deg, raise_flex_deg):
+def mid_elbow(rest_deg: np.ndarray | float, final_deg: np.ndarray | float,
+              raise_flex_deg: np.ndarray | float) -> np.ndarray:
     """Elbow extension (deg) after the raising sub-movement: flexed by ``raise_flex_deg`` from the smaller of the
     rest and final angles, and at least 55 deg (array or scalar arguments)."""
     return np.maximum(55.0, np.minimum(rest_deg, final_deg) - raise_flex_deg)
 
 
-def elbow_at_stop(rest_deg, final_deg, raise_flex_deg, progress):
+def elbow_at_stop(rest_deg: np.ndarray | float, final_deg: np.ndarray | float, raise_flex_deg: np.ndarray | float,
+                  progress) -> np.ndarray:
     """Elbow extension (deg) when the other joints stop under a catch, from the rest and final angles, the raising
     sub-movement's flexion and the elbow's progress ``(s1, s2)`` at that moment
     (:func:`data_synth.reaching.caught_elbow_progress_at_stop`); arrays broadcast (``progress`` (2,) or (2, M))."""
@@ -534,8 +536,7 @@ def shoulder_at_stop(subject: Subject, posture: dict[str, np.ndarray], targets, 
     return {k: aim[k] for k in ("shoulder_flexion", "shoulder_abduction", "shoulder_rotation")}
 
 
-def reach_plan(subject: Subject, style: SubjectStyle, final: dict[str, float], draws: TrialDraws, *,
-               target: str) -> ReachPlan:
+def reach_plan(subject: Subject, final: dict[str, float], draws: TrialDraws, *, target: str) -> ReachPlan:
     """The reach of one trial to a final posture (one trial's values of :func:`final_postures`) aimed at ``target``.
 
     Under a spastic catch the shoulder first goes where it points the hand at the target with the elbow angle of the
