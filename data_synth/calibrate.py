@@ -56,7 +56,7 @@ from .arm_model import forward_kinematics
 from .cohort import CohortDraws, cohort_draws, exclusion_reason, simulate_reach, subject_finals
 from .movements import (PARAMETER_NAMES, GeneratorParameters, elbow_at_stop, final_postures, posture_draws,
                         shoulder_at_stop, trial_draws)
-from .reaching import FS_HZ, caught_elbow_progress_at_stop
+from .reaching import FS_HZ
 
 __all__ = [
     "TARGETS_FILE",
@@ -156,9 +156,11 @@ class _FastSubject:
     draws: np.ndarray  # (M, len(POSTURE_DRAWS)) posture draws
     excluded: np.ndarray  # (M,) experimenter exclusions
     caught: np.ndarray  # (M,) trials with a spastic catch
-    rest_elbow: np.ndarray  # (M,) what the elbow angle at the other joints' stop depends on besides the final
-    raise_flex: np.ndarray  # elbow angle (TrialDraws.elbow_at_stop), as arrays
-    stop_weights: np.ndarray  # (M, 2)
+    # (M,), (M,), (M, 2): what the elbow angle at the other joints' stop depends on besides the final elbow angle
+    # (movements.elbow_at_stop): rest angle, the raising sub-movement's flexion, the elbow's progress (s1, s2)
+    rest_elbow: np.ndarray
+    raise_flex: np.ndarray
+    stop_weights: np.ndarray
     rest_sternum: np.ndarray
     rest_forward: np.ndarray
 
@@ -173,8 +175,7 @@ class _FastSubject:
                    np.array([bool(r) for r in reasons]), np.array([d.elbow_catch is not None for d in plans]),
                    np.array([d.rest["elbow_extension"] for d in plans]),
                    np.array([d.raise_flex_deg for d in plans]),
-                   np.array([caught_elbow_progress_at_stop(d.raise_fraction, d.reach_fraction, d.elbow_catch)
-                             if d.elbow_catch is not None else (1.0, 1.0) for d in plans]).reshape(-1, 2),
+                   np.array([d.stop_progress() for d in plans]).reshape(-1, 2),
                    rest.positions[0, 4], rest.rotations[0, 4, :, 0])
 
     def restricted(self, target: str) -> "_FastSubject":
@@ -212,22 +213,23 @@ class _FastCohort:
     evaluations of the planned outcomes: the trials' final postures, with the shoulder where it is when the other
     joints stop under a spastic catch (as at the offset of the 10 %-of-peak rule)."""
 
-    def __init__(self, seed: int, trials_per_target: int, subjects=None, *, items: list | None = None) -> None:
-        if items is not None:
-            self.items = items
-            return
+    def __init__(self, items: list[_FastSubject]) -> None:
+        self.items = items
+
+    @classmethod
+    def build(cls, seed: int, trials_per_target: int, subjects=None) -> "_FastCohort":
+        """The cohort of one seed (all 29 subjects, or ``subjects``)."""
         draws = cohort_draws(seed)
         ids = list(draws.all_subjects["subject_id"]) if subjects is None else list(subjects)
-        self.items = []
+        items = []
         for sid in ids:
             subject, style = draws.subject(sid)
-            self.items.append(_FastSubject.build(subject, style, draws.trials(subject,
-                                                                               trials_per_target=trials_per_target)))
+            items.append(_FastSubject.build(subject, style, draws.trials(subject, trials_per_target=trials_per_target)))
+        return cls(items)
 
     def cell(self, group: str, target: str) -> "_FastCohort":
         """The cohort of one group's trials to one target."""
-        return _FastCohort(0, 0, items=[item.restricted(target) for item in self.items
-                                        if item.subject.group == group])
+        return _FastCohort([item.restricted(target) for item in self.items if item.subject.group == group])
 
     def outcomes(self, params: GeneratorParameters) -> pd.DataFrame:
         """Per-trial planned outcomes (columns of :func:`trial_outcomes`)."""
@@ -284,7 +286,7 @@ def trial_outcomes(params: GeneratorParameters, *, seed: int = 0, trials_per_tar
                                         for sid in ids)
         table = pd.DataFrame([row for part in parts for row in part])
     else:
-        table = _FastCohort(seed, trials_per_target, subjects).outcomes(params)
+        table = _FastCohort.build(seed, trials_per_target, subjects).outcomes(params)
     return _with_thesis_angles(table)
 
 
@@ -405,7 +407,7 @@ def calibrate(start: GeneratorParameters | None = None, *, seed: int = 0, target
     params = start if start is not None else GeneratorParameters.load()
     targets = load_targets() if targets is None else targets
     value, tol = targets["value"].to_numpy(float), targets["tolerance"].to_numpy(float)
-    cohort = _FastCohort(seed, trials_per_target, subjects)
+    cohort = _FastCohort.build(seed, trials_per_target, subjects)
     bias = np.zeros(len(targets))
     history, best = [], None
     for iteration in range(outer_iterations):
@@ -418,14 +420,13 @@ def calibrate(start: GeneratorParameters | None = None, *, seed: int = 0, target
                                                   subjects=subjects, simulate=True, n_jobs=n_jobs), targets)
         # damped update: the offset-minus-plan differences move with the parameters, and a full step oscillates
         bias = simulated - fast if iteration == 0 else 0.5 * (bias + simulated - fast)
-        distance = (simulated - value) / tol
-        within = int(np.sum(np.abs(distance) <= 1.0))
+        score = _score(simulated, value, tol)
+        within = score[0]
         history.append({"iteration": iteration + 1, "within": within, "n_targets": len(targets),
                         "inner_evaluations": nfev, "seconds": time.perf_counter() - start_time})
         if progress:
             print(f"outer iteration {iteration + 1}: {within} of {len(targets)} targets within tolerance "
                   f"({nfev} fast evaluations, {history[-1]['seconds']:.0f} s)", flush=True)
-        score = (within, -float(np.sum(np.minimum(distance**2, 9.0))))
         if best is None or score > best[0]:
             best = (score, params, simulated)
         if within == len(targets):

@@ -29,7 +29,7 @@ import numpy as np
 import pandas as pd
 
 from .arm_model import JOINT_COORDINATES, ArmGeometry, forward_kinematics
-from .reaching import ReachPlan, aim_shoulder, caught_elbow_progress_at_stop
+from .reaching import ReachPlan, aim_shoulder, caught_elbow_progress
 from .replicate import subject_stream
 
 __all__ = [
@@ -473,12 +473,16 @@ class TrialDraws:
     def elbow_at_stop(self, final_elbow_deg: np.ndarray) -> np.ndarray:
         """Elbow extension (deg) when the other joints stop, for final elbow angles ``final_elbow_deg`` (any shape):
         the final angle without a catch (see :func:`data_synth.reaching.elbow_when_others_stop`)."""
-        final_elbow_deg = np.asarray(final_elbow_deg, dtype=float)
+        return elbow_at_stop(self.rest["elbow_extension"], np.asarray(final_elbow_deg, dtype=float),
+                             self.raise_flex_deg, self.stop_progress())
+
+    def stop_progress(self) -> tuple[float, float]:
+        """Progress ``(s1, s2)`` of the elbow's raising and reach sub-movements when the other joints stop
+        (:func:`data_synth.reaching.caught_elbow_progress`; (1, 1) without a catch)."""
         if self.elbow_catch is None:
-            return final_elbow_deg
-        return elbow_at_stop(self.rest["elbow_extension"], final_elbow_deg, self.raise_flex_deg,
-                             caught_elbow_progress_at_stop(self.raise_fraction, self.reach_fraction,
-                                                           self.elbow_catch))
+            return 1.0, 1.0
+        s1, s2 = caught_elbow_progress(self.raise_fraction, self.reach_fraction, self.elbow_catch, np.array([1.0]))
+        return float(s1[0]), float(s2[0])
 
 
 def trial_draws(subject: Subject, style: SubjectStyle, rng: np.random.Generator, *,
@@ -518,7 +522,7 @@ def elbow_at_stop(rest_deg: np.ndarray | float, final_deg: np.ndarray | float, r
                   progress) -> np.ndarray:
     """Elbow extension (deg) when the other joints stop under a catch, from the rest and final angles, the raising
     sub-movement's flexion and the elbow's progress ``(s1, s2)`` at that moment
-    (:func:`data_synth.reaching.caught_elbow_progress_at_stop`); arrays broadcast (``progress`` (2,) or (2, M))."""
+    (:meth:`TrialDraws.stop_progress`); arrays broadcast (``progress`` (2,) or (2, M))."""
     s1, s2 = progress
     mid = mid_elbow(rest_deg, final_deg, raise_flex_deg)
     return rest_deg + (mid - rest_deg) * s1 + (final_deg - mid) * s2

@@ -30,7 +30,7 @@ __all__ = [
     "ReachPlan",
     "aim_shoulder",
     "elbow_extension_progress",
-    "caught_elbow_progress_at_stop",
+    "caught_elbow_progress",
     "elbow_when_others_stop",
     "reach_trajectory",
     "speed",
@@ -121,35 +121,30 @@ def elbow_extension_progress(v: np.ndarray, level: float, hold: float) -> np.nda
     return (1.0 - CATCH_RESIDUAL_SPEED) * (first + second) + CATCH_RESIDUAL_SPEED * minimum_jerk(v)
 
 
-def _span(plan: ReachPlan) -> float:
+def _span(reach_fraction: float, elbow_catch: tuple[float, float, float] | None) -> float:
     """Duration of the movement in units of the other joints' movement time (1 without a catch)."""
-    if plan.elbow_catch is None:
+    if elbow_catch is None:
         return 1.0
-    delay, _, hold = plan.elbow_catch
-    return 1.0 + delay + plan.reach_fraction * hold / (1.0 - hold)
+    delay, _, hold = elbow_catch
+    return 1.0 + delay + reach_fraction * hold / (1.0 - hold)
 
 
-def _caught_elbow_progress(plan: ReachPlan, tau_others: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Progress (0..1) of the elbow's raising and reach sub-movements under a catch, at the other joints' normalised
-    times ``tau_others``."""
-    delay, level, hold = plan.elbow_catch
+def _two_stage(q0, qm, qf, s1, s2):
+    """A coordinate moved from ``q0`` to ``qm`` with progress ``s1`` and on to ``qf`` with progress ``s2``."""
+    return q0 + (qm - q0) * s1 + (qf - qm) * s2
+
+
+def caught_elbow_progress(raise_fraction: float, reach_fraction: float, elbow_catch: tuple[float, float, float],
+                          tau_others: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Progress (0..1) of the elbow's raising and reach sub-movements under a catch, at the other joints'
+    normalised times ``tau_others`` (1 = the other joints stop); parameters as :class:`ReachPlan`. The elbow angle
+    is ``rest + (mid - rest) * s1 + (final - mid) * s2`` for the returned ``(s1, s2)``."""
+    delay, level, hold = elbow_catch
     tau_elbow = np.asarray(tau_others, dtype=float) - delay
-    start = 1.0 - plan.reach_fraction
-    return (minimum_jerk(tau_elbow / plan.raise_fraction),
-            elbow_extension_progress((tau_elbow - start) / (_span(plan) - delay - start), level, hold))
-
-
-def caught_elbow_progress_at_stop(raise_fraction: float, reach_fraction: float,
-                                  elbow_catch: tuple[float, float, float]) -> tuple[float, float]:
-    """Progress (0..1) of the elbow's raising and reach sub-movements under a catch when the other joints stop.
-
-    Parameters are those of :class:`ReachPlan`; the elbow angle at that moment is ``rest + (mid - rest) * s1 +
-    (final - mid) * s2`` for the returned ``(s1, s2)``.
-    """
-    plan = ReachPlan(rest={}, mid={}, final={}, duration_s=1.0, rest_s=0.0, hold_s=0.0,
-                     raise_fraction=raise_fraction, reach_fraction=reach_fraction, elbow_catch=elbow_catch)
-    s1, s2 = _caught_elbow_progress(plan, np.array([1.0]))
-    return float(s1[0]), float(s2[0])
+    start = 1.0 - reach_fraction
+    span = _span(reach_fraction, elbow_catch)
+    return (minimum_jerk(tau_elbow / raise_fraction),
+            elbow_extension_progress((tau_elbow - start) / (span - delay - start), level, hold))
 
 
 def elbow_when_others_stop(plan: ReachPlan) -> float:
@@ -158,9 +153,9 @@ def elbow_when_others_stop(plan: ReachPlan) -> float:
     qf = plan.final.get("elbow_extension", 0.0)
     if plan.elbow_catch is None:
         return float(qf)
-    s1, s2 = caught_elbow_progress_at_stop(plan.raise_fraction, plan.reach_fraction, plan.elbow_catch)
-    q0, qm = plan.rest.get("elbow_extension", 0.0), plan.mid.get("elbow_extension", 0.0)
-    return float(q0 + (qm - q0) * s1 + (qf - qm) * s2)
+    s1, s2 = caught_elbow_progress(plan.raise_fraction, plan.reach_fraction, plan.elbow_catch, np.array([1.0]))
+    return float(_two_stage(plan.rest.get("elbow_extension", 0.0), plan.mid.get("elbow_extension", 0.0), qf,
+                            s1[0], s2[0]))
 
 
 def reach_trajectory(plan: ReachPlan, *, duration_s: float | None = None) -> dict[str, np.ndarray]:
@@ -178,19 +173,20 @@ def reach_trajectory(plan: ReachPlan, *, duration_s: float | None = None) -> dic
     tau = (t - plan.rest_s) / plan.duration_s
     # the movement spans the other joints' movement (length 1 in tau_others), the elbow's lag and the catch's extra
     # extension time
-    tau_others = tau * _span(plan)
+    tau_others = tau * _span(plan.reach_fraction, plan.elbow_catch)
     s1 = minimum_jerk(tau_others / plan.raise_fraction)
     s2 = minimum_jerk((tau_others - (1.0 - plan.reach_fraction)) / plan.reach_fraction)
     stop = plan.shoulder_stop or {}
     q = {}
     for k in JOINT_COORDINATES:
         q0, qm, qf = plan.rest.get(k, 0.0), plan.mid.get(k, 0.0), stop.get(k, plan.final.get(k, 0.0))
-        q[k] = q0 + (qm - q0) * s1 + (qf - qm) * s2
+        q[k] = _two_stage(q0, qm, qf, s1, s2)
     if plan.elbow_catch is not None:
-        s1_elbow, s2_elbow = _caught_elbow_progress(plan, tau_others)
+        s1_elbow, s2_elbow = caught_elbow_progress(plan.raise_fraction, plan.reach_fraction, plan.elbow_catch,
+                                                   tau_others)
         q0, qm, qf = (plan.rest.get("elbow_extension", 0.0), plan.mid.get("elbow_extension", 0.0),
                       plan.final.get("elbow_extension", 0.0))
-        q["elbow_extension"] = q0 + (qm - q0) * s1_elbow + (qf - qm) * s2_elbow
+        q["elbow_extension"] = _two_stage(q0, qm, qf, s1_elbow, s2_elbow)
         if stop:
             e_stop, e_final = elbow_when_others_stop(plan), plan.final.get("elbow_extension", 0.0)
             follow = np.where(tau_others >= 1.0, (q["elbow_extension"] - e_stop) / max(e_final - e_stop, 1e-9), 0.0)
