@@ -89,6 +89,7 @@ POSITION_NOISE_CM = 0.08 * 2.54  # Appendix A2: 0.08 in RMS
 ORIENTATION_NOISE_DEG = 0.5  # Appendix A2
 # Appendix A3.3: during SPe the forearm sensor moves only slightly; the calibration records a small effective range.
 SPE_RANGE_DEG = 12.0
+_MAX_DRAWS = 100_000  # bound of every rejection-sampling loop
 _TASK_FAILURES = ("hand collided with the table", "task not completed")
 _OTHER_EXCLUSIONS = ("did not wait after grasping the cone", "target misplaced")
 _SUBJECT_TABLE = Path(__file__).with_name("table_A1_1_subjects.csv")
@@ -119,10 +120,12 @@ def _initials(rng: np.random.Generator, taken: set[str]) -> str:
     """Two capital letters of the forename and one lower-case letter of the surname, unique and at least two typing
     errors away from every initials already taken (so one typo can be repaired unambiguously)."""
     letters = string.ascii_uppercase
-    while True:
+    for _ in range(_MAX_DRAWS):
         cand = rng.choice(list(letters)) + rng.choice(list(letters)) + rng.choice(list(letters)).lower()
-        if all(sum(a.lower() != b.lower() for a, b in zip(cand, t)) >= 2 for t in taken):
+        if all(sum(a.lower() != b.lower() for a, b in zip(cand, t, strict=True)) >= 2 for t in taken):
             return cand
+    raise ValueError(f"no initials left that are two typing errors away from the {len(taken)} already taken "
+                     f"(at most {26 ** 2} such initials exist): make a smaller cohort or fewer replicates")
 
 
 def make_subjects(seed: int = 0, subject_ids: Sequence[str] | None = None, *, replicate: int = 1) -> pd.DataFrame:
@@ -243,12 +246,14 @@ def _write_table(path: Path, data: np.ndarray, file_format: str) -> None:
 def _drop_samples(rng: np.random.Generator, n: int, fraction: float) -> np.ndarray:
     """Mask of dropped samples: bursts of consecutive samples covering about ``fraction`` of n (never the first)."""
     mask = np.zeros(n, dtype=bool)
-    target = int(round(fraction * n))
-    while mask.sum() < target:
+    target = min(int(round(fraction * n)), n - 1)  # the first sample is never dropped
+    for _ in range(_MAX_DRAWS):
+        if mask.sum() >= target:
+            return mask
         length = int(rng.integers(2, max(3, min(40, target - mask.sum() + 2))))
         start = int(rng.integers(1, max(2, n - length)))
         mask[start : start + length] = True
-    return mask
+    raise ValueError(f"could not drop {target} of {n} samples in bursts")
 
 
 def _true_angles(pose_right: ArmPose, q: dict[str, np.ndarray]) -> np.ndarray:
@@ -299,12 +304,13 @@ def _name_error_plan(subjects_all: pd.DataFrame, seed: int) -> dict[str, tuple[s
 
 
 def _typo(initials: str, rng: np.random.Generator, taken: set[str]) -> str:
-    while True:
+    for _ in range(_MAX_DRAWS):
         pos = int(rng.integers(0, 2))
         letter = rng.choice(list(string.ascii_uppercase))
         wrong = initials[:pos] + letter + initials[pos + 1 :]
         if wrong != initials and wrong not in taken:
             return wrong
+    raise ValueError(f"every one-letter typo of the initials {initials!r} is already taken")
 
 
 def _erroneous_stem(row: pd.Series, set_no: int, trial: int, kind: str, rng: np.random.Generator,

@@ -1,6 +1,7 @@
 """Two-way and one-way ANOVA against the thesis's printed SPSS tables (B5.2, B6.2, B8.2) and
 against independent least-squares computations on an unbalanced design."""
 
+import math
 from decimal import ROUND_HALF_UP, Decimal
 from fractions import Fraction
 
@@ -59,6 +60,27 @@ def assert_printed(computed: float, printed: str, where: str) -> None:
     assert rounded == Decimal(printed), f"{where}: computed {float(computed)!r}, printed {printed}"
 
 
+def is_tie(exact: Fraction, decimals: int) -> bool:
+    """``exact`` lies exactly halfway between two numbers with ``decimals`` places."""
+    doubled = 2 * exact * 10**decimals
+    return doubled.denominator == 1 and doubled.numerator % 2 == 1
+
+
+def check_printed_exact(exact: Fraction, printed: str, where: str) -> bool:
+    """The exact value rounds to the printed one, or lies exactly halfway and the printed value is a neighbour.
+
+    Returns True at a tie: the printed digit there came from the binary rounding error of SPSS's own sums, and
+    either neighbour is the correctly rounded value of the exact one.
+    """
+    d = printed_decimals(printed)
+    if is_tie(exact, d):
+        low = Fraction(math.floor(exact * 10**d), 10**d)
+        assert Fraction(printed) in (low, low + Fraction(1, 10**d)), f"{where}: exact {exact}, printed {printed}"
+        return True
+    assert_printed(float(exact), printed, where)
+    return False
+
+
 def spss_text(formatted: str) -> str:
     """SPSS prints fractions without the leading zero (".999"); the kit keeps it."""
     return formatted.replace("0.", ".", 1) if formatted.startswith("0.") else formatted
@@ -89,19 +111,32 @@ def test_shipped_table_b4_1_has_the_published_design(trials):
     assert sorted(trials["learning_goal"].unique()) == ["A2", "B1", "B2", "C1", "C2"]
 
 
+# The cells whose exact value lies halfway between two printed values. SPSS printed B5.2's two mean squares below
+# the tie and B6.2's corrected total above it: its binary sums fell on either side.
+EXACT_TIES = {
+    "B5.2": {("Learning_Goal", "Mean Square"), (INTERACTION, "Mean Square")},
+    "B6.2": {("Corrected Total", "Type III Sum of Squares")},
+}
+
+
 @pytest.mark.parametrize("which", ["B5.2", "B6.2"])
 def test_between_subjects_effects_equal_printed_values(which, full, without_a2):
     anova, printed = (full, B5_2) if which == "B5.2" else (without_a2, B6_2)
     assert list(anova.table.index) == list(printed)
+    ties = set()
     for row, cells in printed.items():
         for column, text in zip(COLUMNS, cells, strict=True):
             value = anova.table.at[row, column]
             if text == "":
                 assert np.isnan(value), f"{which} {row} {column} should be blank"
-            elif (which, row, column) == ("B5.2", INTERACTION, "Mean Square"):
-                continue  # an exact rounding tie, see test_interaction_mean_square_is_a_rounding_tie
+            elif column in anova.exact.columns and isinstance(anova.exact.at[row, column], Fraction):
+                exact = anova.exact.at[row, column]
+                assert value == float(exact)
+                if check_printed_exact(exact, text, f"{which} {row} {column}"):
+                    ties.add((row, column))
             else:
                 assert_printed(value, text, f"{which} {row} {column}")
+    assert ties == EXACT_TIES[which]
 
 
 def test_r_squared_equal_printed_footnotes(full, without_a2):
@@ -121,19 +156,32 @@ def test_interaction_mean_square_is_a_rounding_tie(trials, full):
     col = {g: sum(cell_mean[a, g] for a in algorithms) / len(algorithms) for g in goals}
     grand = sum(cell_mean.values()) / len(cell_mean)
     ss = 10 * sum((cell_mean[a, g] - row[a] - col[g] + grand) ** 2 for a in algorithms for g in goals)
-    exact_ms = ss / 4
-    assert exact_ms == Fraction("36092028.935")  # halfway between the printed .93 and .94
-    assert full.table.at[INTERACTION, "Mean Square"] == pytest.approx(float(exact_ms), abs=1e-6)
+    assert ss / 4 == Fraction("36092028.935")  # halfway between the printed .93 and .94
+    assert full.exact.at[INTERACTION, "Mean Square"] == ss / 4
+    ss_goal = 20 * sum((col[g] - grand) ** 2 for g in goals)
+    assert full.exact.at["Learning_Goal", "Mean Square"] == ss_goal / 4 == Fraction("47621559.325")
+
+
+def test_printed_digits_do_not_depend_on_the_last_bit(trials, full):
+    # The same data in another row order give another float summation order, and the same table bit for bit.
+    shuffled = two_way_anova(trials.sample(frac=1.0, random_state=5), response="trials", factor_a="algorithm",
+                             factor_b="learning_goal", labels=LABELS)
+    pd.testing.assert_frame_equal(shuffled.table, full.table, check_exact=True)
+    formatted = thesis_tables(analyse_rl_trials(trials))["table_b5_2"].formatted
+    assert formatted.at["Learning_Goal", "Mean Square"] == "47621559.33"  # exact .325, halves away from zero
 
 
 @pytest.mark.parametrize("table_id, printed", [("table_b5_2", B5_2), ("table_b6_2", B6_2)])
 def test_formatted_tables_print_like_spss(trials, table_id, printed):
     formatted = thesis_tables(analyse_rl_trials(trials))[table_id].formatted
+    ties = EXACT_TIES["B5.2" if table_id == "table_b5_2" else "B6.2"]
     for row, cells in printed.items():
         for column, text in zip(COLUMNS, cells, strict=True):
-            if (table_id, row, column) == ("table_b5_2", INTERACTION, "Mean Square"):
+            shown = spss_text(formatted.at[row, column])
+            if (row, column) in ties:  # halves away from zero; the printed value is the other neighbour or this one
+                assert abs(Fraction(shown) - Fraction(text)) <= Fraction(1, 10 ** printed_decimals(text))
                 continue
-            assert spss_text(formatted.at[row, column]) == text, (table_id, row, column)
+            assert shown == text, (table_id, row, column)
     assert spss_text(formatted.at["Corrected Model", "R Squared"]) == (".999" if table_id == "table_b5_2" else ".998")
 
 

@@ -393,3 +393,19 @@ def test_kenward_roger_moments_at_the_degenerate_point_follow_r_arithmetic():
     from stgmm_lib.stats.kenward_roger import _moments
 
     assert _moments(0.5, 0.5, 1) == (4.0, 1.0)
+
+
+def test_a_nan_start_from_statsmodels_does_not_hang(monkeypatch):
+    """Regression: statsmodels can return a NaN subject variance (seen on a lab's four-subject cohort); the REML
+    polish then searched an ever-widening NaN grid forever. It now starts from theta = 1 and finds lme4's optimum."""
+    from statsmodels.regression.mixed_linear_model import MixedLM
+
+    class NanFit:
+        cov_re = np.array([[np.nan]])
+        scale = 1.0
+
+    monkeypatch.setattr(MixedLM, "fit", lambda self, **kwargs: NanFit())
+    fit = fit_lmm(_data(None), "y ~ group * target", "subject")
+    reml, sd_subject, sd_residual = LME4["A"]
+    assert fit.sigma_subject == pytest.approx(sd_subject, rel=1e-6)
+    assert fit.sigma_residual == pytest.approx(sd_residual, rel=1e-6)

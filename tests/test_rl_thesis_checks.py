@@ -31,7 +31,8 @@ def test_every_printed_table_value_is_reproduced(comparison):
     assert not comparison["status"].isin(["differs", "missing"]).any()
     ties = comparison[comparison["status"] == "rounding tie"]
     assert [(r.table_id, r.row, r.column) for r in ties.itertuples()] == [
-        ("table_b5_2", "Algorithm * Learning_Goal", "Mean Square")
+        ("table_b5_2", "Learning_Goal", "Mean Square"),
+        ("table_b5_2", "Algorithm * Learning_Goal", "Mean Square"),
     ]
 
 
@@ -48,6 +49,6 @@ def test_text_inconsistencies_are_found(result):
 def test_findings_markdown_lists_everything(result, comparison):
     text = findings_markdown(comparison, check_text_claims(result), table_layout_observations(result))
     assert text.startswith("## ")
-    assert "277 of 278" in text
+    assert "276 of 278" in text and text.count("(a rounding tie)") == 2
     assert text.count("\n- Section 4.4") == 7
     assert "Table B8.1" in text and "Table B5.1" in text

@@ -1,22 +1,26 @@
 """Two-way (type III) and one-way ANOVA tables laid out as in SPSS.
 
-The two-way model is the full factorial linear model fitted by ordinary least
-squares with sum-to-zero (deviation) contrasts, so that statsmodels' type III
-sums of squares equal SPSS's for balanced and unbalanced designs alike (with
-treatment coding, statsmodels' type III tests of the main effects test simple
-effects at the reference level instead).
+The two-way model is the full factorial linear model with sum-to-zero (deviation)
+contrasts, so that its type III sums of squares equal SPSS's for balanced and
+unbalanced designs alike (with treatment coding, type III tests of the main effects
+test simple effects at the reference level instead). The sums of squares, mean
+squares and F ratios are computed exactly (:mod:`stgmm_lib.stats.exact_sums`) and
+kept as fractions beside the float table, so that a value exactly halfway between
+two printed values prints the same on every machine.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from fractions import Fraction
 
 import numpy as np
 import pandas as pd
 import statsmodels.formula.api as smf
 from scipy import stats
 from statsmodels.regression.linear_model import RegressionResultsWrapper
-from statsmodels.stats.anova import anova_lm
+
+from .exact_sums import exact_type3, exact_value
 
 __all__ = ["SOURCE_COLUMNS", "ONE_WAY_COLUMNS", "TwoWayAnova", "two_way_anova", "one_way_anova"]
 
@@ -49,6 +53,9 @@ class TwoWayAnova:
         The analysed rows with columns ``response``, ``factor_a``, ``factor_b`` (levels as str).
     factor_names : tuple of str
         Display names of factors A and B, as used in ``table``.
+    exact : pandas.DataFrame
+        The sums of squares, df, mean squares and F ratios of ``table`` as exact fractions (object dtype, NaN where
+        the cell is blank or irrational); ``table`` holds their nearest floats.
     """
 
     table: pd.DataFrame
@@ -59,6 +66,7 @@ class TwoWayAnova:
     model: RegressionResultsWrapper
     data: pd.DataFrame
     factor_names: tuple[str, str]
+    exact: pd.DataFrame
 
     @property
     def interaction_name(self) -> str:
@@ -133,39 +141,44 @@ def two_way_anova(
     df_error = int(round(model.df_resid))
     if df_error < 1:
         raise ValueError("no error degrees of freedom: each cell needs more than one observation somewhere")
-    type3 = anova_lm(model, typ=3)
-    ss_error = float(model.ssr)
-    ms_error = ss_error / df_error
+    sums = exact_type3(frame[_RESPONSE], frame[_FACTOR_A], frame[_FACTOR_B])
     name_a, name_b = labels.get(factor_a, factor_a), labels.get(factor_b, factor_b)
-    effect_rows = {
-        "Intercept": "Intercept",
-        f"C({_FACTOR_A}, Sum)": name_a,
-        f"C({_FACTOR_B}, Sum)": name_b,
-        f"C({_FACTOR_A}, Sum):C({_FACTOR_B}, Sum)": f"{name_a} * {name_b}",
+    n_a, n_b = frame[_FACTOR_A].nunique(), frame[_FACTOR_B].nunique()
+    effects = {
+        "Corrected Model": ("Corrected Model", n_a * n_b - 1),
+        "Intercept": ("Intercept", 1),
+        name_a: ("A", n_a - 1),
+        name_b: ("B", n_b - 1),
+        f"{name_a} * {name_b}": ("A * B", (n_a - 1) * (n_b - 1)),
     }
-    y = frame[_RESPONSE].to_numpy()
-    ss_corrected_total = float(np.sum((y - y.mean()) ** 2))
-    df_model = int(round(model.df_model))
-    rows = {"Corrected Model": (ss_corrected_total - ss_error, df_model)}
-    for key, label in effect_rows.items():
-        rows[label] = (float(type3.at[key, "sum_sq"]), int(round(type3.at[key, "df"])))
-    table = pd.DataFrame(index=[*rows, "Error", "Total", "Corrected Total"], columns=list(SOURCE_COLUMNS), dtype=float)
-    for label, (ss, df) in rows.items():
-        ms = ss / df
-        f_value = ms / ms_error
-        table.loc[label] = [ss, df, ms, f_value, stats.f.sf(f_value, df, df_error), ss / (ss + ss_error)]
-    table.loc["Error", ["Type III Sum of Squares", "df", "Mean Square"]] = [ss_error, df_error, ms_error]
-    table.loc["Total", ["Type III Sum of Squares", "df"]] = [float(np.sum(y**2)), y.size]
-    table.loc["Corrected Total", ["Type III Sum of Squares", "df"]] = [ss_corrected_total, y.size - 1]
+    ss_error = sums["Error"]
+    ms_error = ss_error / df_error
+    n = len(frame)
+    columns = ["Type III Sum of Squares", "df", "Mean Square", "F"]
+    exact = pd.DataFrame(np.nan, index=[*effects, "Error", "Total", "Corrected Total"], columns=columns, dtype=object)
+    for label, (key, df) in effects.items():
+        ss = sums[key]
+        exact.loc[label] = [ss, Fraction(df), ss / df, ss / df / ms_error]
+    exact.loc["Error"] = [ss_error, Fraction(df_error), ms_error, np.nan]
+    exact.loc["Total", columns[:2]] = [sums["Total"], Fraction(n)]
+    exact.loc["Corrected Total", columns[:2]] = [sums["Corrected Total"], Fraction(n - 1)]
+    table = exact.map(lambda v: float(v) if isinstance(v, Fraction) else np.nan).astype(float)
+    table["Sig."] = np.nan
+    table["Partial Eta Squared"] = np.nan
+    for label, (key, df) in effects.items():
+        table.at[label, "Sig."] = stats.f.sf(table.at[label, "F"], df, df_error)
+        table.at[label, "Partial Eta Squared"] = float(sums[key] / (sums[key] + ss_error))
+    table = table[list(SOURCE_COLUMNS)]
     return TwoWayAnova(
         table=table,
-        r_squared=float(model.rsquared),
-        adj_r_squared=float(model.rsquared_adj),
-        ms_error=ms_error,
+        r_squared=float(1 - ss_error / sums["Corrected Total"]),
+        adj_r_squared=float(1 - ms_error / (sums["Corrected Total"] / (n - 1))),
+        ms_error=float(ms_error),
         df_error=df_error,
         model=model,
         data=frame,
         factor_names=(name_a, name_b),
+        exact=exact,
     )
 
 
@@ -188,22 +201,25 @@ def one_way_anova(data: pd.DataFrame, *, response: str, factor: str) -> pd.DataF
         :data:`ONE_WAY_COLUMNS` (F and Sig. only on ``Between Groups``).
     """
     frame = _prepare(data, response, {_FACTOR_A: factor})
-    y = frame[_RESPONSE]
-    group_means = y.groupby(frame[_FACTOR_A]).transform("mean")
-    ss_total = float(np.sum((y - y.mean()) ** 2))
-    ss_within = float(np.sum((y - group_means) ** 2))
+    values = [exact_value(v) for v in frame[_RESPONSE]]
+    groups: dict[str, list[Fraction]] = {}
+    for level, value in zip(frame[_FACTOR_A], values, strict=True):
+        groups.setdefault(level, []).append(value)
+    mean = sum(values, Fraction(0)) / len(values)
+    ss_total = sum(((v - mean) ** 2 for v in values), Fraction(0))
+    ss_within = sum(((v - sum(g, Fraction(0)) / len(g)) ** 2 for g in groups.values() for v in g), Fraction(0))
     ss_between = ss_total - ss_within
-    df_between = frame[_FACTOR_A].nunique() - 1
-    df_within = y.size - df_between - 1
+    df_between = len(groups) - 1
+    df_within = len(values) - df_between - 1
     if df_within < 1:
         raise ValueError(f"one-way ANOVA of {response!r} by {factor!r} has no within-group degrees of freedom")
     ms_between, ms_within = ss_between / df_between, ss_within / df_within
-    f_value = ms_between / ms_within
+    f_value = float(ms_between / ms_within)
     return pd.DataFrame(
         {
-            "Sum of Squares": [ss_between, ss_within, ss_total],
-            "df": [df_between, df_within, y.size - 1],
-            "Mean Square": [ms_between, ms_within, np.nan],
+            "Sum of Squares": [float(ss_between), float(ss_within), float(ss_total)],
+            "df": [df_between, df_within, len(values) - 1],
+            "Mean Square": [float(ms_between), float(ms_within), np.nan],
             "F": [f_value, np.nan, np.nan],
             "Sig.": [stats.f.sf(f_value, df_between, df_within), np.nan, np.nan],
         },

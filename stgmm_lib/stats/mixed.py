@@ -876,19 +876,27 @@ def _reml_optimum(y, x, codes, sizes) -> tuple[object, float, float, _VarparDeri
     return sm_result, theta, sigma, deriv
 
 
+_MAX_BRACKET_WIDENINGS = 4
+
+
 def _polish_theta(theta0: float, y, x, codes, sizes) -> float:
     """Minimise the profiled REML deviance over theta >= 0, starting at the statsmodels optimum."""
     def dev(t: float) -> float:
         return _profiled_reml_deviance(abs(t), y, x, codes, sizes)
 
+    if not math.isfinite(theta0) or theta0 < 0.0:
+        theta0 = 1.0  # statsmodels gave no usable start (NaN at a degenerate fit): search from theta = 1
     upper = max(4.0 * theta0, 10.0)
-    while True:
+    for _ in range(_MAX_BRACKET_WIDENINGS):
         grid = np.concatenate([[0.0], np.geomspace(1e-3, upper, 80), [theta0]])
         vals = np.array([dev(t) for t in grid])
-        best = int(np.argmin(vals))
+        if not np.isfinite(vals).any():
+            raise ValueError("the profiled REML deviance is not finite at any subject-SD ratio in "
+                                     f"[0, {upper:g}]: the model cannot be fitted to these data")
+        best = int(np.nanargmin(np.where(np.isfinite(vals), vals, np.nan)))
         if grid[best] < 0.5 * upper or upper > 1e6:
             break
-        upper *= 100.0
+        upper *= 100.0  # the optimum lies at the top of the grid: widen it (at most to 1e7)
     sorted_grid = np.sort(grid)
     pos = int(np.searchsorted(sorted_grid, grid[best]))
     lo = sorted_grid[max(pos - 1, 0)]

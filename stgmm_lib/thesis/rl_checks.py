@@ -249,11 +249,11 @@ def findings_markdown(comparison: pd.DataFrame, claims: pd.DataFrame, observatio
     for item in comparison[comparison["status"] == "rounding tie"].itertuples(index=False):
         decimals = int(item.decimals)
         lines.append(
-            f"- {item.table_id}, {item.row}, {item.column}: the computed value {item.computed:.{decimals + 3}f} "
-            f"is exactly halfway between the printed {item.value} and {item.rounded:.{decimals}f} "
-            "(a rounding tie), so the last printed digit depends on floating-point error: SPSS printed the lower "
-            f"neighbour, the kit's rounding prints {item.rounded:.{decimals}f}; the report counts a tie as "
-            "reproduced. Not an error of the thesis."
+            f"- {item.table_id}, {item.row}, {item.column}: the value, computed in exact arithmetic, is "
+            f"{item.computed:.{decimals + 1}f}, exactly halfway between the printed {item.value} and "
+            f"{item.rounded:.{decimals}f} (a rounding tie): SPSS's binary sums fell just below the tie and printed "
+            f"the lower neighbour, the kit rounds the exact value half away from zero and prints "
+            f"{item.rounded:.{decimals}f}; the report counts a tie as reproduced. Not an error of the thesis."
         )
     for item in comparison[comparison["status"].isin(["differs", "missing"])].itertuples(index=False):
         lines.append(f"- {item.table_id}, {item.row}, {item.column}: printed {item.value}, computed {item.computed} ({item.status}).")
