@@ -27,8 +27,10 @@
 # 5. movement segmentation: onset/offset at 10 % of the peak M2 speed, the sub-movement split at the M3 speed
 #    minimum (thesis 3.3.3), on example trials and against the synthetic ground truth.
 #
-# The batch step writes the inputs of notebooks 03-05 to `out_dir/data/`: `ch3_trajectories.csv.gz` (segmented,
-# scaled, time-normalised EE/SA/SE trajectories), `ch3_trial_measures.csv` and `ch3_skipped.csv`.
+# The batch step writes the inputs of notebooks 03-05 to `out_dir/data/`: `ch3_segments.csv.gz` (the filtered EE, SA
+# and SE angles of every analysed trial from onset to offset, in degrees, at the recording's samples),
+# `ch3_trial_measures.csv` and `ch3_skipped.csv`. How the segments are then scaled and resampled for the models is a
+# reading of the thesis that notebooks 03 and 04 take up.
 #
 # **How to read it.** The two methods of section 3.3.3, the zero-phase Butterworth low-pass and the 10 % onset/offset
 # rule, are first written out in a few lines of numpy and checked against the library on the same recordings; then
@@ -41,7 +43,6 @@ out_dir = "../results"
 quick = False
 seed = 0
 data_dir = None  # a dataset folder in the documented format, or None for the synthetic cohort of the kit
-n_points = 100  # time points per resampled trajectory
 n_jobs = 1  # worker processes of the batch step (results do not depend on it)
 dask_address = None  # a Dask scheduler (tcp://host:8786) or local:N worker processes; None: joblib here
 
@@ -130,9 +131,8 @@ if ctx.data_dir is None:
 else:
     dataset = ctx.data_dir
     data_source = "user"
-result = load_or_process(
-    ctx.data_dir, ctx.out_dir, n_points=n_points, n_jobs=n_jobs, seed=ctx.seed, quick=ctx.quick, progress=not ctx.quick
-)
+result = load_or_process(ctx.data_dir, ctx.out_dir, n_jobs=n_jobs, seed=ctx.seed, quick=ctx.quick,
+                         progress=not ctx.quick)
 subjects, trials = read_dataset_tables(dataset)
 synthetic = (dataset / "ground_truth").is_dir()  # only synthetic datasets carry their ground truth
 if synthetic:

@@ -38,7 +38,6 @@ seed = 0
 data_dir = None  # a dataset folder in the documented format, or None for the synthetic cohort
 calibration_subject = "C01"  # subject whose calibration files give Table A3.1 (the thesis used one control)
 angle_trials_per_subject = 20  # trials per subject in the joint-angle error table (quick mode: 3)
-n_points = 100  # time points per resampled trajectory (as notebook 02)
 
 # %%
 import matplotlib.pyplot as plt
@@ -53,6 +52,7 @@ from stgmm_lib.stroke import (
     ANGLE_COLUMNS,
     CALIBRATION_FOR_JOINT,
     CENTRE_SENSORS,
+    DEFAULT_READING,
     QUICK_SUBJECTS,
     calibrate_joint_centres,
     centre_positions,
@@ -66,6 +66,7 @@ from stgmm_lib.stroke import (
     plot_scaling_steps,
     plot_sensor_frames,
     plot_trajectories,
+    prepare_points,
     reach_speeds,
     read_dataset_tables,
     rotation_zyx,
@@ -653,21 +654,27 @@ if synthetic and calibrated:
 # %% [markdown]
 # ## 4. Scaling and time normalisation (thesis 3.4.2, Figure 6)
 #
-# Before the models of chapter 3 are fitted, each trial's angle between onset and offset is scaled to the range of
-# the time axis (eq. 3.3), so that neither dimension dominates the mixture's distances:
+# Before the models of chapter 3 are fitted, the angles are scaled to the range of the time axis (eq. 3.3), so that
+# neither dimension dominates the mixture's distances:
 #
-# $$x_{i,\mathrm{new}} = 2\,\frac{x_i - \min(x)}{\max(x) - \min(x)} - 1 \ \in [-1, 1] .$$
+# $$x_{i,\mathrm{new}} = 2\,\frac{x_i - \min(x)}{\max(x) - \min(x)} - 1 \ \in [-1, 1] ,$$
+#
+# where, in the thesis's words, "x is the trajectory vector". Which set of samples the minimum and maximum run over
+# (one trial, one subject's trials, the whole cohort's trials to a target) is one of the choices a *reading* of the
+# thesis fixes (`stgmm_lib.stroke.READINGS`, notebook 04); here one trial is scaled over its own samples to show the
+# formula.
 #
 # Then all trials of a subject and target are brought to the same length: a General Regression Neural Network
 # (Specht 1990), which is the Nadaraya-Watson kernel estimator, evaluates the trial on a common grid of
-# `n_points` normalised times $t'$ from its samples $(t_i, x_i)$:
+# `n_grid` normalised times $t'$ from its samples $(t_i, x_i)$:
 #
 # $$\hat x(t') = \frac{\sum_i x_i\, w_i(t')}{\sum_i w_i(t')}, \qquad
 #   w_i(t') = \exp\left(-\frac{(t' - t_i)^2}{2\sigma^2}\right),$$
 #
-# with the kernel width $\sigma$ equal to the median spacing of the $t_i$ by default. The batch step then stretches
-# the grid to the subject's mean movement time for the target (the `t_s` column; `t` keeps the normalised time).
-# One trial step by step:
+# with the kernel width $\sigma$ equal to the median spacing of the $t_i$ by default. The thesis takes the grid from
+# the subject's "average task duration": the default reading keeps the recording rate over that duration, so a
+# subject's grid has $\operatorname{round}(\bar T \cdot 120\,\mathrm{Hz}) + 1$ points, with $\bar T$ the
+# subject's mean movement time to the target. One trial step by step:
 
 # %%
 try_sigma_factor = 1.0  # Try it: 5.0 (kernel width in sample spacings)
@@ -676,7 +683,10 @@ ee = lowpass(angles["elbow_extension"].to_numpy()[:, None], stroke_rec.sampling_
 window = slice(stroke_seg.onset, stroke_seg.offset + 1)
 t = stroke_rec.time[window] - stroke_rec.time[stroke_seg.onset]
 scaled = scale_to_unit(ee[window])
-grid = np.linspace(0.0, 1.0, n_points)
+batch = load_or_process(ctx.data_dir, ctx.out_dir, seed=ctx.seed, quick=ctx.quick, progress=not ctx.quick)
+mean_time = batch.measures.groupby(["subject", "target"])["movement_time_s"].mean()
+n_grid = int(round(mean_time[(stroke_row["subject_id"], stroke_row["target"])] * stroke_rec.sampling_rate_hz)) + 1
+grid = np.linspace(0.0, 1.0, n_grid)
 resampled = grnn_resample(t / t[-1], scaled, grid, sigma=try_sigma_factor * np.median(np.diff(t / t[-1])))
 fig = plot_scaling_steps(stroke_rec.time, ee, stroke_seg, scaled, grid, resampled)
 ctx.save_figure(fig, "scaling_and_resampling_example", caption=f"Scaling and GRNN resampling of one trial "
@@ -685,7 +695,7 @@ plt.show()
 
 # %%
 # NBVAL_CHECK_OUTPUT
-print(f"{stroke_row['subject_id']} {stroke_row['target']}: {len(t)} samples from onset to offset -> {n_points} points")
+print(f"{stroke_row['subject_id']} {stroke_row['target']}: {len(t)} samples from onset to offset -> {n_grid} points")
 print(f"resampled first and last value: {resampled[0]:.3f}, {resampled[-1]:.3f} "
       f"(scaled trial: {scaled[0]:.3f}, {scaled[-1]:.3f}); range {resampled.min():.3f} to {resampled.max():.3f}")
 
@@ -728,19 +738,19 @@ print("grnn matches grnn_resample on the example trial for two kernel widths")
 # %% [markdown]
 # ### Every trial
 #
-# The batch step of notebook 02 applies the same chain to every usable trial; its outputs in `out_dir/data/` are
-# reused here. Elbow extension per target for a control and a subject with stroke, scaled and on each subject's mean
-# movement time per target, in the layout of the thesis's Figure 6 (notebook 04 saves the figure itself for its
-# example subjects). The stroke subject's reaches are slower, more variable and less smooth, as thesis 3.7 says.
+# The batch step of notebook 02 cuts every usable trial between onset and offset (its segments, in
+# `out_dir/data/`, reused here), and `prepare_points` applies a reading's scaling and resampling to all of them.
+# Elbow extension per target for a control and a subject with stroke under the default reading, in the layout of the
+# thesis's Figure 6 (notebook 04 saves the figure itself for its example subjects). The stroke subject's reaches are
+# more variable and less smooth, as thesis 3.7 says.
 
 # %%
-batch = load_or_process(ctx.data_dir, ctx.out_dir, n_points=n_points, seed=ctx.seed, quick=ctx.quick,
-                        progress=not ctx.quick)
-traj = batch.trajectories
-fig = plot_trajectories(traj, {"control": control_row["subject_id"], "stroke": stroke_row["subject_id"]}, joint="EE")
+points = prepare_points(batch.segments, DEFAULT_READING)
+fig = plot_trajectories(points, {"control": control_row["subject_id"], "stroke": stroke_row["subject_id"]}, joint="EE",
+                        reading=DEFAULT_READING)
 ctx.save_figure(fig, "ee_trajectories_scaled", caption="Elbow extension by time per target for a control "
-                "subject (top) and a subject with stroke (bottom): scaled to [-1, 1] and GRNN-resampled on the mean "
-                "movement time (the layout of thesis Figure 6).")
+                f"subject (top) and a subject with stroke (bottom) under the default reading ({DEFAULT_READING.label()}; "
+                "the layout of thesis Figure 6).")
 plt.show()
 
 # %%
@@ -750,9 +760,11 @@ print("mean movement time per group and target [s]:")
 print(times.to_string())
 
 # %% [markdown]
-# These movement times (from onset to offset, notebook 02) set the length of each subject's time axis `t_s` in the
-# trajectories, so a stroke subject's models in notebook 04 span about three times the time of a control's. Keep
-# this in mind when notebook 04 compares the two groups' models: part of their divergence is duration.
+# These movement times (from onset to offset, notebook 02) set how many points a subject's trials get under the
+# default reading (the recording rate over the adapted duration: about three times as many for a subject with
+# stroke), and, under a reading with each subject's own adapted duration as its time axis, the length of that axis:
+# a stroke subject's models would then span about three times the time of a control's, and part of every
+# divergence between the groups would be duration (notebook 04 compares the readings).
 
 # %%
 angles_note = (

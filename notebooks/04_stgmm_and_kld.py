@@ -20,15 +20,20 @@
 # against every other control, every subject with stroke against every control. A subject's score is the minimum,
 # the divergence to its nearest control neighbour.
 #
-# The time axis is the thesis's "adapted duration": normalised movement time multiplied by the subject's mean
-# movement time to the target (s), so a slower movement is a different model.
+# How a segmented movement becomes the points of a model is a *reading* of the thesis (`reading`, a name in
+# `stgmm_lib.stroke.READINGS`): the time axis (normalised time shared by every subject, or each subject's own adapted
+# duration in seconds), the set that eq. 3.3's minimum and maximum run over (one per joint and target over the
+# cohort, one per trial, none), and the resampling (the recording rate over the subject's adapted duration, or a
+# fixed number of points). The default is the reading that the thesis's text and its published numbers support
+# (`environment_docs/ch3_analysis.md`); section 2 puts one cell under two readings side by side.
 #
 # The fits run in parallel with joblib (`n_jobs`, all cores by default) and are cached in `out_dir/cache/`, keyed by
 # the data and the settings: a re-run refits nothing. On a Dask cluster the same code runs under
 # `joblib.parallel_config(backend="dask")` (see `stgmm_lib.stroke.subject_models`).
 #
-# Inputs: the trajectories of notebook 02 (`out_dir/data/ch3_trajectories.csv.gz`), computed here when missing.
-# Output for notebook 05: `out_dir/data/ch3_kld_scores.csv`.
+# Inputs: the segments of notebook 02 (`out_dir/data/ch3_segments.csv.gz`), computed here when missing.
+# Output for notebook 05: `out_dir/data/ch3_kld_scores.csv`, with its provenance (`ch3_kld_scores.json`: the
+# reading, the points, the seed), so that notebook 05 never reads scores of another reading.
 
 # %% [markdown]
 # **After this notebook you can** fit the ST-GMM of one subject, joint and target and read its BIC sweep; compute the
@@ -37,9 +42,9 @@
 # noise.
 #
 # **Prerequisites**: notebook 01 (EM, BIC, the KL divergence of two Gaussians and the approximations for mixtures)
-# and notebook 02 (where the trajectories and their two time columns come from).
+# and notebook 02 (where the segments come from).
 #
-# **The path through it**: section 1 loads the trajectories and asks which time axis the models use; section 2 takes
+# **The path through it**: section 1 loads the segments and turns them into the reading's points; section 2 takes
 # the one library call `run_kld_analysis` apart for one joint and target (the fits, the variational KL, the
 # nearest-neighbour minimum, Monte Carlo and the noise floor), each step written out or called on its own and checked
 # against the library; section 3 runs the call on every joint and target; sections 4-6 show the models, the scores
@@ -58,9 +63,8 @@ seed = 0
 data_dir = None  # a dataset folder in the documented format, or None for the synthetic cohort
 n_jobs = -1  # joblib workers of the model fits (-1: all cores); results do not depend on it
 dask_address = None  # a Dask scheduler (tcp://host:8786) or local:N worker processes; None: joblib here
-kl_method = "variational"  # approximation of the KL divergence used for the scores
 trajectories = None  # a joint-angle table (CSV) of any tracker instead of data_dir: see environment_docs/data_format.md
-time_column = "t_s"  # time axis of the models: t_s (adapted duration, s, as in the thesis) or t (normalised)
+reading = "cohort-scale"  # how segments become model points and scores: a name in stgmm_lib.stroke.READINGS
 
 # %%
 import matplotlib.pyplot as plt
@@ -79,7 +83,10 @@ from stgmm_lib.stroke import (
     plot_kl_matrix,
     plot_kld_by_target,
     plot_trajectories,
+    get_reading,
+    prepare_points,
     run_kld_analysis,
+    save_scores,
     sweep_settings,
 )
 from stgmm_lib.thesis import load_reference
@@ -89,6 +96,7 @@ ctx = setup_notebook("04_stgmm_and_kld", out_dir=out_dir, quick=quick, seed=seed
 cluster = connect(dask_address)  # joblib's parallel steps go to the cluster from here on
 data_source = "synthetic" if ctx.data_dir is None and trajectories is None else "user"
 settings = sweep_settings(ctx.quick)
+chosen = get_reading(reading).for_mode(ctx.quick)  # quick mode: K = 2..8
 
 # %% [markdown]
 # **Try it.** Set `time_column = "t"` in the parameter cell and run the notebook: every model is then fitted over
@@ -111,16 +119,20 @@ settings = sweep_settings(ctx.quick)
 # controls and one subject with stroke, each with at least two trials to a target.
 
 # %%
-trajectories, measures, subjects = load_ch3_tables(ctx.data_dir, ctx.out_dir, seed=ctx.seed, quick=ctx.quick,
-                                                   trajectories=trajectories)
-check_cohort(trajectories)
+segments, measures, subjects = load_ch3_tables(ctx.data_dir, ctx.out_dir, seed=ctx.seed, quick=ctx.quick,
+                                               trajectories=trajectories)
+points = prepare_points(segments, chosen)
+check_cohort(points)
 
 # %%
 # NBVAL_CHECK_OUTPUT
-trials = trajectories.drop_duplicates(["subject", "target", "session", "set", "trial"])
+trials = points.drop_duplicates(["subject", "target", "session", "set", "trial"])
 print("subjects per group:", trials.drop_duplicates("subject")["group"].value_counts().sort_index().to_dict())
 print("analysed trials per group:", trials["group"].value_counts().sort_index().to_dict())
-print("joints:", sorted(trajectories["joint"].unique()), "| targets:", sorted(trajectories["target"].unique()))
+print("joints:", sorted(points["joint"].unique()), "| targets:", sorted(points["target"].unique()))
+print(f"reading {chosen.name!r}: {chosen.label()}")
+per_trial = points.groupby(["group", "subject", "target", "trial", "set", "session", "joint"]).size()
+print("points per trial and joint, median per group:", per_trial.groupby("group").median().to_dict())
 
 # %% [markdown]
 # ### Seconds or normalised time?
@@ -140,17 +152,17 @@ print("joints:", sorted(trajectories["joint"].unique()), "| targets:", sorted(tr
 
 # %%
 # NBVAL_CHECK_OUTPUT
-durations = trajectories.groupby(["group", "subject", "target"])["t_s"].max().rename("mean movement time (s)")
+durations = measures.groupby(["group", "subject", "target"])["movement_time_s"].mean().rename("mean movement time (s)")
 printed_time = load_reference().query(
     "table_id == 'table_1' and row.str.endswith('| Time') and column.str.endswith(' mean')", engine="python")
 thesis_time = pd.to_numeric(printed_time["value"]).groupby(printed_time["row"].str.split(" ").str[0].str.lower())
 duration_table = durations.groupby("group").describe()[["min", "50%", "max"]].join(
     thesis_time.agg(["min", "max"]).add_prefix("thesis Table 1 ")).round(2)
 duration_ratio = durations.xs("stroke").median() / durations.xs("control").median()
-print("mean movement time per subject and target (s), the length of the t_s axis:")
+print("mean movement time per subject and target (s), the length of a subject's adapted-duration axis:")
 print(duration_table.to_string())
 print(f"median stroke / median control: {duration_ratio:.2f}")
-print("time axis of this run's models:", time_column)
+print("time axis of this run's models:", chosen.time_label())
 
 # %% [markdown]
 # ## 2. One joint and target by hand
@@ -175,11 +187,10 @@ print("time axis of this run's models:", time_column)
 from stgmm_lib.stroke import fit_subject_models
 
 worked_joint = "EE"
-worked_target = "FC" if "FC" in set(trajectories["target"]) else sorted(trajectories["target"].unique())[0]
+worked_target = "FC" if "FC" in set(points["target"]) else sorted(points["target"].unique())[0]
 model_cache = ctx.out_dir / "cache" / "subject_models"
-cell_fits = fit_subject_models(trajectories, joints=[worked_joint], targets=[worked_target], k_range=settings["k_range"],
-                               time_column=time_column, random_state=ctx.seed, n_jobs=n_jobs, cache_dir=model_cache,
-                               progress=False)
+cell_fits = fit_subject_models(points, reading=chosen, joints=[worked_joint], targets=[worked_target],
+                               random_state=ctx.seed, n_jobs=n_jobs, cache_dir=model_cache, progress=False)
 cell_models = {s: m.gmm for (s, _, _), m in sorted(cell_fits.models.items())}
 cell_groups = {s: m.group for (s, _, _), m in cell_fits.models.items()}
 controls = sorted(s for s, g in cell_groups.items() if g == "control")
@@ -329,58 +340,56 @@ for s in (first_control, first_stroke):
     rows.append({"subject": s, "neighbour": by_hand.set_index("subject").loc[s, "neighbour"],
                  "variational": by_hand.set_index("subject").loc[s, "kld"],
                  "monte_carlo": 0.5 * (forward + backward), "monte_carlo_se": 0.5 * np.hypot(se_f, se_b)})
-halves = [fit_subject_models(trajectories, joints=[worked_joint], targets=[worked_target], k_range=settings["k_range"],
-                             subjects=floor_subjects(trajectories, 1), half=h, time_column=time_column,
-                             random_state=ctx.seed, n_jobs=n_jobs, cache_dir=model_cache, progress=False) for h in (0, 1)]
+halves = [fit_subject_models(points, reading=chosen, joints=[worked_joint], targets=[worked_target],
+                             subjects=floor_subjects(points, 1), half=h, random_state=ctx.seed, n_jobs=n_jobs,
+                             cache_dir=model_cache, progress=False) for h in (0, 1)]
 cell_floor = noise_floor(*halves).set_index("subject")["kld_split"]
 checked = pd.DataFrame(rows).set_index("subject").join(cell_floor.rename("split_half_floor"))
 print(f"symmetric KLD of each score pair, {worked_joint} to {worked_target} (nats):")
 print(checked.round(2).to_string())
 
 # %% [markdown]
-# ### One cell on both time axes
+# ### One cell under another reading
 #
-# The same fits and scores with the other time column (`t` when the run uses `t_s`, and the other way round), and
-# the trials of the two subjects above with their models' components on each axis (2 SD ellipses, line width by
-# weight):
+# The same fits and scores under a second reading: `"previous"` (each subject's own adapted duration in seconds,
+# eq. 3.3 per trial, 100 points per trial) when this run uses another, and the default otherwise. The trials of the
+# two subjects above with their models' components under each reading (2 SD ellipses, line width by weight):
 
 # %%
 # NBVAL_CHECK_OUTPUT
-other_axis = "t" if time_column == "t_s" else "t_s"
-other_fits = fit_subject_models(trajectories, joints=[worked_joint], targets=[worked_target], k_range=settings["k_range"],
-                                time_column=other_axis, random_state=ctx.seed, n_jobs=n_jobs, cache_dir=model_cache,
-                                progress=False)
+from stgmm_lib.stroke import DEFAULT_READING, READINGS, plot_readings
+
+other = (READINGS["previous"] if chosen.name != "previous" else DEFAULT_READING).for_mode(ctx.quick)
+other_points = prepare_points(segments, other)
+other_fits = fit_subject_models(other_points, reading=other, joints=[worked_joint], targets=[worked_target],
+                                random_state=ctx.seed, n_jobs=n_jobs, cache_dir=model_cache, progress=False)
 other_models = {s: m.gmm for (s, _, _), m in sorted(other_fits.models.items())}
-other_nn = nearest_neighbour_scores(kl_matrix(other_models, reference=controls), cell_groups)
-both_axes = pd.DataFrame({f"median score, {time_column}": by_hand.groupby("group")["kld"].median(),
-                          f"median score, {other_axis}": other_nn.groupby("group")["kld"].median(),
-                          f"distinct neighbours, {time_column}": by_hand.groupby("group")["neighbour"].nunique(),
-                          f"distinct neighbours, {other_axis}": other_nn.groupby("group")["neighbour"].nunique(),
-                          f"mean K, {time_column}": pd.Series({s: m.k for (s, _, _), m in cell_fits.models.items()}).groupby(cell_groups).mean(),
-                          f"mean K, {other_axis}": pd.Series({s: m.k for (s, _, _), m in other_fits.models.items()}).groupby(cell_groups).mean()})
-print(f"{worked_joint} to {worked_target}, nearest-neighbour variational KLD (nats) on the two time axes:")
-print(both_axes.round(2).to_string())
+other_nn = nearest_neighbour_scores(kl_matrix(other_models, reference=controls, method=other.method), cell_groups)
+mean_k = {name: pd.Series({s: m.k for (s, _, _), m in fits.models.items()}).groupby(cell_groups).mean()
+          for name, fits in ((chosen.name, cell_fits), (other.name, other_fits))}
+both_readings = pd.DataFrame({f"median score, {chosen.name}": by_hand.groupby("group")["kld"].median(),
+                              f"median score, {other.name}": other_nn.groupby("group")["kld"].median(),
+                              f"distinct neighbours, {chosen.name}": by_hand.groupby("group")["neighbour"].nunique(),
+                              f"distinct neighbours, {other.name}": other_nn.groupby("group")["neighbour"].nunique(),
+                              f"mean K, {chosen.name}": mean_k[chosen.name], f"mean K, {other.name}": mean_k[other.name]})
+print(f"{worked_joint} to {worked_target}, nearest-neighbour KLD (nats) under two readings:")
+print(both_readings.round(2).to_string())
 
 # %%
-from stgmm_lib.stroke import plot_time_axes
-
-fits_by_axis = {time_column: cell_fits, other_axis: other_fits}
-fig = plot_time_axes(trajectories, {"control": first_control, "stroke": first_stroke}, joint=worked_joint,
-                     target=worked_target, models=fits_by_axis)
-ctx.save_figure(fig, "figure_time_axes", caption=f"{worked_joint} trials of a control subject and a subject with stroke, "
-                f"target {worked_target}, with their ST-GMM components, over adapted duration (s) and normalised time")
+fig = plot_readings({chosen: points, other: other_points}, {"control": first_control, "stroke": first_stroke},
+                    joint=worked_joint, target=worked_target,
+                    models={chosen.name: cell_fits, other.name: other_fits})
+ctx.save_figure(fig, "figure_readings", caption=f"{worked_joint} trials of a control subject and a subject with "
+                f"stroke, target {worked_target}, with their ST-GMM components, under the readings {chosen.name!r} "
+                f"({chosen.label()}) and {other.name!r} ({other.label()})")
 plt.show()
 
 # %% [markdown]
-# On the seconds axis the stroke trials stretch over more than four times the control's interval (in quick mode S03
-# takes 2.87 s to this target, C01 0.67 s), and the components of the two models barely overlap. Over normalised time they share the start and the end of the reach; what still
-# separates them is the shape: the synthetic subjects with stroke hold the elbow near its start angle for the first
-# part of the reach and extend it late. The table puts numbers on it: in quick mode the median stroke score of the
-# cell falls from 114.20 to 52.65 nats on `t`, while the controls' stays near 1 nat (1.25 and 1.41), and the subjects
-# with stroke have one nearest control on `t` instead of two. In a full run the mean stroke score of this cell (the
-# Table 1 row) falls from 139 to 36 nats and the controls' from 2.5 to 0.86
-# (`environment_docs/arm_model_and_angles.md`). The BIC also selects different K for the subjects with stroke on the
-# two axes (the mean K columns), so the axis changes the models, not only their distance.
+# On the seconds axis of `"previous"` the stroke trials stretch over about three times the control's interval, and the
+# components of the two models barely overlap: most of such a score is duration. On a shared axis the two subjects'
+# reaches share their start and end, and what separates the models is the path: how far the angle travels and when.
+# The table puts numbers on it, and the BIC also selects different K under the two readings (the mean K columns), so
+# the reading changes the models, not only their distance.
 
 # %% [markdown] nbgrader={"grade": false, "grade_id": "ex04_stretch_time_prompt", "locked": true, "schema_version": 3, "solution": false, "task": false}
 # ### Exercise 1 (2 points): how many nats is a slower movement worth?
@@ -445,13 +454,11 @@ print(f"control {controls[0]}'s model against its own copy {duration_ratio:.2f} 
 
 # %%
 run = run_kld_analysis(
-    trajectories,
-    k_range=settings["k_range"],
-    method=kl_method,
-    time_column=time_column,
+    points,
+    reading=chosen,
     random_state=ctx.seed,
     mc_samples=settings["mc_samples"],
-    floor_subjects=floor_subjects(trajectories, settings["floor_per_group"]),
+    floor_subjects=floor_subjects(points, settings["floor_per_group"]),
     n_jobs=n_jobs,
     cache_dir=ctx.out_dir / "cache" / "subject_models",
 )
@@ -465,11 +472,11 @@ print(f"models fitted now: {run.n_fitted}, loaded from the cache: {run.n_cached}
 # NBVAL_CHECK_OUTPUT
 lib_matrix = run.matrices[(worked_joint, worked_target)].loc[cell_subjects, controls]
 lib_rows = run.scores[(run.scores["joint"] == worked_joint) & (run.scores["target"] == worked_target)].set_index("subject")
-if kl_method == "variational":
+if chosen.method == "variational":
     assert np.allclose(lib_matrix.to_numpy(float), divergence, equal_nan=True), "KL matrix differs from section 2"
     assert np.allclose(lib_rows.loc[cell_subjects, "kld"], by_hand["kld"]), "scores differ from section 2"
 print(f"run_kld_analysis, {worked_joint} to {worked_target}: the matrix and scores of section 2"
-      f" ({kl_method}; checked against the hand computation: {kl_method == 'variational'})")
+      f" ({chosen.method}; checked against the hand computation: {chosen.method == 'variational'})")
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -509,7 +516,7 @@ plt.show()
 # (2 SD ellipses, line width by weight) and the GMR mean.
 
 # %%
-groups = trajectories.drop_duplicates("subject").set_index("subject")["group"]
+groups = points.drop_duplicates("subject").set_index("subject")["group"]
 control_id = sorted(groups[groups == "control"].index)[0]
 stroke_ids = sorted(groups[groups == "stroke"].index)
 mas = subjects.set_index("subject_id")["mas_biceps"].reindex(stroke_ids).astype(str)
@@ -517,15 +524,15 @@ stroke_id = max(stroke_ids, key=lambda s: ({"0": 0, "1": 1, "1+": 1.5, "2": 2}.g
 # the example target: far centre if both example subjects have an EE model for it, else the first that both have
 both = [t for t in ("FC", "NC", "FCL", "FIL") if {(control_id, "EE", t), (stroke_id, "EE", t)} <= set(run.models.models)]
 example_target = both[0] if both else sorted(t for (_, j, t) in run.models.models if j == "EE")[0]
-fig = plot_trajectories(trajectories, {"control": control_id, "stroke": stroke_id}, joint="EE", time_column=time_column)
+fig = plot_trajectories(points, {"control": control_id, "stroke": stroke_id}, joint="EE", reading=chosen)
 ctx.save_figure(fig, "figure_6", caption="Elbow extension by time per target, a control subject (top) and a subject with stroke (bottom)")
 plt.show()
 
 # %%
-axis_name = "adapted duration" if time_column == "t_s" else "normalised time"
+axis_name = chosen.time_label()
 for sid, output_id, who in ((stroke_id, "figure_7", "a subject with stroke"), (control_id, "figure_8", "a control subject")):
     if (sid, "EE", example_target) in run.models.models:
-        fig = plot_gmm_example(run.models.get(sid, "EE", example_target), trajectories, time_column=time_column)
+        fig = plot_gmm_example(run.models.get(sid, "EE", example_target), points, reading=chosen)
         ctx.save_figure(fig, output_id, caption=f"Elbow extension GMM example for {who} (scaled angle, {axis_name})")
         plt.show()
 
@@ -690,14 +697,13 @@ assert np.isclose(matched_bound_kl(single_f, single_g), exact), "for single Gaus
 print(f"matched_bound_kl matches the library on {len(checks) + len(by_hand)} pairs and the single-Gaussian case")
 
 # %%
-scores_file = ctx.data_out / "ch3_kld_scores.csv"
-scores.to_csv(scores_file, index=False)
+scores_file = save_scores(run, ctx.data_out / "ch3_kld_scores.csv")
 if run.floor is not None:
     run.floor.to_csv(ctx.data_out / "ch3_kld_noise_floor.csv", index=False)
 ctx.note(
     "## ST-GMM sweep and KLD scores\n"
     f"{len(summary)} models (K = {min(settings['k_range'])}..{max(settings['k_range'])} by BIC, "
-    f"method {kl_method}); this run fitted {run.n_fitted} and loaded {run.n_cached} from the cache "
+    f"reading {chosen.name!r}: {chosen.label()}, method {chosen.method}); this run fitted {run.n_fitted} and loaded {run.n_cached} from the cache "
     "(`out_dir/cache/subject_models`). Mean K: "
     + ", ".join(f"{g} {k:.1f}" for g, k in summary.groupby("group")["k"].mean().items())
     + f"; K is the lowest BIC in {(summary['selected_by'] == 'criterion').mean():.0%} of the models, at the top of "

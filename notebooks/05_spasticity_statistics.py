@@ -25,7 +25,7 @@
 # target with time and final angle as covariates, and KLD ~ target; an ordinal logistic regression of Biceps MAS on
 # EE final angle, time and EE KLD.
 #
-# The thesis leaves some choices open. This notebook runs its most likely reading (`THESIS_READING`):
+# The thesis leaves some choices open. This notebook runs its most likely reading (`THESIS_ANALYSIS`):
 #
 # * **MAS as a factor**: 3.6 lists "Biceps and Triceps MAS ... as factors", Figure 9A has a box per grade, and R
 #   reads a column holding "1+" as text, that is as a factor;
@@ -68,6 +68,7 @@ n_jobs = -1  # joblib workers, only used when the KLD scores of notebook 04 must
 dask_address = None  # a Dask scheduler (tcp://host:8786) or local:N worker processes; None: joblib here
 exclude_subject = "S05"  # the subject of the thesis's exclusion refit (its Subject 5); None skips the refit
 trajectories = None  # a joint-angle table (CSV) of any tracker instead of data_dir: see environment_docs/data_format.md
+reading = "cohort-scale"  # how segments become model points and scores: a name in stgmm_lib.stroke.READINGS
 ddf = "satterthwaite"  # denominator df of the tests: satterthwaite (thesis 3.6) or kenward-roger
 
 # %%
@@ -79,7 +80,7 @@ from stgmm_lib.parallel import connect
 from stgmm_lib.stroke import (
     TARGET_NAMES,
     TARGETS,
-    THESIS_READING,
+    THESIS_ANALYSIS,
     analysis_choices,
     anova_table,
     check_cohort,
@@ -89,8 +90,13 @@ from stgmm_lib.stroke import (
     ordinal_table,
     plot_mas_fma,
     plot_measures,
+    get_reading,
+    load_scores,
+    prepare_points,
     run_kld_analysis,
     run_sensitivity,
+    save_scores,
+    score_provenance,
     singular_notes,
     subject_target_table,
     sweep_settings,
@@ -105,7 +111,7 @@ from stgmm_lib.workflow import calibrated_cells, load_ch3_tables
 ctx = setup_notebook("05_spasticity_statistics", out_dir=out_dir, quick=quick, seed=seed, data_dir=data_dir)
 cluster = connect(dask_address)  # joblib's parallel steps go to the cluster from here on
 data_source = "synthetic" if ctx.data_dir is None and trajectories is None else "user"
-reading = THESIS_READING.replace(refit_without=exclude_subject, ddf=ddf)
+analysis = THESIS_ANALYSIS.replace(refit_without=exclude_subject, ddf=ddf)
 pd.set_option("display.width", 160)
 pd.set_option("display.max_columns", 20)
 pd.set_option("display.max_colwidth", 70)
@@ -129,18 +135,21 @@ pd.set_option("display.max_colwidth", 70)
 # listed below and in the notes, not fitted.
 
 # %%
-trajectories, measures, subjects = load_ch3_tables(ctx.data_dir, ctx.out_dir, seed=ctx.seed, quick=ctx.quick,
-                                                   trajectories=trajectories)
-check_cohort(trajectories, min_controls=2, min_stroke=2, purpose="the mixed models of notebook 05")
+segments, measures, subjects = load_ch3_tables(ctx.data_dir, ctx.out_dir, seed=ctx.seed, quick=ctx.quick,
+                                               trajectories=trajectories)
+chosen = get_reading(reading).for_mode(ctx.quick)
+points = prepare_points(segments, chosen)
+check_cohort(points, min_controls=2, min_stroke=2, purpose="the mixed models of notebook 05")
+settings = sweep_settings(ctx.quick)
 scores_file = ctx.data_out / "ch3_kld_scores.csv"
-scores = pd.read_csv(scores_file) if scores_file.is_file() else None
-if scores is None or set(scores["subject"].astype(str)) != set(trajectories["subject"]):
-    settings = sweep_settings(ctx.quick)
-    run = run_kld_analysis(trajectories, k_range=settings["k_range"], random_state=ctx.seed,
-                           mc_samples=settings["mc_samples"], n_jobs=n_jobs,
-                           cache_dir=ctx.out_dir / "cache" / "subject_models")
+wanted = score_provenance(points, chosen, random_state=ctx.seed, mc_samples=settings["mc_samples"])
+scores, why_not = load_scores(scores_file, wanted)
+if scores is None:  # never the scores of another reading, dataset or seed: recompute through the shared cache
+    print(f"computing the KLD scores of reading {chosen.name!r} here: {why_not}")
+    run = run_kld_analysis(points, reading=chosen, random_state=ctx.seed, mc_samples=settings["mc_samples"],
+                           n_jobs=n_jobs, cache_dir=ctx.out_dir / "cache" / "subject_models")
     scores = run.scores
-    scores.to_csv(scores_file, index=False)
+    save_scores(run, scores_file)
 table = subject_target_table(scores, measures, subjects)
 
 # %%
@@ -334,7 +343,7 @@ print(f"tiny design: F = {f_tiny:.3f} on 1 and {df_tiny} df, as the library's ty
 
 # %%
 # NBVAL_CHECK_OUTPUT
-models = fit_ch3_models(table, reading, ordinal_variants=True)
+models = fit_ch3_models(table, analysis, ordinal_variants=True)
 print("models that could not be fitted:", models.failed or "none")
 if models.failed:
     _ = ctx.note("## Models these data cannot support\n" + "\n".join(f"- {name}: {why}" for name, why in models.failed.items()))
@@ -611,10 +620,42 @@ for line in sensitivity.summary_lines():
 
 # %% [markdown]
 # **Try it.** Combine two choices into one of your own and run it beside the thesis's reading, in a new cell:
-# `run_sensitivity(table, [THESIS_READING, THESIS_READING.replace(label="MAS numeric, Kenward-Roger", mas="numeric", ddf="kenward-roger")]).summary_lines()`.
+# `run_sensitivity(table, [THESIS_ANALYSIS, THESIS_ANALYSIS.replace(label="MAS numeric, Kenward-Roger", mas="numeric", ddf="kenward-roger")]).summary_lines()`.
 # In quick mode it changes 3 of 31 verdicts, `mas_biceps`, `mas_triceps` and `mas_target` (from n/a: with MAS as a
 # factor the MAS model cannot be fitted on four subjects with stroke), exactly those that "MAS numeric" changes on
 # its own: on these data Kenward-Roger adds nothing to the verdicts. In a full run the Biceps MAS relation of the EE
 # KLD is shown with MAS numeric only (p = 0.044, against 0.14 as a factor; `environment_docs/arm_model_and_angles.md`),
 # and the same line of that run says whether Kenward-Roger adds anything there.
 
+
+# %% [markdown]
+# ## 9. The same cohort under other readings of chapter 3
+#
+# Everything above used one reading of the pipeline between the segments and the scores (`reading`: its time axis,
+# eq. 3.3's set and the resampling, see notebook 04). The thesis leaves those choices open, and its published KLD
+# magnitudes are the evidence that chooses between them. The table runs the cohort through every named reading
+# (`stgmm_lib.stroke.READINGS`; in quick mode only this run's reading and `"previous"`) and sets the KLD cells of
+# Table 1 beside the thesis's: kit / thesis per cell, the median fold error, the cells within a factor of 2 (the
+# control cells and the stroke cells apart: a synthetic cohort may be calibrated to the former, never to the
+# latter), the mean K per group and joint, and the findings of section 7 shown. The model cache of notebook 04 is
+# shared, so the reading it ran costs nothing here.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+from stgmm_lib.stroke import READINGS, evaluate_reading
+from stgmm_lib.thesis import readings_table
+
+compared = list(READINGS) if not ctx.quick else list(dict.fromkeys([chosen.name, "previous"]))
+outcomes = [evaluate_reading(segments, measures, subjects, READINGS[name].for_mode(ctx.quick), analysis=analysis,
+                             random_state=ctx.seed, n_jobs=n_jobs, cache_dir=ctx.out_dir / "cache" / "subject_models",
+                             progress=not ctx.quick) for name in compared]
+by_reading = readings_table(outcomes, default=chosen.name)
+ctx.save_table(by_reading, "table_ch3_readings", data_source=data_source,
+               caption="Chapter 3 under each reading: Table 1's KLD cells as kit / thesis, the median fold error, "
+                       "the cells within a factor of 2 (stroke cells held out), mean K per group and joint, and the "
+                       "findings of 3.7 shown")
+summary_columns = ["default", "median fold error", "cells within x2 (of 24)", "stroke cells within x2 (of 12, held out)",
+                   "control cells within x2 (of 12)", "findings shown (of 31)", "mean K stroke EE", "mean K control EE"]
+print(by_reading[summary_columns].round(2).to_string())
+ctx.note("## Chapter 3 under each reading (`table_ch3_readings`)\n\n"
+         + by_reading[summary_columns].round(2).to_markdown())

@@ -62,7 +62,7 @@ from stgmm_lib.stroke import (
     process_dataset,
     read_dataset_tables,
     read_text_table,
-    trajectories_from_table,
+    segments_from_table,
 )
 from stgmm_lib.thesis import load_thesis_rl_trials
 
@@ -256,7 +256,7 @@ BATCH_MANIFEST = "ch3_batch.json"
 """Manifest of the batch outputs in ``out_dir/data``: the key of their inputs and each file's SHA-256."""
 
 BATCH_FILES = {
-    "trajectories": "ch3_trajectories.csv.gz",
+    "segments": "ch3_segments.csv.gz",
     "measures": "ch3_trial_measures.csv",
     "skipped": "ch3_skipped.csv",
     "rename_plan": "ch3_rename_plan.csv",
@@ -265,27 +265,32 @@ BATCH_FILES = {
 """The batch outputs, by :class:`~stgmm_lib.stroke.BatchResult` attribute."""
 
 _BATCH_CODE = ("stgmm_lib.stroke.pipeline", "stgmm_lib.stroke.recordings", "stgmm_lib.stroke.signals",
-               "stgmm_lib.stroke.kinematics", "stgmm_lib.stroke.plausibility")
+               "stgmm_lib.stroke.kinematics", "stgmm_lib.stroke.plausibility", "stgmm_lib.stroke.readings")
 
 
-def _batch_key(dataset: Path, fingerprints: dict, n_points: int) -> str:
+def _batch_key(dataset: Path, fingerprints: dict) -> str:
     contents = {name: record["sha256"] for name, record in fingerprints.items()}
-    return content_key(str(dataset.resolve()), contents, {"n_points": int(n_points)}, source_digest(*_BATCH_CODE))
+    return content_key(str(dataset.resolve()), contents, source_digest(*_BATCH_CODE))
 
 
 def _write_batch(result: BatchResult, data_out: Path, key: str, info: dict) -> None:
+    # every number at full precision (the shortest repr that reads back bit for bit), so the points of every reading
+    # are the same whether the segments come from this run or from the stored tables
     def writer(attr: str):
-        float_format = "%.6g" if attr == "trajectories" else None
-        return lambda tmp: getattr(result, attr).to_csv(tmp, index=False, float_format=float_format,
-                                                        compression="gzip" if attr == "trajectories" else None)
+        return lambda tmp: getattr(result, attr).to_csv(tmp, index=False,
+                                                        compression="gzip" if attr == "segments" else None)
 
     write_outputs(data_out, BATCH_MANIFEST, key, {name: writer(attr) for attr, name in BATCH_FILES.items()},
                   info=info)
 
 
+# pandas 3 parses floats exactly by default; pandas 2 needs the round-trip parser for that
+_EXACT_FLOATS = {} if int(pd.__version__.split(".")[0]) >= 3 else {"float_precision": "round_trip"}
+
+
 def _read_batch(data_out: Path) -> BatchResult:
     """The batch tables as stored, so a fresh run and a re-run return the same (stored-precision) tables."""
-    tables = {key: pd.read_csv(data_out / name, keep_default_na=False, na_values=[""])
+    tables = {key: pd.read_csv(data_out / name, keep_default_na=False, na_values=[""], **_EXACT_FLOATS)
               for key, name in BATCH_FILES.items()}
     for key in ("skipped", "rename_plan", "trials"):
         text = tables[key].select_dtypes(exclude="number").columns
@@ -308,7 +313,6 @@ def load_or_process(
     data_dir: str | os.PathLike | None,
     out_dir: str | os.PathLike,
     *,
-    n_points: int = 100,
     n_jobs: int = 1,
     seed: int = 0,
     subjects: list[str] | None = None,
@@ -319,8 +323,8 @@ def load_or_process(
     """The chapter-3 batch outputs, read from ``out_dir/data/`` if they answer the same inputs, else computed.
 
     The outputs (:data:`BATCH_FILES`) are keyed by the content of every file the batch reads (``subjects.csv``,
-    ``trials.csv``, the recordings: size and time, with the hash checked on a mismatch), ``n_points``, the dataset's
-    location and the source of the batch code; they are written atomically with :data:`BATCH_MANIFEST` last, and
+    ``trials.csv``, the recordings: size and time, with the hash checked on a mismatch), the dataset's location and
+    the source of the batch code; they are written atomically with :data:`BATCH_MANIFEST` last, and
     reused only when the key matches and every output still has its recorded hash.
 
     Parameters
@@ -330,7 +334,7 @@ def load_or_process(
         see :func:`synthetic_dataset`, with ``seed`` and ``subjects``).
     out_dir : path-like
         Output root; files go to ``out_dir/data/``.
-    n_points, n_jobs, progress
+    n_jobs, progress
         As for :func:`stgmm_lib.stroke.process_dataset`.
     quick : bool
         With the synthetic cohort and ``subjects`` None: use only :data:`stgmm_lib.stroke.QUICK_SUBJECTS`.
@@ -359,9 +363,9 @@ def load_or_process(
     previous = read_outputs(data_out, BATCH_MANIFEST, None)
     known = (previous or {}).get("info", {}).get("inputs")
     fingerprints = file_fingerprints(dataset, batch_input_files(dataset), known)
-    key = _batch_key(dataset, fingerprints, n_points)
+    key = _batch_key(dataset, fingerprints)
     if force or read_outputs(data_out, BATCH_MANIFEST, key) is None:
-        result = process_dataset(dataset, n_points=n_points, n_jobs=n_jobs, progress=progress)
+        result = process_dataset(dataset, n_jobs=n_jobs, progress=progress)
         after = file_fingerprints(dataset, batch_input_files(dataset), fingerprints)
         if after != fingerprints:
             warnings.warn(f"{dataset} changed while the batch read it; its outputs will be recomputed on the next "
@@ -380,11 +384,12 @@ def _subjects_beside(path: Path) -> pd.DataFrame | None:
 
 def load_ch3_tables(data_dir, out_dir, *, seed: int = 0, quick: bool = False, n_jobs: int = 1,
                     progress: bool = True, trajectories: str | os.PathLike | None = None):
-    """Trajectories, per-trial measures and subjects of chapter 3.
+    """Segments, per-trial measures and subjects of chapter 3.
 
     With ``trajectories`` None, delegates to :func:`load_or_process` with the request notebook 02 makes, so the
     tables notebook 02 wrote to ``out_dir/data/`` are reused, and are computed (generating the synthetic
-    cohort into ``out_dir`` when ``data_dir`` is None) when missing or stale.
+    cohort into ``out_dir`` when ``data_dir`` is None) when missing or stale. A reading turns the segments into the
+    points of the models (:func:`stgmm_lib.stroke.prepare_points`).
 
     Parameters
     ----------
@@ -403,25 +408,26 @@ def load_ch3_tables(data_dir, out_dir, *, seed: int = 0, quick: bool = False, n_
 
     Returns
     -------
-    trajectories, measures, subjects : pandas.DataFrame
-        ``subjects`` is the dataset's ``subjects.csv`` (strings).
+    segments, measures, subjects : pandas.DataFrame
+        ``segments`` as :attr:`stgmm_lib.stroke.BatchResult.segments`; ``subjects`` is the dataset's
+        ``subjects.csv`` (strings).
     """
     if trajectories is not None:
         path = Path(trajectories).expanduser()
         subjects = (read_dataset_tables(data_dir)[0] if data_dir is not None and (Path(data_dir) / "subjects.csv")
                     .is_file() else _subjects_beside(path))
-        traj, measures = trajectories_from_table(path, subjects)
+        segments, measures = segments_from_table(path, subjects)
         if subjects is None:
             subjects = (measures.drop_duplicates("subject").rename(columns={"subject": "subject_id"})
                         [["subject_id", "group"]].assign(mas_biceps="", mas_triceps="", fma_arm56=""))
-        return traj, measures, subjects
+        return segments, measures, subjects
     result = load_or_process(data_dir, out_dir, n_jobs=n_jobs, seed=seed, quick=quick, progress=progress)
     dataset = Path(data_dir) if data_dir is not None else Path(out_dir) / "data" / "synthetic_cohort"
     subjects, _ = read_dataset_tables(dataset)
-    trajectories, measures = result.trajectories.copy(), result.measures.copy()
-    for table in (trajectories, measures):
+    segments, measures = result.segments.copy(), result.measures.copy()
+    for table in (segments, measures):
         table["subject"] = table["subject"].astype(str)
-    return trajectories, measures, subjects
+    return segments, measures, subjects
 
 
 # --------------------------------------------------------------------------- chapter 4

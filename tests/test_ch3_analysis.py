@@ -102,7 +102,7 @@ def test_gmm_example_figure_draws_one_ellipse_per_component():
 
     points, trials = reach_like_trials(4, 30, random_state=0, return_trials=True)
     tidy = pd.DataFrame({"subject": "S01", "group": "stroke", "joint": "EE", "target": "NC", "trial": trials,
-                         "t_s": points[:, 0], "value": points[:, 1]})
+                         "time": points[:, 0], "value": points[:, 1]})
     fit = fit_gmm(points, k_range=range(2, 9), random_state=0)
     assert fit.at_edge == ""
     model = SubjectModel("S01", "stroke", "EE", "NC", fit.gmm, fit.k, fit.scores, 4, len(points), fit.k_lowest,
@@ -134,7 +134,7 @@ def sensitivity(inputs):
 
 @pytest.fixture(scope="module")
 def pooled(inputs):
-    return ch3.fit_ch3_models(inputs[0], ch3.THESIS_READING.replace(within="pooled"))
+    return ch3.fit_ch3_models(inputs[0], ch3.THESIS_ANALYSIS.replace(within="pooled"))
 
 
 # ---- analysis choices
@@ -142,7 +142,7 @@ def pooled(inputs):
 
 def test_mas_coding_and_centring_follow_the_choice(inputs, sensitivity):
     table, models, _ = inputs
-    assert models.choice == ch3.THESIS_READING
+    assert models.choice == ch3.THESIS_ANALYSIS
     factor = models.anova("mas_EE").set_index("term")
     assert factor.loc["mas_biceps", "num_df"] == 3 and factor.loc["mas_triceps", "num_df"] == 2
     numeric = sensitivity.models["MAS numeric"]
@@ -185,7 +185,7 @@ def test_within_group_comparisons_use_the_groups_own_models(inputs, pooled):
 
 def test_kenward_roger_choice_changes_df_not_estimates(inputs):
     table, models, _ = inputs
-    kr = ch3.fit_ch3_models(table, ch3.THESIS_READING.replace(ddf="kenward-roger"))
+    kr = ch3.fit_ch3_models(table, ch3.THESIS_ANALYSIS.replace(ddf="kenward-roger"))
     a, b = models.anova("mas_EE").set_index("term"), kr.anova("mas_EE").set_index("term")
     assert not np.allclose(a["den_df"], b["den_df"])
     assert ch3.table_a5_1(kr).loc["EE KLD", "NC"] == pytest.approx(ch3.table_a5_1(models).loc["EE KLD", "NC"])
@@ -327,7 +327,7 @@ def test_fma_covariate_finding_reads_the_models_final_angle_terms(inputs):
     assert detail.count("FA p = ") == 3 and "n/a" not in detail, detail
 
 
-def test_time_axes_figure_shows_both_axes_with_the_models():
+def test_readings_figure_shows_each_reading_with_the_models():
     import matplotlib
 
     matplotlib.use("Agg")
@@ -335,19 +335,22 @@ def test_time_axes_figure_shows_both_axes_with_the_models():
     from matplotlib.patches import Ellipse
 
     from data_synth.toy_trials import reach_like_trials
-    from stgmm_lib.stroke.figures import plot_time_axes
+    from stgmm_lib.stroke import READINGS
+    from stgmm_lib.stroke.figures import plot_readings
     from stgmm_lib.stroke.subject_models import fit_subject_models
 
     frames = []
     for subject, group, duration in (("C01", "control", 0.7), ("S01", "stroke", 2.0)):
         points, trials = reach_like_trials(4, 30, random_state=len(frames), return_trials=True)
         frames.append(pd.DataFrame({"subject": subject, "group": group, "joint": "EE", "target": "FC",
-                                    "trial": trials, "t": points[:, 0], "t_s": points[:, 0] * duration,
+                                    "trial": trials, "t": points[:, 0], "time": points[:, 0] * duration,
                                     "value": 2 * points[:, 1] - 1}))
-    tidy = pd.concat(frames, ignore_index=True)
-    models = {axis: fit_subject_models(tidy, joints=("EE",), k_range=range(2, 3), time_column=axis, n_jobs=1,
-                                       progress=False) for axis in ("t_s", "t")}
-    fig = plot_time_axes(tidy, {"control": "C01", "stroke": "S01"}, joint="EE", target="FC", models=models)
+    seconds_points = pd.concat(frames, ignore_index=True)
+    readings = {"previous": seconds_points, "cohort-scale": seconds_points.assign(time=seconds_points["t"])}
+    models = {name: fit_subject_models(table, reading=READINGS[name].replace(k_range=range(2, 3)), joints=("EE",),
+                                       n_jobs=1, progress=False) for name, table in readings.items()}
+    fig = plot_readings({READINGS[name]: table for name, table in readings.items()},
+                        {"control": "C01", "stroke": "S01"}, joint="EE", target="FC", models=models)
     seconds, normalised = fig.axes
     assert "(s)" in seconds.get_xlabel() and "normalised" in normalised.get_xlabel()
     assert len(normalised.lines) == 8, "one line per trial of each subject"

@@ -14,7 +14,7 @@ import pytest
 from stgmm_lib.parallel import ClusterError, DaskCluster, dask_cluster, installation, installation_problems, \
     parse_address
 from stgmm_lib.rl import THESIS_TABLE_2_MOC, ExperimentSetup, mountain_car_sweep, run_experiment
-from stgmm_lib.stroke import run_kld_analysis
+from stgmm_lib.stroke import READINGS, run_kld_analysis
 
 
 QUIET = dict(dashboard_address=None, silence_logs=logging.ERROR, scheduler_kwargs={"dashboard_address": ":0"})
@@ -47,12 +47,13 @@ def _trajectories(n_per_group=2, n_trials=6, n_t=40, seed=0):
                         + rng.normal(0, 0.05, n_t)
                     rows.append(pd.DataFrame({"subject": f"P{s}", "group": group, "target": target, "trial": trial,
                                               "set": 1, "session": "PRE", "joint": joint, "t": (t + 1) / 2,
-                                              "t_s": (t + 1) / 2, "value": value}))
+                                              "time": (t + 1) / 2, "value": value}))
     return pd.concat(rows, ignore_index=True)
 
 
 def _analysis(traj, **kwargs):
-    return run_kld_analysis(traj, joints=("EE", "SA"), k_range=range(2, 5), mc_samples=300, floor_subjects=["P0", "P2"],
+    return run_kld_analysis(traj, reading=READINGS["previous"].replace(k_range=range(2, 5)), joints=("EE", "SA"),
+                            mc_samples=300, floor_subjects=["P0", "P2"],
                             progress=False, **kwargs)
 
 

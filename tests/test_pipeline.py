@@ -1,4 +1,4 @@
-"""Tests of the chapter-3 batch step: a dataset folder -> trajectories, measures and the report of skipped files."""
+"""Tests of the chapter-3 batch step: a dataset folder -> segments, measures and the report of skipped files."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ import pytest
 
 from g4_files import small_dataset
 from stgmm_lib.stroke import validation
+from stgmm_lib.stroke import POINT_COLUMNS, READINGS, SEGMENT_COLUMNS, prepare_points
 from stgmm_lib.stroke.pipeline import JOINT_ANGLE_COLUMNS, exclusion_summary, process_dataset, read_dataset_tables
 from stgmm_lib.workflow import load_or_process
 
@@ -17,7 +18,7 @@ def small(tmp_path_factory):
     root = tmp_path_factory.mktemp("small") / "dataset"
     expected = small_dataset(root)
     before = {p.name: p.read_bytes() for p in (root / "recordings").iterdir()}
-    result = process_dataset(root, n_points=50, progress=False)
+    result = process_dataset(root, progress=False)
     return root, expected, before, result
 
 
@@ -46,27 +47,46 @@ def test_batch_continues_past_bad_files_and_reports_each(small):
 
 def test_batch_outputs_are_complete_and_consistent(small):
     _, _, _, result = small
-    measures, traj = result.measures, result.trajectories
+    measures, segments = result.measures, result.segments
     analysed = set(measures["file"])
     assert analysed == {"g4_ILDAkS1T1PRE", "g4_ILDAkS1T2PRE", "g4_ILDAkS1T8PRE"} | {
         f"g4_CARSbS1T{k}PRE" for k in range(2, 8)
     }
-    assert list(traj.columns) == ["subject", "group", "target", "trial", "set", "session", "joint", "t", "t_s", "value"]
-    assert len(traj) == len(measures) * len(JOINT_ANGLE_COLUMNS) * 50
-    assert set(traj["joint"]) == {"EE", "SA", "SE"}
-    assert traj["t"].between(0, 1).all() and traj["value"].between(-1.0001, 1.0001).all()
-    assert traj.groupby(["subject", "trial", "joint"]).size().eq(50).all()
+    assert list(segments.columns) == list(SEGMENT_COLUMNS)
+    assert set(segments["joint"]) == {"EE", "SA", "SE"}
     keys = ["subject", "group", "target", "trial", "set", "session"]
-    pd.testing.assert_frame_equal(traj[keys].drop_duplicates().reset_index(drop=True), measures[keys])
-    mean_time = measures.groupby(["subject", "target"])["movement_time_s"].mean()
-    last = traj[traj["t"] == 1.0].set_index(["subject", "target"])["t_s"]
-    np.testing.assert_allclose(last, mean_time.reindex(last.index))
+    pd.testing.assert_frame_equal(segments[keys].drop_duplicates().reset_index(drop=True), measures[keys])
+    # a segment runs from onset (time 0) to offset, one sample per frame, and ends at the trial's final angles
+    per_trial = segments.groupby(keys + ["joint"], sort=False)
+    frames = (measures["offset_frame"] - measures["onset_frame"] + 1).to_numpy()
+    np.testing.assert_array_equal(per_trial.size().to_numpy().reshape(-1, 3), np.repeat(frames[:, None], 3, axis=1))
+    np.testing.assert_allclose(per_trial["time_s"].min(), 0.0)
+    np.testing.assert_allclose(per_trial["time_s"].max().to_numpy().reshape(-1, 3)[:, 0], measures["movement_time_s"])
+    last = per_trial["angle_deg"].last().to_numpy().reshape(-1, 3)
+    np.testing.assert_allclose(last, measures[["final_EE_deg", "final_SA_deg", "final_SE_deg"]].to_numpy())
+    np.testing.assert_allclose(segments.groupby(keys, sort=False)["trunk_displacement_cm"].first(),
+                               measures["trunk_displacement_cm"])
     assert (measures["onset_frame"] < measures["offset_frame"]).all()
     assert np.allclose(measures["movement_time_s"], (measures["offset_frame"] - measures["onset_frame"]) / 120.0)
     assert measures.loc[measures["file"] == "g4_ILDAkS1T8PRE", "faulty_fraction"].item() == pytest.approx(10 / 360)
     status = result.trials.set_index("file")["status"]
     assert status["g4_ILDAkS1T2PRE"] == "analysed" and status["g4_ILDAkS1T5PRE"] == "damaged"
     assert status["g4_ILDAkS1T4PRE"] == "missing"  # its only file had an unrepairable name
+
+
+def test_the_previous_reading_gives_the_earlier_trajectory_table(small):
+    """The batch used to scale every trial (eq. 3.3) and resample it onto 50 or 100 points itself, on the subject's
+    own adapted duration; the ``previous`` reading gives that table from the segments."""
+    _, _, _, result = small
+    measures = result.measures
+    points = prepare_points(result.segments, READINGS["previous"].replace(n_points=50))
+    assert list(points.columns) == list(POINT_COLUMNS)
+    assert len(points) == len(measures) * len(JOINT_ANGLE_COLUMNS) * 50
+    assert points["t"].between(0, 1).all() and points["value"].between(-1.0001, 1.0001).all()
+    assert points.groupby(["subject", "trial", "joint"]).size().eq(50).all()
+    mean_time = measures.groupby(["subject", "target"])["movement_time_s"].mean()
+    last = points[points["t"] == 1.0].set_index(["subject", "target"])["time"]
+    np.testing.assert_allclose(last, mean_time.reindex(last.index), rtol=1e-5)
 
 
 def test_exclusion_summary_counts_per_group(small):
@@ -83,22 +103,25 @@ def test_exclusion_summary_counts_per_group(small):
 
 def test_results_do_not_depend_on_n_jobs(small):
     root, _, _, result = small
-    parallel = process_dataset(root, n_points=50, n_jobs=2, progress=False)
+    parallel = process_dataset(root, n_jobs=2, progress=False)
     pd.testing.assert_frame_equal(parallel.measures, result.measures)
-    pd.testing.assert_frame_equal(parallel.trajectories, result.trajectories)
+    pd.testing.assert_frame_equal(parallel.segments, result.segments)
 
 
 def test_load_or_process_writes_and_reuses_files(small, tmp_path):
     root, _, _, result = small
-    first = load_or_process(root, tmp_path, n_points=50, progress=False)
-    for name in ("ch3_trajectories.csv.gz", "ch3_trial_measures.csv", "ch3_skipped.csv"):
+    first = load_or_process(root, tmp_path, progress=False)
+    for name in ("ch3_segments.csv.gz", "ch3_trial_measures.csv", "ch3_skipped.csv"):
         assert (tmp_path / "data" / name).is_file()
     stamp = (tmp_path / "data" / "ch3_trial_measures.csv").stat().st_mtime_ns
-    again = load_or_process(root, tmp_path, n_points=50, progress=False)
+    again = load_or_process(root, tmp_path, progress=False)
     assert (tmp_path / "data" / "ch3_trial_measures.csv").stat().st_mtime_ns == stamp
     pd.testing.assert_frame_equal(again.measures, first.measures, check_dtype=False)
     pd.testing.assert_frame_equal(again.skipped, first.skipped, check_dtype=False)
-    np.testing.assert_allclose(again.trajectories["value"], first.trajectories["value"], atol=1e-5)
+    # the stored segments read back bit for bit, so every reading's points are the same from either
+    pd.testing.assert_frame_equal(again.segments, result.segments, check_dtype=False, check_exact=True)
+    pd.testing.assert_frame_equal(prepare_points(again.segments), prepare_points(result.segments), check_dtype=False,
+                                  check_exact=True)
 
 
 def test_dataset_table_errors_name_the_file(tmp_path):

@@ -44,7 +44,7 @@ def corpus(tmp_path_factory):
 def test_every_bad_input_is_skipped_at_its_stage_with_its_reason(corpus, tmp_path):
     root, expected = corpus
     before = sha256_tree(root)
-    result = load_or_process(root, tmp_path, n_points=50, progress=False)
+    result = load_or_process(root, tmp_path, progress=False)
     assert sha256_tree(root) == before  # raw data untouched
     skipped = skipped_table(tmp_path)
     for name, (stage, reason) in expected.items():
@@ -66,7 +66,7 @@ def test_a_spike_or_a_stuck_sensor_would_have_given_a_wrong_answer(corpus):
     root, _ = corpus
     off = PlausibilityLimits(constant_cm=-1.0, constant_deg=-1.0, max_speed_cm_s=np.inf, max_turn_deg_s=np.inf,
                              max_range_cm=np.inf, min_range_cm=-1.0)
-    unchecked = process_dataset(root, n_points=50, progress=False, limits=off).measures.set_index("file")
+    unchecked = process_dataset(root, progress=False, limits=off).measures.set_index("file")
     clean = unchecked.loc[[f"g4_ILDAkS1T{t}PRE" for t in (1, 2, 4, 8)]]
     assert clean["movement_time_s"].min() > 0.6
     assert unchecked.loc["g4_ILDAkS1T9PRE", "movement_time_s"] < 0.1  # the one-sample spike became the peak speed
@@ -95,7 +95,7 @@ def test_a_broken_table_stops_the_batch_with_the_file_and_the_fix(corpus, tmp_pa
     shutil.copytree(root, lab)
     (lab / table).write_bytes(corrupt((lab / table).read_bytes()))
     with pytest.raises(ValueError, match=message):
-        load_or_process(lab, tmp_path / "out", n_points=50, progress=False)
+        load_or_process(lab, tmp_path / "out", progress=False)
 
 
 def test_no_trial_analysed_is_a_clear_error_after_the_skip_report_is_written(tmp_path):
@@ -107,7 +107,7 @@ def test_no_trial_analysed_is_a_clear_error_after_the_skip_report_is_written(tmp
     (lab / "recordings" / "g4_ILDAkS1T1PRE.csv").write_bytes(b"")
     with pytest.raises(ValueError, match=r"no trial of .*lab was analysed: 32 files or trials skipped \(missing 30, "
                                          r"excluded 1, load 1\); the reason of each is in .*ch3_skipped.csv"):
-        load_or_process(lab, tmp_path / "out", n_points=50, progress=False)
+        load_or_process(lab, tmp_path / "out", progress=False)
     assert (tmp_path / "out" / "data" / "ch3_skipped.csv").is_file()
 
 
@@ -116,7 +116,7 @@ def test_a_rerun_into_the_same_output_reflects_every_edit(corpus, tmp_path):
     lab = tmp_path / "lab"
     shutil.copytree(root, lab)
     out = tmp_path / "out"
-    first = load_or_process(lab, out, n_points=50, progress=False)
+    first = load_or_process(lab, out, progress=False)
     assert "g4_ILDAkS1T1PRE" in set(first.measures["file"])
     rec = lab / "recordings"
     # an edit keeping size and time stamps is not what editors do; these are the edits a lab makes
@@ -131,7 +131,7 @@ def test_a_rerun_into_the_same_output_reflects_every_edit(corpus, tmp_path):
     trials.loc[trials["file"] == "g4_CARSbS1T3PRE", ["experimenter_excluded", "reason"]] = [True, "target misplaced"]
     trials.to_csv(lab / "trials.csv", index=False)
     before = sha256_tree(lab)
-    again = load_or_process(lab, out, n_points=50, progress=False)
+    again = load_or_process(lab, out, progress=False)
     assert sha256_tree(lab) == before
     skipped = skipped_table(out)
     assert skipped.loc["g4_ILDAkS1T2PRE", "stage"] == "missing"
@@ -141,7 +141,7 @@ def test_a_rerun_into_the_same_output_reflects_every_edit(corpus, tmp_path):
     assert "g4_ILDAkS1T14PRE" in analysed and "g4_ILDAkS1T2PRE" not in analysed
     onset = lambda r: r.measures.set_index("file").loc["g4_ILDAkS1T1PRE", "onset_frame"]  # noqa: E731
     assert onset(again) == onset(first) - 40
-    clean = load_or_process(lab, tmp_path / "clean", n_points=50, progress=False)
+    clean = load_or_process(lab, tmp_path / "clean", progress=False)
     pd.testing.assert_frame_equal(again.measures, clean.measures)
     pd.testing.assert_frame_equal(again.skipped.reset_index(drop=True), clean.skipped.reset_index(drop=True))
 
@@ -149,16 +149,14 @@ def test_a_rerun_into_the_same_output_reflects_every_edit(corpus, tmp_path):
 def test_unchanged_inputs_reuse_the_outputs_and_an_edited_output_is_recomputed(corpus, tmp_path):
     root, _ = corpus
     out = tmp_path / "out"
-    load_or_process(root, out, n_points=50, progress=False)
+    load_or_process(root, out, progress=False)
     measures = out / "data" / BATCH_FILES["measures"]
     stamp = measures.stat().st_mtime_ns
-    load_or_process(root, out, n_points=50, progress=False)
+    load_or_process(root, out, progress=False)
     assert measures.stat().st_mtime_ns == stamp
     measures.write_text(measures.read_text().replace("g4_ILDAkS1T1PRE", "g4_ILDAkS1T1PRE_edited"))
-    again = load_or_process(root, out, n_points=50, progress=False)
+    again = load_or_process(root, out, progress=False)
     assert "g4_ILDAkS1T1PRE" in set(again.measures["file"])
-    load_or_process(root, out, n_points=60, progress=False)  # another setting: recomputed
-    assert pd.read_csv(out / "data" / BATCH_FILES["trajectories"]).groupby(["subject", "trial", "joint"]).size().eq(60).all()
 
 
 KILL_SCRIPT = textwrap.dedent("""
@@ -178,7 +176,7 @@ KILL_SCRIPT = textwrap.dedent("""
             os.kill(os.getpid(), signal.SIGKILL)
 
     pd.DataFrame.to_csv = to_csv_then_die
-    load_or_process(sys.argv[1], sys.argv[2], n_points=50, progress=False)
+    load_or_process(sys.argv[1], sys.argv[2], progress=False)
 """)
 
 
@@ -186,17 +184,17 @@ def test_a_run_killed_while_writing_leaves_nothing_a_later_run_accepts(corpus, t
     root, _ = corpus
     lab, out = tmp_path / "lab", tmp_path / "out"
     shutil.copytree(root, lab)
-    load_or_process(lab, out, n_points=50, progress=False)  # a complete earlier run
+    load_or_process(lab, out, progress=False)  # a complete earlier run
     (lab / "recordings" / "g4_ILDAkS1T2PRE.csv").unlink()  # the data change, then a run is killed mid-write
     killed = subprocess.run([sys.executable, "-c", KILL_SCRIPT, str(lab), str(out)], cwd=ROOT, capture_output=True)
     assert killed.returncode == -9
     assert not (out / "data" / BATCH_MANIFEST).exists()  # the old set was invalidated before the first write
     assert list((out / "data").glob(".*.tmp*")), "the killed run should have left its half-written temporary file"
-    again = load_or_process(lab, out, n_points=50, progress=False)
-    clean = load_or_process(lab, tmp_path / "clean", n_points=50, progress=False)
+    again = load_or_process(lab, out, progress=False)
+    clean = load_or_process(lab, tmp_path / "clean", progress=False)
     for name in BATCH_FILES.values():
         assert (out / "data" / name).read_bytes() == (tmp_path / "clean" / "data" / name).read_bytes() or \
             name.endswith(".gz"), name
-    pd.testing.assert_frame_equal(again.trajectories, clean.trajectories)
+    pd.testing.assert_frame_equal(again.segments, clean.segments)
     assert "g4_ILDAkS1T2PRE" not in set(again.measures["file"])
     assert not list((out / "data").glob(".*.tmp*"))  # the dead run's temporary file is cleaned up

@@ -55,8 +55,8 @@ def test_new_subjects_are_written_and_read_back(tmp_path):
     folder = write_cohort(tmp_path / "cohort", replicate=4, subjects=["S64", "C52"], trials_per_target=2, n_sets=1,
                           calibration=False, noise=False, progress=False)
     batch = process_dataset(folder, progress=False)
-    assert set(batch.trajectories["subject"]) == {"S64", "C52"}
-    assert set(batch.trajectories["group"]) == {"stroke", "control"}
+    assert set(batch.segments["subject"]) == {"S64", "C52"}
+    assert set(batch.segments["group"]) == {"stroke", "control"}
 
 
 def test_synth_command_takes_the_cohort_size(tmp_path, capsys):

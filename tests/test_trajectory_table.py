@@ -1,4 +1,4 @@
-"""Joint angles of any tracker: a tidy table -> the chapter-3 trajectories and measures, checked with clear errors."""
+"""Joint angles of any tracker: a tidy table -> the chapter-3 segments and measures, checked with clear errors."""
 
 from __future__ import annotations
 
@@ -6,7 +6,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from stgmm_lib.stroke import BATCH_TRAJECTORY_COLUMNS, MEASURE_COLUMNS, check_cohort, trajectories_from_table
+from stgmm_lib.stroke import (
+    MEASURE_COLUMNS,
+    READINGS,
+    SEGMENT_COLUMNS,
+    check_cohort,
+    prepare_points,
+    segments_from_table,
+)
 from tracker_tables import SUBJECTS, trajectory_table
 
 
@@ -15,32 +22,40 @@ def table():
     return trajectory_table()
 
 
-def test_a_table_becomes_the_trajectories_and_measures_the_models_read(table):
-    traj, measures = trajectories_from_table(table, SUBJECTS, n_points=50)
-    assert list(traj.columns) == list(BATCH_TRAJECTORY_COLUMNS) and list(measures.columns) == list(MEASURE_COLUMNS)
-    assert len(measures) == 6 * 4 * 3 and len(traj) == len(measures) * 3 * 50
-    assert traj["value"].between(-1 - 1e-9, 1 + 1e-9).all() and traj["t"].between(0, 1).all()
-    assert set(traj["group"]) == {"stroke", "control"} and (measures["set"] == 1).all() and (measures["session"] == "PRE").all()
+def test_a_table_becomes_the_segments_and_measures_the_models_read(table):
+    segments, measures = segments_from_table(table, SUBJECTS)
+    assert list(segments.columns) == list(SEGMENT_COLUMNS) and list(measures.columns) == list(MEASURE_COLUMNS)
+    assert len(measures) == 6 * 4 * 3 and len(segments) == len(table)
+    assert set(segments["group"]) == {"stroke", "control"} and (measures["set"] == 1).all()
+    assert (measures["session"] == "PRE").all()
     first = table[(table["subject"] == "H01") & (table["trial"] == 1)]
     row = measures[(measures["subject"] == "H01") & (measures["trial"] == 1)].iloc[0]
     assert row["movement_time_s"] == pytest.approx(first["time_s"].max() - first["time_s"].min())
     assert row["final_EE_deg"] == pytest.approx(first.loc[first["joint"] == "EE", "angle_deg"].iloc[-1])
     assert np.isnan(row["trunk_displacement_cm"])  # optional column absent
+    mine = segments[(segments["subject"] == "H01") & (segments["trial"] == 1) & (segments["joint"] == "EE")]
+    np.testing.assert_allclose(mine["time_s"], first.loc[first["joint"] == "EE", "time_s"] - first["time_s"].min())
+    # the points of a reading: a trial over normalised time and eq. 3.3 on the recording rate of the table (100 Hz)
+    points = prepare_points(segments, READINGS["previous"].replace(n_points=50))
+    assert len(points) == len(measures) * 3 * 50 and points["value"].between(-1 - 1e-9, 1 + 1e-9).all()
     mean_time = measures.groupby(["subject", "target"])["movement_time_s"].mean()
-    last = traj[traj["t"] == 1.0].set_index(["subject", "target"])["t_s"]
-    np.testing.assert_allclose(last, mean_time.reindex(last.index))
-    check_cohort(traj, min_stroke=2)
+    last = points[points["t"] == 1.0].set_index(["subject", "target"])["time"]
+    np.testing.assert_allclose(last, mean_time.reindex(last.index), rtol=1e-5)
+    rate = prepare_points(segments)
+    n = rate[(rate["subject"] == "H01") & (rate["trial"] == 1) & (rate["joint"] == "EE")].shape[0]
+    assert n == round(mean_time[("H01", "NC")] * 100.0) + 1
+    check_cohort(points, min_stroke=2)
 
 
 def test_the_table_file_and_its_group_column(table, tmp_path):
     path = tmp_path / "angles.csv"
     table.merge(SUBJECTS.rename(columns={"subject_id": "subject"})[["subject", "group"]]).to_csv(path, index=False)
-    traj, _ = trajectories_from_table(path)  # groups from the table itself
-    assert set(traj["subject"]) == set(SUBJECTS["subject_id"])
+    segments, _ = segments_from_table(path)  # groups from the table itself
+    assert set(segments["subject"]) == set(SUBJECTS["subject_id"])
     wrong = pd.read_csv(path).assign(group=lambda t: t["group"].where(t["subject"] != "P01", "control"))
     wrong.to_csv(path, index=False)
     with pytest.raises(ValueError, match=r"group 'control' of subject P01 at line \d+ differs from the subjects table"):
-        trajectories_from_table(path, SUBJECTS)
+        segments_from_table(path, SUBJECTS)
 
 
 def _drop(table, **where):
@@ -70,18 +85,18 @@ def _drop(table, **where):
         "unknown-target", "missing-value", "unknown-subject"])
 def test_a_table_with_a_problem_is_refused_with_its_place(table, change, message):
     with pytest.raises(ValueError, match=message):
-        trajectories_from_table(change(table.copy()), SUBJECTS)
+        segments_from_table(change(table.copy()), SUBJECTS)
 
 
 def test_a_table_file_in_a_spreadsheet_export_is_named(table, tmp_path):
     path = tmp_path / "angles.csv"
     table.to_csv(path, index=False, sep=";", decimal=",")
     with pytest.raises(ValueError, match=rf"{path}: columns are separated by semicolons"):
-        trajectories_from_table(path, SUBJECTS)
+        segments_from_table(path, SUBJECTS)
 
 
 def test_a_cohort_too_small_for_the_models_says_what_is_missing(table):
-    traj, _ = trajectories_from_table(_drop(_drop(table, subject="H02"), subject="H03"), SUBJECTS.iloc[:4])
+    traj, _ = segments_from_table(_drop(_drop(table, subject="H02"), subject="H03"), SUBJECTS.iloc[:4])
     with pytest.raises(ValueError, match=r"the cohort is too small for the per-subject models and nearest-neighbour KLD "
                                          r"\(notebook 04\): it needs at least 2 control subject\(s\) and 1 subject\(s\) "
                                          r"with stroke.*usable subjects - control: H01; stroke: P01, P02, P03\. "

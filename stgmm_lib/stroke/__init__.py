@@ -8,6 +8,8 @@ The modules follow the thesis's steps:
 * :mod:`.plausibility` - values no arm and no G4 can produce; :mod:`.pipeline` - the batch over a dataset folder;
   :mod:`.validation` - checks against synthetic ground truth;
 * :mod:`.trajectory_table` - joint angles from any other tracker, as a tidy table;
+* :mod:`.readings` - the open choices between a segment and its model (time axis, eq. 3.3's set, resampling, the
+  fit and KL settings), named, with the default;
 * :mod:`.subject_models` - per-subject ST-GMMs (3.5); :mod:`.nn_kld` and :mod:`.kld` - nearest-neighbour KLD,
   :mod:`.kl_pairs` - its divergences, vectorised, cached per model and computed in parallel;
 * :mod:`.analysis` - mixed models, Table 1, Tables A5-A6 (3.6-3.7) under an :class:`AnalysisChoice`;
@@ -26,7 +28,7 @@ from .analysis import (
     TARGET_NAMES,
     THESIS_FORM_COLUMNS,
     TARGETS,
-    THESIS_READING,
+    THESIS_ANALYSIS,
     AnalysisChoice,
     Ch3Models,
     anova_table,
@@ -58,7 +60,7 @@ from .figures import (
     plot_mas_fma,
     plot_measures,
     plot_sensor_frames,
-    plot_time_axes,
+    plot_readings,
     plot_trajectories,
     selection_label,
 )
@@ -74,11 +76,20 @@ from .joint_centers import (
     table_a3_1,
 )
 from .kinematics import ANGLE_COLUMNS, SHOULDER_CONVENTIONS, arm_side, joint_angles, rotation_zyx, thesis_shoulder_angle
-from .kld import SCORE_COLUMNS, KldRun, check_cohort, floor_subjects, run_kld_analysis, sweep_settings
+from .kld import (
+    SCORE_COLUMNS,
+    KldRun,
+    check_cohort,
+    floor_subjects,
+    load_scores,
+    run_kld_analysis,
+    save_scores,
+    score_provenance,
+    sweep_settings,
+)
 from .kl_pairs import ROWS_PER_TASK, CellModels, pair_matrices
 from .nn_kld import kl_matrix, kld_scores, model_cells, montecarlo_scores, nearest_neighbour_scores, noise_floor
 from .pipeline import (
-    BATCH_TRAJECTORY_COLUMNS,
     JOINT_ANGLE_COLUMNS,
     MEASURE_COLUMNS,
     SKIP_COLUMNS,
@@ -91,7 +102,7 @@ from .pipeline import (
     BatchResult,
     batch_input_files,
     exclusion_summary,
-    tidy_trajectories,
+    tidy_segments,
     process_dataset,
     reach_speeds,
     read_dataset_tables,
@@ -105,6 +116,19 @@ from .preprocessing_figures import (
     plot_filter_response,
     plot_scaling_steps,
     plot_segmentation_examples,
+)
+from .reading_comparison import ReadingOutcome, evaluate_reading
+from .readings import (
+    DEFAULT_READING,
+    POINT_COLUMNS,
+    READINGS,
+    RESAMPLINGS,
+    SCALINGS,
+    SEGMENT_COLUMNS,
+    TIME_AXES,
+    Reading,
+    get_reading,
+    prepare_points,
 )
 from .recordings import (
     COUNTRIES,
@@ -157,7 +181,7 @@ from .trajectory_table import (
     OPTIONAL_TABLE_COLUMNS,
     TABLE_COLUMNS,
     read_trajectory_table,
-    trajectories_from_table,
+    segments_from_table,
 )
 from .validation import (
     name_repair_check,
@@ -169,6 +193,18 @@ from .validation import (
 from .verdicts import FINDINGS, Finding, Verdict, evaluate_findings, findings
 
 __all__ = [
+    "ReadingOutcome",
+    "evaluate_reading",
+    "DEFAULT_READING",
+    "POINT_COLUMNS",
+    "READINGS",
+    "RESAMPLINGS",
+    "SCALINGS",
+    "SEGMENT_COLUMNS",
+    "TIME_AXES",
+    "Reading",
+    "get_reading",
+    "prepare_points",
     "read_text_table",
     "TableError",
     "N_SETS",
@@ -227,13 +263,12 @@ __all__ = [
     "SUBJECT_COLUMNS",
     "TRIAL_COLUMNS",
     "QUICK_SUBJECTS",
-    "BATCH_TRAJECTORY_COLUMNS",
     "MEASURE_COLUMNS",
     "SKIP_COLUMNS",
     "SKIP_STAGES",
     "BatchResult",
     "batch_input_files",
-    "tidy_trajectories",
+    "tidy_segments",
     "read_dataset_tables",
     "reach_speeds",
     "process_dataset",
@@ -242,7 +277,7 @@ __all__ = [
     "OPTIONAL_TABLE_COLUMNS",
     "MIN_TRIALS_PER_CELL",
     "read_trajectory_table",
-    "trajectories_from_table",
+    "segments_from_table",
     "read_name_truth",
     "segmentation_errors",
     "segmentation_accuracy",
@@ -268,6 +303,9 @@ __all__ = [
     "run_kld_analysis",
     "SCORE_COLUMNS",
     "sweep_settings",
+    "save_scores",
+    "load_scores",
+    "score_provenance",
     "floor_subjects",
     "check_cohort",
     "TARGETS",
@@ -290,7 +328,7 @@ __all__ = [
     "COVARIATE_MODELS",
     "ORDINAL_VARIANTS",
     "AnalysisChoice",
-    "THESIS_READING",
+    "THESIS_ANALYSIS",
     "fit_ordinal_variants",
     "group_difference",
     "ordinal_table",
@@ -324,5 +362,5 @@ __all__ = [
     "plot_angles_against_truth",
     "plot_centre_per_posture",
     "plot_scaling_steps",
-    "plot_time_axes",
+    "plot_readings",
 ]

@@ -19,7 +19,7 @@ trials to that target, as in thesis 3.5):
 plus the ordinal logistic regression of Biceps MAS on EE final angle, time and EE KLD
 (:func:`stgmm_lib.stats.ordinal.ordinal_logit`) and its variants (:func:`fit_ordinal_variants`).
 
-The thesis leaves choices open; an :class:`AnalysisChoice` fixes them. :data:`THESIS_READING`, the default, is the
+The thesis leaves choices open; an :class:`AnalysisChoice` fixes them. :data:`THESIS_ANALYSIS`, the default, is the
 most likely reading of the thesis:
 
 * **MAS as a factor** (3.6: "Biceps and Triceps MAS ... as factors"; Figure 9A has a box per grade; R reads a
@@ -59,7 +59,7 @@ from stgmm_lib.stroke.kinematics import thesis_shoulder_angle
 
 __all__ = [
     "TARGETS", "TARGET_NAMES", "MEASURES", "THESIS_FORM_COLUMNS", "KLD_JOINTS", "COVARIATE_MODELS", "sig_code",
-    "with_thesis_form", "subject_target_table", "AnalysisChoice", "THESIS_READING", "Ch3Models", "fit_ch3_models",
+    "with_thesis_form", "subject_target_table", "AnalysisChoice", "THESIS_ANALYSIS", "Ch3Models", "fit_ch3_models",
     "fit_ordinal_variants", "ORDINAL_VARIANTS", "term_meaning", "within_group_means", "within_group_pairs",
     "table_1", "table_a5_1", "table_a5_2", "table_a6_1", "table_a6_2", "anova_table", "singular_notes",
     "ordinal_table", "group_difference",
@@ -215,7 +215,7 @@ class AnalysisChoice:
         return dataclasses.replace(self, **changes)
 
 
-THESIS_READING = AnalysisChoice()
+THESIS_ANALYSIS = AnalysisChoice()
 """MAS as factor, stroke-only models within the stroke group, centred covariates, Satterthwaite, Subject 5 refit."""
 
 
@@ -225,7 +225,7 @@ def _mas_terms(choice: AnalysisChoice) -> tuple[str, str]:
     return "mas_biceps_score", "mas_triceps_score"
 
 
-def model_specs(choice: AnalysisChoice = THESIS_READING) -> dict[str, tuple[str, str | None, tuple]]:
+def model_specs(choice: AnalysisChoice = THESIS_ANALYSIS) -> dict[str, tuple[str, str | None, tuple]]:
     """Model name -> (formula, group subset or None, covariates to centre when ``choice.centre``)."""
     specs = {f"kld_{j}": (f"kld_{j} ~ group * target", None, ()) for j in KLD_JOINTS}
     for label, col in MEASURES.items():
@@ -278,7 +278,7 @@ class Ch3Models:
 
     fits: dict = field(default_factory=dict)
     formulas: dict = field(default_factory=dict)
-    choice: AnalysisChoice = THESIS_READING
+    choice: AnalysisChoice = THESIS_ANALYSIS
     centred: dict = field(default_factory=dict)
     uncentred: dict = field(default_factory=dict)
     without: dict = field(default_factory=dict)
@@ -327,7 +327,7 @@ def _fit(data: pd.DataFrame, formula: str) -> LmmFit:
         return fit_lmm(data, formula, "subject")
 
 
-def fit_ch3_models(table: pd.DataFrame, choice: AnalysisChoice = THESIS_READING, *,
+def fit_ch3_models(table: pd.DataFrame, choice: AnalysisChoice = THESIS_ANALYSIS, *,
                    ordinal_variants: bool = False) -> Ch3Models:
     """Fit every chapter-3 model to the subject x target table.
 
@@ -336,7 +336,7 @@ def fit_ch3_models(table: pd.DataFrame, choice: AnalysisChoice = THESIS_READING,
     table : pandas.DataFrame
         Output of :func:`subject_target_table`.
     choice : AnalysisChoice
-        How the models are run (default: :data:`THESIS_READING`).
+        How the models are run (default: :data:`THESIS_ANALYSIS`).
     ordinal_variants : bool
         Fit all variants of the ordinal model (:func:`fit_ordinal_variants`; the random-intercept one takes a few
         seconds), not only the choice's.

@@ -14,10 +14,11 @@ from stgmm_lib.plotting import draw_gmm_ellipses
 from stgmm_lib.stroke.analysis import KLD_JOINTS, TARGETS, Ch3Models, within_group_means
 from stgmm_lib.stroke.kinematics import rotation_zyx
 from stgmm_lib.stroke.subject_models import SubjectModel, SubjectModelSet, model_points
+from stgmm_lib.stroke.readings import Reading, get_reading
 
 __all__ = ["SENSOR_LABELS", "plot_sensor_frames", "plot_kld_by_target", "plot_trajectories", "plot_gmm_example",
            "plot_mas_fma", "plot_measures", "figure_10_caption", "plot_bic_curves", "selection_label", "plot_kl_matrix",
-           "plot_approximation", "plot_time_axes"]
+           "plot_approximation", "plot_readings"]
 
 GROUP_COLOURS = {"control": "tab:blue", "stroke": "tab:red"}
 JOINT_NAMES = {"EE": "elbow extension", "SA": "shoulder abduction", "SE": "shoulder extension"}
@@ -109,54 +110,63 @@ def plot_kld_by_target(scores: pd.DataFrame) -> plt.Figure:
     return fig
 
 
-def plot_trajectories(trajectories: pd.DataFrame, subjects: dict, *, joint: str = "EE",
-                      time_column: str = "t_s") -> plt.Figure:
-    """Figure 6: one joint's scaled angle by time, per target, for one subject of each group.
+def plot_trajectories(points: pd.DataFrame, subjects: dict, *, joint: str = "EE",
+                      reading: Reading | str | None = None) -> plt.Figure:
+    """Figure 6: one joint's angle by time on a reading's axes, per target, for one subject of each group.
 
     Parameters
     ----------
-    trajectories : pandas.DataFrame
-        Tidy trajectories table.
+    points : pandas.DataFrame
+        The reading's points (:func:`stgmm_lib.stroke.prepare_points`).
     subjects : dict
         ``row label -> subject id`` (e.g. ``{"control": "C01", "stroke": "S05"}``), one row per entry.
+    joint : str
+    reading : Reading, str or None
+        The reading of ``points`` (axis labels).
     """
-    targets = _present_targets(trajectories["target"])
+    reading = get_reading(reading)
+    targets = _present_targets(points["target"])
     fig, axes = plt.subplots(len(subjects), len(targets), figsize=(3.2 * len(targets), 2.8 * len(subjects)),
                              sharex=True, sharey=True, squeeze=False)
     for r, (label, subject) in enumerate(subjects.items()):
-        sub = trajectories[(trajectories["subject"] == subject) & (trajectories["joint"] == joint)]
+        sub = points[(points["subject"] == subject) & (points["joint"] == joint)]
         colour = GROUP_COLOURS.get(label, "k")
         for c, target in enumerate(targets):
             ax = axes[r, c]
             cell = sub[sub["target"] == target]
             keys = [k for k in ("session", "set", "trial") if k in cell.columns]
             for _, trial in cell.groupby(keys):
-                ax.plot(trial[time_column], trial["value"], color=colour, lw=0.8, alpha=0.6)
+                ax.plot(trial["time"], trial["value"], color=colour, lw=0.8, alpha=0.6)
             ax.set_title(f"{label} {subject}, {target}")
             if r == len(subjects) - 1:
-                ax.set_xlabel("time, adapted duration (s)" if time_column == "t_s" else "normalised time")
+                ax.set_xlabel(reading.time_label())
             if c == 0:
-                ax.set_ylabel(f"{joint} angle, scaled to [-1, 1]")
+                ax.set_ylabel(reading.value_label(joint))
     fig.tight_layout()
     return fig
 
 
-def plot_gmm_example(model: SubjectModel, trajectories: pd.DataFrame, *, time_column: str = "t_s") -> plt.Figure:
-    """Figures 7-8: the data of one subject's ST-GMM, its components (2 SD ellipses) and the GMR mean +- 2 SD."""
-    sel = trajectories[(trajectories["subject"] == model.subject) & (trajectories["joint"] == model.joint)
-                       & (trajectories["target"] == model.target)]
-    points, _ = model_points(sel, time_column=time_column)
+def plot_gmm_example(model: SubjectModel, points: pd.DataFrame, *,
+                     reading: Reading | str | None = None) -> plt.Figure:
+    """Figures 7-8: the data of one subject's ST-GMM, its components (2 SD ellipses) and the GMR mean +- 2 SD.
+
+    ``points`` are the reading's points the model was fitted to; ``reading`` labels the axes.
+    """
+    reading = get_reading(reading)
+    sel = points[(points["subject"] == model.subject) & (points["joint"] == model.joint)
+                 & (points["target"] == model.target)]
+    xy, _ = model_points(sel)
     colour = GROUP_COLOURS.get(model.group, "k")
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    ax.scatter(points[:, 0], points[:, 1], s=3, color="0.6", alpha=0.5, label="trial samples")
+    ax.scatter(xy[:, 0], xy[:, 1], s=3, color="0.6", alpha=0.5, label="trial samples")
     draw_gmm_ellipses(ax, model.gmm, (0, 1), n_std=2.0, color=colour, weight_linewidth=True)
-    grid = np.linspace(points[:, 0].min(), points[:, 0].max(), 200)
+    grid = np.linspace(xy[:, 0].min(), xy[:, 0].max(), 200)
     mean, cov = regress(model.gmm, grid)
     sd = np.sqrt(cov[:, 0, 0])
     ax.plot(grid, mean[:, 0], color="k", lw=2, label="GMR mean")
     ax.fill_between(grid, mean[:, 0] - 2 * sd, mean[:, 0] + 2 * sd, color="k", alpha=0.12, label="GMR ± 2 SD")
-    ax.set_xlabel("time, adapted duration (s)" if time_column == "t_s" else "normalised time")
-    ax.set_ylabel(f"{model.joint} angle, scaled to [-1, 1]")
+    ax.set_xlabel(reading.time_label())
+    ax.set_ylabel(reading.value_label(model.joint))
     ax.set_title(f"{model.group} subject {model.subject}, {model.joint}, target {model.target}: "
                  f"{selection_label(model)}, {model.n_trials} trials", fontsize=10)
     ax.legend(loc="lower right", fontsize=8)
@@ -337,42 +347,40 @@ def plot_approximation(scores: pd.DataFrame, floor: pd.DataFrame | None) -> plt.
     return fig
 
 
-TIME_AXIS_LABELS = {"t_s": "time, adapted duration (s)", "t": "normalised time [0-1]"}
-
-
-def plot_time_axes(trajectories: pd.DataFrame, subjects: dict, *, joint: str = "EE", target: str = "FC",
-                   models: dict | None = None) -> plt.Figure:
-    """The same trials on the two time axes of the ST-GMMs: adapted duration (s) and normalised time.
+def plot_readings(points: dict, subjects: dict, *, joint: str = "EE", target: str = "FC",
+                  models: dict | None = None) -> plt.Figure:
+    """The same trials under several readings (time axis, eq. 3.3's set, resampling), one panel each.
 
     Parameters
     ----------
-    trajectories : pandas.DataFrame
-        Tidy trajectories table (columns ``t_s`` and ``t``).
+    points : dict
+        ``Reading -> its points`` (:func:`stgmm_lib.stroke.prepare_points`), one panel per entry.
     subjects : dict
         ``group label -> subject id``, e.g. ``{"control": "C01", "stroke": "S05"}``; one colour per group.
     joint, target : str
         The cell shown.
     models : dict, optional
-        ``time column -> SubjectModelSet`` fitted on that axis; each subject's components are drawn (2 SD).
+        ``reading name -> SubjectModelSet`` fitted to that reading's points; each subject's components are drawn
+        (2 SD).
     """
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), sharey=True)
-    for ax, column in zip(axes, ("t_s", "t")):
+    fig, axes = plt.subplots(1, len(points), figsize=(6 * len(points), 4.2), squeeze=False)
+    for ax, (reading, table) in zip(axes[0], points.items(), strict=True):
         for label, subject in subjects.items():
             colour = GROUP_COLOURS.get(label, "k")
-            cell = trajectories[(trajectories["subject"] == subject) & (trajectories["joint"] == joint)
-                                & (trajectories["target"] == target)]
+            cell = table[(table["subject"] == subject) & (table["joint"] == joint) & (table["target"] == target)]
             keys = [k for k in ("session", "set", "trial") if k in cell.columns]
             for n, (_, trial) in enumerate(cell.groupby(keys)):
-                ax.plot(trial[column], trial["value"], color=colour, lw=0.7, alpha=0.5,
+                ax.plot(trial["time"], trial["value"], color=colour, lw=0.7, alpha=0.5,
                         label=f"{label} {subject}, trials" if n == 0 else None)
-            if models is not None and column in models and (subject, joint, target) in models[column].models:
-                draw_gmm_ellipses(ax, models[column].get(subject, joint, target).gmm, (0, 1), n_std=2.0,
-                                  color=colour, weight_linewidth=True)
-        ax.set_xlabel(TIME_AXIS_LABELS[column])
-        ax.set_title(f"{joint}, target {target}: time column {column!r}")
-    axes[0].set_ylabel(f"{joint} angle, scaled to [-1, 1]")
+            fits = (models or {}).get(reading.name)
+            if fits is not None and (subject, joint, target) in fits.models:
+                draw_gmm_ellipses(ax, fits.get(subject, joint, target).gmm, (0, 1), n_std=2.0, color=colour,
+                                  weight_linewidth=True)
+        ax.set_xlabel(reading.time_label())
+        ax.set_ylabel(reading.value_label(joint))
+        ax.set_title(f"{joint}, target {target}: reading {reading.name!r}", fontsize=10)
     if models is not None:
-        axes[0].plot([], [], color="0.3", lw=1.5, label="model components (2 SD, width by weight)")
-    axes[0].legend(loc="lower right", fontsize=8)
+        axes[0, 0].plot([], [], color="0.3", lw=1.5, label="model components (2 SD, width by weight)")
+    axes[0, 0].legend(loc="lower right", fontsize=8)
     fig.tight_layout()
     return fig

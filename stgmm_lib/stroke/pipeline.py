@@ -1,4 +1,4 @@
-"""Batch step of chapter 3: a dataset folder -> segmented, scaled, time-normalised joint trajectories.
+"""Batch step of chapter 3: a dataset folder -> segmented joint angles and per-trial measures.
 
 For every recording of a dataset folder (layout in ``environment_docs/data_format.md``) :func:`process_dataset`
 
@@ -13,8 +13,9 @@ For every recording of a dataset folder (layout in ``environment_docs/data_forma
 5. computes the joint angles (:func:`stgmm_lib.stroke.kinematics.joint_angles`), low-passes them the same way and keeps
    elbow extension (EE), shoulder abduction (SA) and shoulder extension (SE, the shoulder flexion-extension angle of
    Table A4.1), the degrees of freedom of the chapter-3 analysis (thesis 3.4.3);
-6. cuts each angle between onset and offset, scales it to [-1, 1] (eq. 3.3) and resamples it with a GRNN onto
-   ``n_points`` equally spaced instants of normalised movement time (thesis 3.4.2).
+6. cuts each angle between onset and offset (the *segments*, in degrees at the recording's samples); how they are
+   then scaled (eq. 3.3), resampled (GRNN) and put on a time axis for the models is a chapter-3 reading
+   (:mod:`stgmm_lib.stroke.readings`, :func:`~stgmm_lib.stroke.readings.prepare_points`).
 
 Every file that is not analysed is reported in :attr:`BatchResult.skipped` with the reason; a bad file never stops
 the batch. The ``ground_truth/`` folder of a synthetic dataset is never read here.
@@ -33,6 +34,7 @@ from tqdm.auto import tqdm
 
 from . import kinematics
 from .plausibility import ImplausibleRecording, PlausibilityLimits, check_plausibility
+from .readings import SEGMENT_COLUMNS
 from .recordings import (
     RECORDING_EXTENSIONS,
     Recording,
@@ -46,9 +48,7 @@ from .signals import (
     CUTOFF_HZ,
     ONSET_FRACTION,
     fill_dropped,
-    grnn_resample,
     lowpass,
-    scale_to_unit,
     segment_reach,
     tangential_velocity,
 )
@@ -60,13 +60,12 @@ __all__ = [
     "SUBJECT_COLUMNS",
     "TRIAL_COLUMNS",
     "QUICK_SUBJECTS",
-    "BATCH_TRAJECTORY_COLUMNS",
     "MEASURE_COLUMNS",
     "SKIP_COLUMNS",
     "SKIP_STAGES",
     "BatchResult",
     "batch_input_files",
-    "tidy_trajectories",
+    "tidy_segments",
     "read_dataset_tables",
     "reach_speeds",
     "process_dataset",
@@ -96,8 +95,6 @@ reasons (did not wait after grasping, target misplaced) are other experimenter e
 
 _TRUE = {"true", "1", "yes", "y", "t"}
 
-BATCH_TRAJECTORY_COLUMNS = ("subject", "group", "target", "trial", "set", "session", "joint", "t", "t_s", "value")
-"""Columns of the tidy trajectory table of the batch (:attr:`BatchResult.trajectories`)."""
 
 MEASURE_COLUMNS = ("subject", "group", "target", "trial", "set", "session", "file", "onset_frame", "split_frame",
                    "offset_frame", "movement_time_s", "trunk_displacement_cm", "final_EE_deg", "final_SA_deg",
@@ -117,10 +114,11 @@ class BatchResult:
 
     Attributes
     ----------
-    trajectories : DataFrame
-        Tidy table, one row per trial, joint and time point: ``subject, group, target, trial, set, session, joint
-        (EE|SA|SE), t`` (normalised movement time in [0, 1]), ``t_s`` (``t`` times the subject's mean movement time to
-        that target, s: the "adapted duration" time axis) and ``value`` (angle scaled to [-1, 1] by eq. 3.3).
+    segments : DataFrame
+        The segmented movements, one row per trial, joint and sample (:data:`~stgmm_lib.stroke.readings.
+        SEGMENT_COLUMNS`): ``subject, group, target, trial, set, session, joint (EE|SA|SE), time_s`` (s since
+        onset), ``angle_deg`` (the filtered angle, deg) and the trial's ``trunk_displacement_cm``. This is the
+        trajectory-table format of :mod:`stgmm_lib.stroke.trajectory_table`.
     measures : DataFrame
         One row per analysed trial: ``subject, group, target, trial, set, session, file`` (repaired name),
         ``onset_frame, split_frame, offset_frame`` (0-based samples of the file; split may be missing),
@@ -138,7 +136,7 @@ class BatchResult:
         ``trials.csv`` with a ``status`` column: ``analysed`` or the ``stage`` that skipped it.
     """
 
-    trajectories: pd.DataFrame
+    segments: pd.DataFrame
     measures: pd.DataFrame
     skipped: pd.DataFrame
     rename_plan: pd.DataFrame
@@ -232,30 +230,28 @@ def _load_checked(path: str, max_faulty_fraction: float,
     return recording, fraction, None
 
 
-def _trajectory_of(filled: Recording, seg, *, n_points: int, cutoff_hz: float) -> tuple[dict, np.ndarray]:
-    """Stage ``kinematics``: the measures of one segmented trial and its resampled, scaled angles (n_points, 3)."""
+def _segment_of(filled: Recording, seg, *, cutoff_hz: float) -> tuple[dict, np.ndarray, np.ndarray]:
+    """Stage ``kinematics``: the measures of one segmented trial, its sample times from onset (s, shape (n,)) and
+    its filtered EE, SA, SE angles between onset and offset (deg, shape (n, 3))."""
     # dropped samples are interpolated by now: hand them to the angle computation as valid samples
     angles = kinematics.joint_angles(replace(filled, dropped=np.zeros_like(filled.dropped)))
     columns = list(JOINT_ANGLE_COLUMNS.values()) + ["trunk_displacement_cm"]
     smooth = lowpass(angles[columns].to_numpy(dtype=float), filled.sampling_rate_hz, cutoff_hz=cutoff_hz)
     window = slice(seg.onset, seg.offset + 1)
     t = filled.time[window] - filled.time[seg.onset]
-    duration = float(t[-1])
-    grid = np.linspace(0.0, 1.0, n_points)
-    scaled = np.stack([scale_to_unit(smooth[window, j]) for j in range(len(JOINT_ANGLE_COLUMNS))], axis=1)
     measures = {
         "onset_frame": seg.onset,
         "split_frame": seg.split if seg.split is not None else pd.NA,
         "offset_frame": seg.offset,
-        "movement_time_s": duration,
+        "movement_time_s": float(t[-1]),
         "trunk_displacement_cm": float(smooth[seg.offset, -1] - smooth[seg.onset, -1]),
         **{f"final_{code}_deg": float(smooth[seg.offset, j]) for j, code in enumerate(JOINT_ANGLE_COLUMNS)},
     }
-    return measures, grnn_resample(t / duration, scaled, grid)
+    return measures, t, smooth[window, : len(JOINT_ANGLE_COLUMNS)]
 
 
 def _process_file(
-    path: str, *, n_points: int, cutoff_hz: float, onset_fraction: float, max_faulty_fraction: float,
+    path: str, *, cutoff_hz: float, onset_fraction: float, max_faulty_fraction: float,
     limits: PlausibilityLimits = PlausibilityLimits(),
 ) -> dict:
     """Process one recording; returns {"ok": ...} or {"stage": ..., "reason": ...} (never raises)."""
@@ -269,10 +265,10 @@ def _process_file(
     except Exception as err:
         return _fail("segmentation", str(err))
     try:
-        measures, resampled = _trajectory_of(filled, seg, n_points=n_points, cutoff_hz=cutoff_hz)
+        measures, t, angles = _segment_of(filled, seg, cutoff_hz=cutoff_hz)
     except Exception as err:
         return _fail("kinematics", f"{path}: {type(err).__name__}: {err}")
-    return {"ok": True, "measures": {**measures, "faulty_fraction": fraction}, "resampled": resampled}
+    return {"ok": True, "measures": {**measures, "faulty_fraction": fraction}, "segment": (t, angles)}
 
 
 def batch_input_files(data_dir: str | os.PathLike) -> list[str]:
@@ -356,7 +352,7 @@ def _collect(jobs: list[tuple[str, str]], outputs, log: _SkipLog, progress: bool
         key = {"subject": row["subject_id"], "group": row["group"], "target": row["target"],
                "trial": int(row["trial"]), "set": int(row["set"]), "session": row["session"]}
         measures_rows.append({**key, "file": stem, **out["measures"]})
-        curves.append(out["resampled"])
+        curves.append(out["segment"])
         meta.append(key)
         log.status[stem] = "analysed"
     return measures_rows, curves, meta
@@ -376,7 +372,6 @@ def _sorted_measures(measures_rows: list[dict], curves: list, meta: list) -> tup
 def process_dataset(
     data_dir: str | os.PathLike,
     *,
-    n_points: int = 100,
     n_jobs: int = 1,
     cutoff_hz: float = CUTOFF_HZ,
     onset_fraction: float = ONSET_FRACTION,
@@ -384,14 +379,13 @@ def process_dataset(
     limits: PlausibilityLimits = PlausibilityLimits(),
     progress: bool = True,
 ) -> BatchResult:
-    """Turn a dataset folder into tidy chapter-3 trajectories, per-trial measures and a report of skipped files.
+    """Turn a dataset folder into the segmented chapter-3 joint angles, per-trial measures and a report of skipped
+    files.
 
     Parameters
     ----------
     data_dir : path-like
         Dataset folder with ``subjects.csv``, ``trials.csv`` and ``recordings/`` (see the data-format document).
-    n_points : int
-        Number of time points of each resampled trajectory.
     n_jobs : int
         Parallel worker processes (joblib); results do not depend on it.
     cutoff_hz : float
@@ -408,60 +402,59 @@ def process_dataset(
     Returns
     -------
     BatchResult
+        Its ``segments`` are scaled and resampled for a model by :func:`stgmm_lib.stroke.prepare_points`, under a
+        chapter-3 reading (:mod:`stgmm_lib.stroke.readings`).
 
     Raises
     ------
     ValueError
         Only for the dataset's tables and folder layout (naming the file); a bad recording is skipped instead.
     """
-    if int(n_points) != n_points or n_points < 2:
-        raise ValueError(f"n_points must be an integer >= 2, got {n_points}")
     data_dir = Path(data_dir)
     subjects, trials, rec_dir, plan = _read_inputs(data_dir)
     log = _SkipLog(trials.merge(subjects[["subject_id", "group"]], on="subject_id", how="left").set_index("file"))
     jobs = _plan_jobs(plan, log)
-    options = dict(n_points=n_points, cutoff_hz=cutoff_hz, onset_fraction=onset_fraction,
-                   max_faulty_fraction=max_faulty_fraction, limits=limits)
+    options = dict(cutoff_hz=cutoff_hz, onset_fraction=onset_fraction, max_faulty_fraction=max_faulty_fraction,
+                   limits=limits)
     outputs = Parallel(n_jobs=n_jobs, return_as="generator")(
         delayed(_process_file)(str(rec_dir / old), **options) for _, old in jobs
     )
     measures, curves, meta = _sorted_measures(*_collect(jobs, outputs, log, progress))
-    trajectories = tidy_trajectories(meta, curves, measures, n_points)
+    segments = tidy_segments(meta, curves, measures)
     trials_out = trials.assign(status=log.status.reindex(trials["file"]).to_numpy())
-    return BatchResult(trajectories, measures, log.table(), plan, trials_out)
+    return BatchResult(segments, measures, log.table(), plan, trials_out)
 
 
-def tidy_trajectories(
-    meta: list[dict], curves: list[np.ndarray], measures: pd.DataFrame, n_points: int
-) -> pd.DataFrame:
-    """The tidy trajectory table (:data:`BATCH_TRAJECTORY_COLUMNS`) of resampled trials.
+def tidy_segments(meta: list[dict], segments: list[tuple[np.ndarray, np.ndarray]],
+                  measures: pd.DataFrame) -> pd.DataFrame:
+    """The segments table (:data:`stgmm_lib.stroke.readings.SEGMENT_COLUMNS`) of the analysed trials.
 
     Parameters
     ----------
     meta : list of dict
         Per trial ``subject, group, target, trial, set, session``, in the row order of ``measures``.
-    curves : list of ndarray, shape (n_points, 3)
-        Per trial the scaled EE, SA, SE angles on the normalised-time grid.
+    segments : list of (ndarray, ndarray)
+        Per trial the sample times from onset (s, shape (n,)) and the EE, SA, SE angles (deg, shape (n, 3)).
     measures : pandas.DataFrame
-        The trials' measures (``subject, target, movement_time_s``): ``t_s`` is ``t`` times the subject's mean
-        movement time to the target.
-    n_points : int
-        Points of the normalised-time grid.
+        The trials' measures, in the same order (``trunk_displacement_cm`` is repeated on the trial's rows).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per trial, joint (EE, SA, SE) and sample.
     """
-    if not curves:
-        return pd.DataFrame(columns=list(BATCH_TRAJECTORY_COLUMNS))
-    n_trials, n_joints = len(curves), len(JOINT_ANGLE_COLUMNS)
-    values = np.stack(curves)  # (trials, points, joints)
+    columns = list(SEGMENT_COLUMNS)
+    if not segments:
+        return pd.DataFrame(columns=columns)
+    n_joints = len(JOINT_ANGLE_COLUMNS)
+    sizes = np.array([t.size for t, _ in segments])
     keys = pd.DataFrame(meta)
-    mean_time = measures.groupby(["subject", "target"])["movement_time_s"].transform("mean").to_numpy()
-    grid = np.linspace(0.0, 1.0, n_points)
-    repeat = n_points * n_joints
-    table = keys.loc[keys.index.repeat(repeat)].reset_index(drop=True)
-    table["joint"] = np.tile(np.repeat(list(JOINT_ANGLE_COLUMNS), n_points), n_trials)
-    table["t"] = np.tile(grid, n_trials * n_joints)
-    table["t_s"] = table["t"].to_numpy() * np.repeat(mean_time, repeat)
-    table["value"] = values.transpose(0, 2, 1).reshape(-1)
-    return table[list(BATCH_TRAJECTORY_COLUMNS)]
+    keys["trunk_displacement_cm"] = measures["trunk_displacement_cm"].to_numpy(float)
+    table = keys.loc[keys.index.repeat(sizes * n_joints)].reset_index(drop=True)
+    table["joint"] = np.concatenate([np.repeat(list(JOINT_ANGLE_COLUMNS), n) for n in sizes])
+    table["time_s"] = np.concatenate([np.tile(t, n_joints) for t, _ in segments])
+    table["angle_deg"] = np.concatenate([angles.T.reshape(-1) for _, angles in segments])
+    return table[columns]
 
 
 def exclusion_summary(result: BatchResult, subjects: pd.DataFrame) -> pd.DataFrame:

@@ -1,7 +1,7 @@
 """Which findings of chapter 3 depend on which analysis choice: ``table_ch3_sensitivity``.
 
 Every finding of :data:`stgmm_lib.stroke.verdicts.FINDINGS` is evaluated under the thesis's reading
-(:data:`~stgmm_lib.stroke.analysis.THESIS_READING`) and under each alternative of :func:`analysis_choices`, which
+(:data:`~stgmm_lib.stroke.analysis.THESIS_ANALYSIS`) and under each alternative of :func:`analysis_choices`, which
 changes one choice at a time: MAS numeric instead of a factor, uncentred covariates (and both: the plain lmerTest
 reading of MAS scores), the pooled group x target
 models for comparisons within a group, Kenward-Roger instead of Satterthwaite df, all models without Subject 5,
@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import pandas as pd
 from tqdm.auto import tqdm
 
-from stgmm_lib.stroke.analysis import THESIS_READING, AnalysisChoice, Ch3Models, fit_ch3_models, fit_ordinal_variants
+from stgmm_lib.stroke.analysis import THESIS_ANALYSIS, AnalysisChoice, Ch3Models, fit_ch3_models, fit_ordinal_variants
 from stgmm_lib.stroke.verdicts import FINDINGS, evaluate_findings
 
 __all__ = ["analysis_choices", "Sensitivity", "run_sensitivity", "FLAG_MARKS"]
@@ -41,7 +41,7 @@ def analysis_choices(exclude_subject: str | None = "S05") -> list[AnalysisChoice
     list of AnalysisChoice
         The thesis's reading first.
     """
-    base = THESIS_READING.replace(refit_without=exclude_subject)
+    base = THESIS_ANALYSIS.replace(refit_without=exclude_subject)
     choices = [
         base,
         base.replace(label="MAS numeric", mas="numeric"),

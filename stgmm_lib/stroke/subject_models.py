@@ -5,10 +5,11 @@ Each model is fitted to all of the subject's valid trials for that joint and tar
 
 Covariance floor
 ----------------
-Eq. 3.3 scales every trial to its own range, so every trial's extreme samples are exactly -1 and +1, and the
-GRNN resampling puts every trial on the same time stamps: the trials of a cell coincide at their pinned ends to
-about 1e-3 of the range, and without a floor EM spends components on these point masses (the likelihood of a
-mixture is unbounded) and rejected fits decide K. Every fit is therefore floored (:func:`stgmm_lib.mixture.covariance_floor`):
+Resampled trajectories put every trial of a cell on the same time stamps, and under a per-trial eq. 3.3 (the
+``"previous"`` reading) every trial's extreme samples are exactly -1 and +1: the trials then coincide at their pinned
+ends to about 1e-3 of the range, and without a floor EM spends components on these point masses (the likelihood of
+a mixture is unbounded) and rejected fits decide K. Every fit of a reading with ``floor=True`` (all of
+:data:`stgmm_lib.stroke.READINGS`) is therefore floored (:func:`stgmm_lib.mixture.covariance_floor`):
 in time at the sampling interval of the cell's time grid (a time stamp stands for an interval ``dt`` wide, a
 standard deviation of ``dt / sqrt(12)``), and in both dimensions at 1 % of the cell's standard deviation (the
 default of ``fit_gmm``; for the scaled angle about 0.006, i.e. 0.2 deg of a 60 deg reach, below the G4's 0.5 deg
@@ -30,7 +31,7 @@ Because joblib is the parallel layer, the same code runs on a Dask cluster (:mod
 
     from stgmm_lib.parallel import dask_cluster
     with dask_cluster("local:2"):                    # or a scheduler address, "tcp://host:8786"
-        models = fit_subject_models(trajectories, cache_dir="cache/models")
+        models = fit_subject_models(points, cache_dir="cache/models")
 
 (the workers need the same ``stgmm-kit`` installed; :func:`~stgmm_lib.parallel.dask_cluster` checks it). The fits
 do not depend on the worker they run on or on the order they finish in: the results are those of ``n_jobs=1``,
@@ -53,6 +54,8 @@ from tqdm.auto import tqdm
 from stgmm_lib.cache import cached_task, content_key, read_entry, source_digest, write_entry
 from stgmm_lib.mixture import GMM, fit_gmm
 
+from .readings import Reading, get_reading
+
 __all__ = ["JOINTS", "TRAJECTORY_COLUMNS", "SubjectModel", "SubjectModelSet", "model_points", "fit_subject_models",
            "time_resolution"]
 
@@ -60,8 +63,8 @@ JOINTS = ("EE", "SA", "SE")
 """Joints modelled in the thesis: elbow extension, shoulder abduction, shoulder extension."""
 
 TRAJECTORY_COLUMNS = ("subject", "group", "target", "trial", "joint", "value")
-"""Columns the tidy trajectories table must have besides the time column (``set`` and ``session`` are used
-when present)."""
+"""Columns a points table must have besides the time column ``time`` (``set`` and ``session`` are used when
+present)."""
 
 _CACHE_VERSION = 3
 
@@ -181,33 +184,32 @@ class SubjectModelSet:
             columns=["subject", "group", "joint", "target", "k", "bic"])
 
 
-def _check_trajectories(trajectories: pd.DataFrame, time_column: str) -> pd.DataFrame:
-    if not isinstance(trajectories, pd.DataFrame):
-        raise ValueError("trajectories must be a pandas DataFrame (the tidy table of the recordings pipeline)")
+def _check_points(points: pd.DataFrame, time_column: str) -> pd.DataFrame:
+    if not isinstance(points, pd.DataFrame):
+        raise ValueError("points must be a pandas DataFrame (a reading's points, stgmm_lib.stroke.prepare_points)")
     required = [*TRAJECTORY_COLUMNS, time_column]
-    missing = [c for c in required if c not in trajectories.columns]
+    missing = [c for c in required if c not in points.columns]
     if missing:
-        raise ValueError(f"trajectories table lacks columns {missing}; expected at least {required}")
-    bad = (~np.isfinite(trajectories[time_column].to_numpy(float))
-           | ~np.isfinite(trajectories["value"].to_numpy(float)))
+        raise ValueError(f"points table lacks columns {missing}; expected at least {required} "
+                         "(stgmm_lib.stroke.prepare_points makes them from the batch's segments)")
+    bad = (~np.isfinite(points[time_column].to_numpy(float)) | ~np.isfinite(points["value"].to_numpy(float)))
     if bad.any():
-        raise ValueError(f"trajectories table has {int(bad.sum())} rows with non-finite {time_column} or value")
-    return trajectories
+        raise ValueError(f"points table has {int(bad.sum())} rows with non-finite {time_column} or value")
+    return points
 
 
-def model_points(cell: pd.DataFrame, half: int | None = None, time_column: str = "t_s") -> tuple[np.ndarray, int]:
+def model_points(cell: pd.DataFrame, half: int | None = None, time_column: str = "time") -> tuple[np.ndarray, int]:
     """(time, value) points of one subject x joint x target, optionally of one half of its trials.
 
     Parameters
     ----------
     cell : pandas.DataFrame
-        Rows of the trajectories table for one subject, joint and target.
+        Rows of a points table for one subject, joint and target.
     half : {None, 0, 1}
         None: all trials. 0 / 1: the trials at even / odd positions in recording order
         (session, set, trial), for split-half noise-floor fits.
     time_column : str
-        Column of the time axis (``t_s``: normalised time times the subject's mean movement time to the
-        target, s, the thesis's "adapted duration"; ``t``: normalised time in [0, 1]).
+        Column of the time axis (``time``: the reading's, see :data:`stgmm_lib.stroke.POINT_COLUMNS`).
 
     Returns
     -------
@@ -240,8 +242,9 @@ def time_resolution(times: np.ndarray) -> float:
     return float(steps.min() / np.sqrt(12.0)) if steps.size else 0.0
 
 
-def _fit_one(points: np.ndarray, k_range: list[int], criterion: str, random_state: int, options: dict):
-    options = {"resolution": (time_resolution(points[:, 0]), 0.0), **options}
+def _fit_one(points: np.ndarray, k_range: list[int], criterion: str, random_state: int, options: dict,
+             floor: bool):
+    options = {"resolution": (time_resolution(points[:, 0]), 0.0) if floor else None, **options}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # recorded in the result (selection, edge) instead
         res = fit_gmm(points, k_range=k_range, criterion=criterion, random_state=random_state, **options)
@@ -252,24 +255,21 @@ def _fit_one(points: np.ndarray, k_range: list[int], criterion: str, random_stat
 
 
 def _fit_task(path: Path | None, points: np.ndarray, k_range: list[int], criterion: str, random_state: int,
-              options: dict) -> tuple[dict, str]:
+              options: dict, floor: bool) -> tuple[dict, str]:
     """One fit as a parallel task: its cache entry is read or written where the task runs."""
-    return cached_task(path, lambda: _fit_one(points, k_range, criterion, random_state, options))
+    return cached_task(path, lambda: _fit_one(points, k_range, criterion, random_state, options, floor))
 
 
 def fit_subject_models(
-    trajectories: pd.DataFrame,
+    points: pd.DataFrame,
     *,
+    reading: Reading | str | None = None,
     joints: Iterable[str] = JOINTS,
     subjects: Iterable[str] | None = None,
     targets: Iterable[str] | None = None,
-    k_range: Iterable[int] = range(2, 31),
-    criterion: str = "bic",
     random_state: int = 0,
     half: int | None = None,
-    time_column: str = "t_s",
     min_trials: int = 2,
-    fit_options: dict | None = None,
     n_jobs: int = -1,
     cache_dir: str | os.PathLike | None = None,
     progress: bool = True,
@@ -278,25 +278,20 @@ def fit_subject_models(
 
     Parameters
     ----------
-    trajectories : pandas.DataFrame
-        Tidy table with columns ``subject, group, target, trial, joint, value`` (angle scaled to [-1, 1]) and
-        the time column, as written by the recordings pipeline, optionally ``set, session``.
+    points : pandas.DataFrame
+        A reading's points (:func:`stgmm_lib.stroke.prepare_points`): columns ``subject, group, target, trial,
+        joint, time, value``, optionally ``set, session``.
+    reading : Reading, str or None
+        The fit settings (K range, criterion, EM options, covariance floor) of this :class:`Reading` or name
+        (None: :data:`stgmm_lib.stroke.DEFAULT_READING`); the points should be that reading's.
     joints, subjects, targets : iterable of str, optional
         Cells to model (default: EE, SA, SE; all subjects; all targets present).
-    k_range : iterable of int, default range(2, 31)
-        Candidate numbers of components.
-    criterion : {"bic", "aic"}
     random_state : int
         Seed passed to every fit (fits do not depend on ``n_jobs`` or on each other).
     half : {None, 0, 1}
         Fit only one half of each cell's trials (split-half noise floor, see :func:`model_points`).
-    time_column : str, default "t_s"
-        Time axis of the models: ``t_s`` (adapted duration, s, as in the thesis's Figures 7-8) or ``t``.
     min_trials : int
         Cells with fewer trials are skipped (listed in ``skipped``).
-    fit_options : dict, optional
-        Further keyword arguments of :func:`stgmm_lib.mixture.fit_gmm` (e.g. ``patience``, ``n_init``); the default
-        ``resolution`` is the cell's time grid (:func:`time_resolution`) and 0 for the angle (see the module notes).
     n_jobs : int, default -1
         joblib workers (-1: all cores); inside :func:`stgmm_lib.parallel.dask_cluster` the fits run on the cluster.
     cache_dir : path-like, optional
@@ -308,17 +303,17 @@ def fit_subject_models(
     -------
     SubjectModelSet
     """
-    traj = _check_trajectories(trajectories, time_column)
-    if criterion not in ("bic", "aic"):
-        raise ValueError(f"criterion must be 'bic' or 'aic', got {criterion!r}")
-    ks = sorted({int(k) for k in k_range})
-    options = dict(fit_options or {})
+    reading = get_reading(reading)
+    time_column, criterion = "time", reading.criterion
+    traj = _check_points(points, time_column)
+    ks = list(reading.k_range)
+    options = reading.gmm_options()
     settings = {"k_range": ks, "criterion": criterion, "random_state": int(random_state),
-                "fit_options": options, "half": half, "time_column": time_column}
+                "fit_options": options, "floor": reading.floor, "half": half}
     joints = list(joints)
     unknown = sorted(set(joints) - set(traj["joint"].unique()))
     if unknown:
-        raise ValueError(f"joints {unknown} are not in the trajectories table (it has {sorted(traj['joint'].unique())})")
+        raise ValueError(f"joints {unknown} are not in the points table (it has {sorted(traj['joint'].unique())})")
     traj = traj[traj["joint"].isin(joints)]
     if subjects is not None:
         traj = traj[traj["subject"].isin(list(subjects))]
@@ -348,7 +343,7 @@ def fit_subject_models(
     fitted = {}
     if todo:
         jobs = (delayed(_fit_task)(cache / f"{meta[-1]}.npz" if cache is not None else None, points, ks, criterion,
-                                   int(random_state), options) for meta, points in todo)
+                                   int(random_state), options, reading.floor) for meta, points in todo)
         results = Parallel(n_jobs=n_jobs, return_as="generator")(jobs)
         for (meta, _), (fit, status) in tqdm(zip(todo, results, strict=True), total=len(todo),
                                              disable=not progress, desc="ST-GMM fits", unit="model"):

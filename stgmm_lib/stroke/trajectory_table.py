@@ -19,11 +19,11 @@ column                    content
 
 Each trial must hold the movement only, from onset to offset (the segmentation is the lab's), every one of the
 three joints, at least :data:`MIN_SAMPLES` samples per joint; each subject needs at least :data:`MIN_TRIALS_PER_CELL`
-trials for every target that occurs in the table. :func:`trajectories_from_table` checks all of this, naming the
-file, the trial and the line, then applies the kit's own steps (thesis 3.4.2): each angle is scaled to [-1, 1]
-(eq. 3.3) and resampled by a GRNN on ``n_points`` instants of normalised time; ``t_s`` is normalised time times the
-subject's mean movement time to the target. The per-trial measures (movement time, final angles, trunk displacement)
-come from the same table.
+trials for every target that occurs in the table. :func:`segments_from_table` checks all of this, naming the
+file, the trial and the line, and returns the table as the batch's segments (each trial's time from its first
+sample), which a chapter-3 reading scales and resamples for the models like the G4 batch's
+(:func:`stgmm_lib.stroke.prepare_points`). The per-trial measures (movement time, final angles, trunk displacement)
+come from the same table. The batch's own ``ch3_segments.csv.gz`` is such a table.
 """
 
 from __future__ import annotations
@@ -35,12 +35,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .pipeline import JOINT_ANGLE_COLUMNS, MEASURE_COLUMNS, tidy_trajectories
+from .pipeline import JOINT_ANGLE_COLUMNS, MEASURE_COLUMNS
+from .readings import SEGMENT_COLUMNS
 from .recordings import SESSIONS, TableError, decode_text, separator_problem
-from .signals import grnn_resample, scale_to_unit
 
 __all__ = ["TABLE_COLUMNS", "OPTIONAL_TABLE_COLUMNS", "MIN_TRIALS_PER_CELL", "MIN_SAMPLES", "TABLE_TARGETS",
-           "read_trajectory_table", "trajectories_from_table"]
+           "read_trajectory_table", "segments_from_table"]
 
 TABLE_COLUMNS = ("subject", "target", "trial", "joint", "time_s", "angle_deg")
 """Required columns of a trajectory table."""
@@ -58,6 +58,7 @@ MIN_SAMPLES = 5
 """Fewest samples per trial and joint."""
 
 _TRIAL_KEYS = ["subject", "target", "set", "session", "trial"]
+_JOINT_ORDER = {joint: i for i, joint in enumerate(JOINT_ANGLE_COLUMNS)}
 
 
 def read_trajectory_table(path: str | os.PathLike) -> pd.DataFrame:
@@ -162,29 +163,23 @@ def _check_trials(table: pd.DataFrame, where: str, min_trials: int) -> None:
                              "subjects have; every subject needs every target of the table")
 
 
-def _resampled_trial(trial: pd.DataFrame, grid: np.ndarray) -> tuple[dict, np.ndarray]:
-    """Measures and (n_points, 3) scaled, GRNN-resampled angles of one trial."""
+def _trial_measures(trial: pd.DataFrame) -> dict:
+    """Measures of one trial: movement time, final angles, trunk displacement."""
     t0, t1 = float(trial["time_s"].min()), float(trial["time_s"].max())
-    curves, finals = [], {}
-    for joint in JOINT_ANGLE_COLUMNS:
-        rows = trial[trial["joint"] == joint]
-        t = (rows["time_s"].to_numpy() - t0) / (t1 - t0)
-        curves.append(grnn_resample(t, scale_to_unit(rows["angle_deg"].to_numpy()), grid))
-        finals[f"final_{joint}_deg"] = float(rows["angle_deg"].iloc[-1])
+    finals = {f"final_{joint}_deg": float(trial.loc[trial["joint"] == joint, "angle_deg"].iloc[-1])
+              for joint in JOINT_ANGLE_COLUMNS}
     trunk = trial["trunk_displacement_cm"].iloc[0] if "trunk_displacement_cm" in trial else np.nan
-    measures = {"movement_time_s": t1 - t0, "trunk_displacement_cm": float(trunk), **finals,
-                "onset_frame": pd.NA, "split_frame": pd.NA, "offset_frame": pd.NA, "faulty_fraction": 0.0}
-    return measures, np.stack(curves, axis=1)
+    return {"movement_time_s": t1 - t0, "trunk_displacement_cm": float(trunk), **finals,
+            "onset_frame": pd.NA, "split_frame": pd.NA, "offset_frame": pd.NA, "faulty_fraction": 0.0}
 
 
-def trajectories_from_table(
+def segments_from_table(
     table: pd.DataFrame | str | os.PathLike,
     subjects: pd.DataFrame | None = None,
     *,
-    n_points: int = 100,
     min_trials: int = MIN_TRIALS_PER_CELL,
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """The chapter-3 trajectories and per-trial measures of a trajectory table from any tracker.
+    """The chapter-3 segments and per-trial measures of a trajectory table from any tracker.
 
     Parameters
     ----------
@@ -192,16 +187,16 @@ def trajectories_from_table(
         The trajectory table (columns in the module docstring), or its CSV file.
     subjects : pandas.DataFrame, optional
         ``subjects.csv`` (``subject_id, group``, ...); required when the table has no ``group`` column.
-    n_points : int
-        Time points of each resampled trajectory.
     min_trials : int
         Fewest trials per subject and target.
 
     Returns
     -------
-    trajectories, measures : pandas.DataFrame
-        As :attr:`stgmm_lib.stroke.BatchResult.trajectories` and ``.measures`` (segmentation frames missing,
-        ``file`` a label of the trial), so notebooks 04 and 05 treat them like the G4 batch's.
+    segments, measures : pandas.DataFrame
+        As :attr:`stgmm_lib.stroke.BatchResult.segments` (each trial's time from its first sample, s) and
+        ``.measures`` (segmentation frames missing, ``file`` a label of the trial), so notebooks 04 and 05 treat
+        them like the G4 batch's; a chapter-3 reading turns the segments into model points
+        (:func:`stgmm_lib.stroke.prepare_points`).
 
     Raises
     ------
@@ -210,23 +205,22 @@ def trajectories_from_table(
     """
     where = str(table) if isinstance(table, (str, os.PathLike)) else "trajectory table"
     frame = read_trajectory_table(table) if isinstance(table, (str, os.PathLike)) else table.reset_index(drop=True)
-    if int(n_points) != n_points or n_points < 2:
-        raise ValueError(f"n_points must be an integer >= 2, got {n_points}")
     _check_columns(frame, where)
     frame = _checked_columns(frame, where, subjects)
     _check_trials(frame, where, min_trials)
-    grid = np.linspace(0.0, 1.0, int(n_points))
-    rows, curves, meta = [], [], []
+    rows, parts = [], []
     for keys, trial in frame.groupby(_TRIAL_KEYS, sort=True):
         subject, target, set_no, session, trial_no = keys
         key = {"subject": subject, "group": trial["group"].iloc[0], "target": target, "trial": int(trial_no),
                "set": int(set_no), "session": session}
-        measures, curve = _resampled_trial(trial, grid)
+        measures = _trial_measures(trial)
         rows.append({**key, "file": f"{subject}_S{set_no}T{trial_no}{session}_{target}", **measures})
-        curves.append(curve)
-        meta.append(key)
+        part = trial.sort_values(["joint", "time_s"], key=lambda c: c.map(_JOINT_ORDER) if c.name == "joint" else c,
+                                 kind="stable")
+        parts.append(part.assign(**key, time_s=part["time_s"] - float(trial["time_s"].min()),
+                                 trunk_displacement_cm=measures["trunk_displacement_cm"]))
     measures = pd.DataFrame(rows, columns=list(MEASURE_COLUMNS))
     order = measures.sort_values(["subject", "session", "set", "trial"], kind="stable").index.to_numpy()
     measures = measures.loc[order].reset_index(drop=True)
-    trajectories = tidy_trajectories([meta[i] for i in order], [curves[i] for i in order], measures, int(n_points))
-    return trajectories, measures
+    segments = pd.concat([parts[i] for i in order], ignore_index=True)[list(SEGMENT_COLUMNS)]
+    return segments, measures

@@ -4,6 +4,7 @@ statistics, and the reproduction report that sets the kit's results beside the p
 
 from __future__ import annotations
 
+from .ch3_readings import kld_fold_errors, readings_table, thesis_kld_cells
 from .errata import (
     CHAPTER_4_ERRATA,
     Erratum,
@@ -25,6 +26,9 @@ from .rl_checks import (
 )
 
 __all__ = [
+    "thesis_kld_cells",
+    "kld_fold_errors",
+    "readings_table",
     "load_reference",
     "load_thesis_rl_trials",
     "load_thesis_b9",
