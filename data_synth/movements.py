@@ -143,6 +143,13 @@ POSTURE_DRAWS = ("elbow", "trunk", "rotation", "girdle_elevation", "girdle_protr
 """Standard-normal draws of a trial's final posture and movement time, in the order of :func:`posture_draws`."""
 SUBJECT_EFFECTS = ("time", "elbow", "trunk", "swivel", "rotation", "girdle", "rest_elbow", "compensation")
 """Standard-normal subject effects (:func:`subject_effects`)."""
+TARGET_TIME_EFFECTS = tuple(f"time_{target}" for target in TARGETS)
+"""Standard-normal subject x target effects on the log movement time (:func:`subject_effects`)."""
+TIME_TARGET_LOG_SD = 0.10
+"""SD of a subject's own speed at one target relative to its other targets (log movement time): people are not
+equally fast to every target. With it the subject x target means of movement time vary about their subject's mean by
+about 10 %, so that the 0.03-0.12 s differences between Table 1's target means are not a target effect (thesis 3.7.2:
+movement time has "only significant effect of the group type"; isochrony, 3.8)."""
 COMPENSATED_EFFECTS = {"trunk": 1.0, "elbow": -1.0, "swivel": -1.0}
 """Subject effects that the ``compensation`` effect moves, with the sign of its share (more trunk, less elbow
 extension, lower swivel)."""
@@ -295,18 +302,20 @@ def subject_effects(subjects_all: pd.DataFrame, seed: int) -> pd.DataFrame:
     group mean and subject SD are realised exactly in every cohort; drawing them for all 29 subjects at once keeps a
     subject's effects independent of the subset written. The effects of :data:`COMPENSATED_EFFECTS` are
     uncorrelated with ``compensation`` within each group, so that mixing them with it (:func:`final_postures`) keeps
-    their SD at 1 and gives exactly the correlation asked for.
+    their SD at 1 and gives exactly the correlation asked for; the subject x target time effects
+    (:data:`TARGET_TIME_EFFECTS`) are uncorrelated with ``time``, so their variance adds to the subject's.
 
     Returns
     -------
     pandas.DataFrame
-        Index subject_id, columns :data:`SUBJECT_EFFECTS`.
+        Index subject_id, columns :data:`SUBJECT_EFFECTS` and :data:`TARGET_TIME_EFFECTS`.
     """
     rng = np.random.default_rng([seed, 5])
     independent = [name for name in SUBJECT_EFFECTS if name != "compensation"]
     z = pd.DataFrame(rng.normal(size=(len(subjects_all), len(independent))), columns=independent,
                      index=subjects_all["subject_id"].to_numpy())
     z["compensation"] = np.random.default_rng([seed, 6]).normal(size=len(subjects_all))
+    z[list(TARGET_TIME_EFFECTS)] = np.random.default_rng([seed, 7]).normal(size=(len(subjects_all), len(TARGETS)))
     groups = subjects_all["group"].to_numpy()
     z = z - z.groupby(groups).transform("mean")
     for group in np.unique(groups):
@@ -315,6 +324,10 @@ def subject_effects(subjects_all: pd.DataFrame, seed: int) -> pd.DataFrame:
         for name in COMPENSATED_EFFECTS:
             v = z.loc[rows, name].to_numpy()
             z.loc[rows, name] = v - (v @ c) / (c @ c) * c
+        time = z.loc[rows, "time"].to_numpy()
+        for name in TARGET_TIME_EFFECTS:  # uncorrelated with the subject's own speed: the variances add
+            v = z.loc[rows, name].to_numpy()
+            z.loc[rows, name] = v - (v @ time) / (time @ time) * time
     return z / z.groupby(groups).transform("std")
 
 
@@ -412,8 +425,9 @@ def final_postures(params: GeneratorParameters, subject: Subject, style: Subject
     final.update({k: aim[k] for k in ("shoulder_flexion", "shoulder_abduction", "shoulder_rotation")})
     final["swivel_deg"] = swivel
     final["reach_gap_cm"] = aim["reach_gap_cm"]
-    final["time_s"] = param("time_s") * np.exp(param("time_subject_log_sd") * z["time"] + style.time_clinical_log
-                                               + sd["time"] * d["time"])
+    own_speed = np.array([z[f"time_{target}"] for target in targets], dtype=float)
+    final["time_s"] = param("time_s") * np.exp(param("time_subject_log_sd") * z["time"] + TIME_TARGET_LOG_SD * own_speed
+                                               + style.time_clinical_log + sd["time"] * d["time"])
     return final
 
 

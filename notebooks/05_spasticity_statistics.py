@@ -659,3 +659,20 @@ summary_columns = ["default", "median fold error", "cells within x2 (of 24)", "s
 print(by_reading[summary_columns].round(2).to_string())
 ctx.note("## Chapter 3 under each reading (`table_ch3_readings`)\n\n"
          + by_reading[summary_columns].round(2).to_markdown())
+
+# %% [markdown]
+# The findings of section 7 that these data do not show, each with what this run measured about its cause: another
+# reading that shows it (a question of the pipeline), an analysis choice of section 8 that shows it (a question of
+# the statistics), or neither (the cohort: its kinematics, which no reading changes, or its KLD).
+
+# %%
+# NBVAL_CHECK_OUTPUT
+from stgmm_lib.thesis import findings_not_shown
+
+missing = findings_not_shown(found, outcomes, survival)
+ctx.save_table(missing, "table_ch3_findings_not_shown", data_source=data_source,
+               caption="Findings of thesis 3.7 these data do not show, and their measured cause")
+ctx.note("## Findings of 3.7 not shown, and their measured cause\n\n"
+         + missing[["thesis", "measure", "cause"]].to_markdown())
+print(f"{len(found) - len(missing)} of {len(found)} findings shown; not shown:")
+print(missing[["measure", "cause"]].to_string(max_colwidth=90))

@@ -34,8 +34,7 @@ offset) into the points a reading models.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
-from types import MappingProxyType
+from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
@@ -98,7 +97,7 @@ class Reading:
     criterion : {"bic", "aic"}
         Model selection criterion (thesis: BIC).
     fit_options : mapping
-        Options of :func:`stgmm_lib.mixture.fit_gmm` (covariance floor ``collapse_tol``, restarts ``n_init``, early
+        Options (kept as a sorted tuple of items, so that a reading is hashable) of :func:`stgmm_lib.mixture.fit_gmm` (covariance floor ``collapse_tol``, restarts ``n_init``, early
         stop ``patience``); the time resolution of the floor is the cell's time grid unless ``floor`` is False.
     floor : bool
         Hold every covariance above the data's resolution (:func:`stgmm_lib.mixture.covariance_floor`).
@@ -117,7 +116,7 @@ class Reading:
     method: str = "variational"
     k_range: tuple[int, ...] = tuple(range(2, 31))
     criterion: str = "bic"
-    fit_options: Mapping[str, Any] = field(default_factory=dict)
+    fit_options: Mapping[str, Any] | tuple = ()
     floor: bool = True
     round_digits: int | None = None
     summary: str = ""
@@ -135,11 +134,11 @@ class Reading:
         if not ks or ks[0] < 1:
             raise ValueError(f"reading {self.name!r}: k_range must hold K >= 1, got {self.k_range}")
         object.__setattr__(self, "k_range", ks)
-        object.__setattr__(self, "fit_options", MappingProxyType(dict(self.fit_options)))
+        object.__setattr__(self, "fit_options", tuple(sorted(dict(self.fit_options).items())))  # hashable
 
     def replace(self, **changes: Any) -> "Reading":
         """A copy with some fields changed (e.g. ``k_range`` for quick mode)."""
-        return dataclasses.replace(self, **{"fit_options": dict(self.fit_options), **changes})
+        return dataclasses.replace(self, **changes)
 
     def for_mode(self, quick: bool) -> "Reading":
         """The reading as a run in quick mode fits it (K = 2..8), or unchanged in full mode."""

@@ -4,7 +4,7 @@ statistics, and the reproduction report that sets the kit's results beside the p
 
 from __future__ import annotations
 
-from .ch3_readings import kld_fold_errors, readings_table, thesis_kld_cells
+from .ch3_readings import findings_not_shown, kld_fold_errors, readings_table, thesis_kld_cells
 from .errata import (
     CHAPTER_4_ERRATA,
     Erratum,
@@ -29,6 +29,7 @@ __all__ = [
     "thesis_kld_cells",
     "kld_fold_errors",
     "readings_table",
+    "findings_not_shown",
     "load_reference",
     "load_thesis_rl_trials",
     "load_thesis_b9",

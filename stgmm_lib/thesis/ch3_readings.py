@@ -19,7 +19,7 @@ from stgmm_lib.stroke.reading_comparison import ReadingOutcome
 
 from .reference import load_reference
 
-__all__ = ["thesis_kld_cells", "kld_fold_errors", "readings_table"]
+__all__ = ["thesis_kld_cells", "kld_fold_errors", "readings_table", "findings_not_shown"]
 
 GROUPS = ("stroke", "control")
 
@@ -76,3 +76,55 @@ def readings_table(outcomes: Iterable[ReadingOutcome], *, default: str) -> pd.Da
     table = pd.DataFrame(rows).set_index("reading")
     ordered = [f"{g} {j} {t} kit/thesis" for g in GROUPS for j in KLD_JOINTS for t in TARGETS]
     return table[[c for c in table.columns if c not in ordered] + [c for c in ordered if c in table.columns]]
+
+
+def _uses_kld(key: str, claim: str) -> bool:
+    return "KLD" in claim or key.startswith(("kld_", "mas_", "fma_", "ordinal"))
+
+
+def findings_not_shown(found: pd.DataFrame, outcomes: Iterable[ReadingOutcome],
+                       survival: pd.DataFrame | None = None) -> pd.DataFrame:
+    """Each finding of 3.7 the data do not show, with what the run measured about its cause.
+
+    Parameters
+    ----------
+    found : pandas.DataFrame
+        The findings of the run (:func:`stgmm_lib.stroke.findings`: ``thesis, regenerated, shown``).
+    outcomes : iterable of ReadingOutcome
+        The same cohort under other readings (:func:`stgmm_lib.stroke.evaluate_reading`).
+    survival : pandas.DataFrame, optional
+        :meth:`stgmm_lib.stroke.Sensitivity.survival` of the run (``changes under``: the analysis choices that turn a
+        verdict).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Index: finding key; ``thesis``, ``regenerated`` (the run's numbers), ``measure`` (``kinematics``: final
+        angles, time or trunk, which no reading changes; ``KLD``), ``shown under readings``, ``shown under analysis
+        choices`` and ``cause``: the reading where another reading shows it, the analysis choice where one does, else
+        the cohort (its kinematics or its KLD), with the run's numbers.
+    """
+    outcomes = list(outcomes)
+    rows = {}
+    for key, row in found.iterrows():
+        if row["shown"] is True or row["shown"] == True:  # noqa: E712 (numpy bools)
+            continue
+        readings = [o.reading.name for o in outcomes if key in o.findings.index and o.findings.at[key, "shown"] == True]  # noqa: E712
+        choices = ""
+        if survival is not None and key in survival.index:
+            choices = str(survival.at[key, "changes under"])
+        measure = "KLD" if _uses_kld(key, str(row["thesis"])) else "kinematics"
+        if readings:
+            cause = f"the reading: shown under {', '.join(readings)}"
+        elif choices and "yes" in choices:
+            cause = f"the analysis choice: {choices}"
+        elif row["shown"] is None:
+            cause = f"not estimable on these data: {row['regenerated']}"
+        else:
+            cause = f"the cohort's {'KLD' if measure == 'KLD' else 'kinematics'}: {row['regenerated']}"
+        rows[key] = {"thesis": row["thesis"], "regenerated": row["regenerated"], "measure": measure,
+                     "shown under readings": ", ".join(readings), "shown under analysis choices": choices,
+                     "cause": cause}
+    return pd.DataFrame.from_dict(rows, orient="index",
+                                  columns=["thesis", "regenerated", "measure", "shown under readings",
+                                           "shown under analysis choices", "cause"])
