@@ -12,7 +12,9 @@ exponent is ``(N + 1) / 2``.)
 :func:`fit_gmm` fits full-covariance mixtures by EM initialised with K-means
 for every K of a range and selects K by BIC (thesis eq. 2.4, section 3.5),
 with every covariance held above a floor at the data's resolution
-(:func:`covariance_floor`).
+(:func:`covariance_floor`).  Two implementations compute the same fits
+(:data:`BACKENDS`): vectorised numpy for any dimension, and compiled loops for
+the 2-D (time, angle) models (:mod:`stgmm_lib.em_2d`), used by default there.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Any, Iterable, Sequence
 
 import numpy as np
@@ -27,6 +30,7 @@ import pandas as pd
 from scipy.special import logsumexp
 
 __all__ = [
+    "BACKENDS",
     "GMM",
     "GMMFitResult",
     "EMResult",
@@ -181,6 +185,15 @@ class GMM:
     def __repr__(self) -> str:
         return f"GMM(n_components={self.n_components}, dim={self.dim})"
 
+    def _translated(self, shift: np.ndarray) -> "GMM":
+        """The same mixture with every mean moved by ``shift`` (D,): the validated weights, covariances and
+        Cholesky factors are shared, not checked again."""
+        out = object.__new__(type(self))
+        for name in ("weights", "covariances", "_chol", "_log_det"):
+            object.__setattr__(out, name, getattr(self, name))
+        object.__setattr__(out, "means", _readonly(self.means + shift))
+        return out
+
     def __reduce__(self):  # pickling rebuilds through __init__, so copies stay validated and read-only
         return (_unpickle_gmm, (type(self), self.weights, self.means, self.covariances))
 
@@ -310,6 +323,34 @@ def information_criterion(log_likelihood: float, n_components: int, dim: int, n_
     raise ValueError(f"criterion must be 'bic' or 'aic', got {criterion!r}")
 
 
+# ------------------------------------------------------------- backends
+BACKENDS = ("auto", "numpy", "compiled")
+"""Implementations of the K-means start and EM: ``"numpy"`` (any D, the reference), ``"compiled"`` (D = 2, the
+numba kernels of :mod:`stgmm_lib.em_2d`) and ``"auto"`` (compiled for D = 2 when numba is available, else numpy)."""
+
+
+def _compiled_backend(backend: str, dim: int) -> bool:
+    """Whether ``backend`` runs the compiled 2-D kernels on ``dim``-dimensional data (ValueError if it cannot)."""
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if backend == "numpy" or (backend == "auto" and dim != 2):
+        return False
+    from .jit import JIT_ENABLED, PLAIN_REASON
+
+    if backend == "compiled" and dim != 2:
+        raise ValueError(f"backend='compiled' fits 2-D data only, got D={dim}; use backend='numpy' or 'auto'")
+    if backend == "compiled" and not JIT_ENABLED:
+        raise ValueError(f"backend='compiled' needs the numba kernels, but {PLAIN_REASON}; use backend='numpy'")
+    return JIT_ENABLED
+
+
+@lru_cache(maxsize=4096)
+def _start_seed(seed: int, n_components: int, run: int) -> int:
+    """Seed of the k-means++ ``RandomState`` of one EM start of the sweep (as :func:`kmeans_init` draws it from
+    ``default_rng([seed, K, run])``); kept, since every sweep with the same seed asks for the same ones."""
+    return int(np.random.default_rng([seed, n_components, run]).integers(0, 2**31 - 1))
+
+
 # ------------------------------------------------------------------ K-means
 def kmeans_init(
     X: np.ndarray,
@@ -317,6 +358,7 @@ def kmeans_init(
     random_state: int | np.random.Generator | None = 0,
     *,
     max_iter: int = 100,
+    backend: str = "auto",
 ) -> np.ndarray:
     """K-means labels: k-means++ seeding, then Lloyd iterations until the labels stop changing.
 
@@ -330,14 +372,27 @@ def kmeans_init(
     n_components : int
     random_state : int, Generator or None
     max_iter : int, default 100
+    backend : {"auto", "numpy", "compiled"}, default "auto"
+        ``"numpy"``: ``sklearn.cluster.kmeans_plusplus`` and a numpy Lloyd loop; ``"compiled"`` (D = 2): the same
+        seeding and Lloyd loop compiled (:mod:`stgmm_lib.em_2d`), fed with the same random numbers, so the
+        partitions agree (to rounding of the distances); ``"auto"``: compiled for 2-D data when numba is available.
 
     Returns
     -------
     labels : ndarray of int, shape (N,)
     """
+    rng = np.random.default_rng(random_state)  # a Generator is used as it is
+    if _compiled_backend(backend, X.shape[1]):
+        from . import em_2d
+
+        if X.shape[0] < n_components:
+            raise ValueError(f"n_samples={X.shape[0]} should be >= n_clusters={n_components}.")
+        XT = np.ascontiguousarray(np.asarray(X, dtype=float).T)
+        seed = int(rng.integers(0, 2**31 - 1))
+        centers, _ = em_2d.kmeans_plusplus(XT, n_components, em_2d.seeding_uniforms(seed, n_components))
+        return em_2d.lloyd(XT, centers, max_iter)
     from sklearn.cluster import kmeans_plusplus
 
-    rng = np.random.default_rng(random_state)  # a Generator is used as it is
     seed = int(rng.integers(0, 2**31 - 1))
     centers, _ = kmeans_plusplus(X, n_components, random_state=seed)
     labels = None
@@ -446,6 +501,7 @@ def em_full(
     max_iter: int = 100,
     reg_covar: float = 1e-6,
     floor: np.ndarray | None = None,
+    backend: str = "auto",
 ) -> EMResult:
     """Vectorised EM for a full-covariance Gaussian mixture from given starting parameters.
 
@@ -471,6 +527,10 @@ def em_full(
         Covariance floor (units of the data squared, see :func:`covariance_floor`):
         every M-step returns the maximum-likelihood covariances subject to
         ``Sigma_k >= diag(floor)``.
+    backend : {"auto", "numpy", "compiled"}, default "auto"
+        ``"numpy"``: the vectorised iteration described above (any D, the reference); ``"compiled"`` (D = 2): the
+        same iteration fused into one compiled pass over the points per step (:mod:`stgmm_lib.em_2d`), equal to
+        the numpy one to rounding; ``"auto"``: compiled for 2-D data when numba is available.
 
     Returns
     -------
@@ -484,13 +544,13 @@ def em_full(
     """
     X = np.asarray(X, dtype=float)
     n, d = X.shape
+    if _compiled_backend(backend, d):
+        return _em_compiled(X, weights, means, covariances, tol=tol, max_iter=max_iter, reg_covar=reg_covar,
+                            floor=floor)
     F = _features(X)
     FT = np.ascontiguousarray(F.T)  # components in rows: the reductions over K run along whole rows of N
     w, mu, cov = np.asarray(weights, float), np.asarray(means, float), np.asarray(covariances, float)
-    failed = (
-        "EM failed: a component covariance became singular (collapsed component); "
-        "use fewer components or a larger reg_covar"
-    )
+    failed = _EM_FAILED
     prev = -np.inf
     converged = False
     n_iter = 0
@@ -517,6 +577,50 @@ def em_full(
     except (np.linalg.LinAlgError, ValueError):
         raise ValueError(failed) from None
     return EMResult(gmm=gmm, log_likelihood=log_likelihood, n_iter=n_iter, converged=converged)
+
+
+_EM_FAILED = ("EM failed: a component covariance became singular (collapsed component); "
+              "use fewer components or a larger reg_covar")
+
+
+def _floor_argument(floor: np.ndarray | None) -> tuple[np.ndarray, bool]:
+    """The floor as the compiled kernels take it: an array of 2 and whether to apply it."""
+    return (np.zeros(2), False) if floor is None else (np.ascontiguousarray(floor, dtype=float), True)
+
+
+def _em_failure(status: int, n_iter: int) -> str:
+    """The numpy path's message for a compiled EM run that failed with ``status``."""
+    from .em_2d import SINGULAR
+
+    return f"{_EM_FAILED} (iteration {n_iter})" if status == SINGULAR else _EM_FAILED
+
+
+def _em_result(weights: np.ndarray, means: np.ndarray, covariances: np.ndarray, status: int, n_iter: int,
+               converged: bool, log_likelihood: float) -> EMResult:
+    """:class:`EMResult` of a compiled EM run (ValueError with the numpy path's message if it failed)."""
+    from .em_2d import OK
+
+    if status != OK:
+        raise ValueError(_em_failure(status, n_iter))
+    try:
+        gmm = GMM(weights / weights.sum(), means, covariances)
+    except ValueError:
+        raise ValueError(_EM_FAILED) from None
+    return EMResult(gmm=gmm, log_likelihood=float(log_likelihood), n_iter=int(n_iter), converged=bool(converged))
+
+
+def _em_compiled(X: np.ndarray, weights: Any, means: Any, covariances: Any, *, tol: float, max_iter: int,
+                 reg_covar: float, floor: np.ndarray | None) -> EMResult:
+    """:func:`em_full` by the compiled 2-D kernel."""
+    from .em_2d import em
+
+    w = np.array(weights, dtype=float)
+    k = w.shape[0]
+    mu = np.array(np.reshape(means, (k, 2)), dtype=float)
+    cov = np.array(np.reshape(covariances, (k, 2, 2)), dtype=float)
+    code, n_iter, converged, ll = em(np.ascontiguousarray(X.T), w, mu, cov, float(tol), int(max_iter),
+                                     float(reg_covar), *_floor_argument(floor))
+    return _em_result(w, mu, cov, code, n_iter, converged, ll)
 
 
 # ------------------------------------------------------------ covariance floor
@@ -699,11 +803,19 @@ class _SweepSettings:
     light_weight: float
     support_rule: bool
     n_effective: float
+    compiled: bool = False
+
+
+def _count_distinct_rows(X: np.ndarray) -> int:
+    """Number of distinct rows of X (``len(np.unique(X, axis=0))``, by one lexicographic sort)."""
+    ordered = X[np.lexsort(X.T[::-1])]
+    return 1 + int(np.count_nonzero(np.any(ordered[1:] != ordered[:-1], axis=1)))
 
 
 def _check_sweep_arguments(X: Any, k_range: Iterable[int], criterion: str, random_state: int | None, *, n_init: int,
                            tol: float, max_iter: int, reg_covar: float, patience: int | None, min_weight: float | None,
-                           collapse_tol: float, resolution: Any, n_effective: float | None) -> tuple[np.ndarray, _SweepSettings, list[str]]:
+                           collapse_tol: float, resolution: Any, n_effective: float | None,
+                           backend: str = "auto") -> tuple[np.ndarray, _SweepSettings, list[str]]:
     """Check the arguments of :func:`fit_gmm`; return the data, the settings and notes on skipped K."""
     X = _check_data(X)
     n, d = X.shape
@@ -730,7 +842,7 @@ def _check_sweep_arguments(X: Any, k_range: Iterable[int], criterion: str, rando
     floor = np.maximum(covariance_floor(X, resolution=resolution, collapse_tol=collapse_tol), reg_covar)
     # capacity: K components with D + 1 distinct points each need K (D + 1) distinct points; a K that fails
     # this fails it for every larger K, so these K are skipped rather than fitted
-    n_distinct = len(np.unique(X, axis=0))
+    n_distinct = _count_distinct_rows(X)
     k_cap = n_distinct // (d + 1)
     notes = []
     skipped = [k for k in ks if k > max(k_cap, 1)]
@@ -743,7 +855,8 @@ def _check_sweep_arguments(X: Any, k_range: Iterable[int], criterion: str, rando
     settings = _SweepSettings(kept, (ks[0], ks[-1]), criterion, 0 if random_state is None else int(random_state),
                               int(n_init), float(tol), int(max_iter), float(reg_covar),
                               floor if np.all(floor > 0) else None, None if patience is None else int(patience),
-                              (d + 1) / n if min_weight is None else float(min_weight), min_weight is not None, n_eff)
+                              (d + 1) / n if min_weight is None else float(min_weight), min_weight is not None, n_eff,
+                              _compiled_backend(backend, d))
     return X, settings, notes
 
 
@@ -753,6 +866,8 @@ def _fit_one_k(Xc: np.ndarray, Fc: np.ndarray, k: int, s: _SweepSettings) -> EMR
     The first run starts from K-means (k-means++ seeding and 10 Lloyd iterations; EM refines further), the
     others from k-means++ seedings alone: spread-out starts that reach other optima than converged K-means.
     """
+    if s.compiled:
+        return _fit_one_k_compiled(Xc, k, s)
     n, d = Xc.shape
     best: EMResult | None = None
     failure = ""
@@ -772,14 +887,37 @@ def _fit_one_k(Xc: np.ndarray, Fc: np.ndarray, k: int, s: _SweepSettings) -> EMR
     return best if best is not None else failure
 
 
+def _fit_one_k_compiled(Xc: np.ndarray, k: int, s: _SweepSettings) -> EMResult | str:
+    """:func:`_fit_one_k` by the compiled 2-D kernel: the same starts from the same random numbers, all runs in
+    one call."""
+    from .em_2d import OK, fit_components
+
+    seeds = np.array([_start_seed(s.seed, k, run) for run in range(s.n_init)], dtype=np.int64)
+    w, mu, cov, ll, n_iter, converged, status, iters = fit_components(
+        np.ascontiguousarray(Xc.T), k, seeds, 10, s.tol, s.max_iter, s.reg_covar, *_floor_argument(s.floor))
+    if np.isnan(ll):  # every run failed: the message of the last one, as the numpy path reports it
+        return _em_failure(int(status[-1]), int(iters[-1]))
+    try:
+        return _em_result(w, mu, cov, OK, n_iter, converged, ll)
+    except ValueError as exc:
+        return str(exc)
+
+
+_LIGHT_COLUMNS = ["component", "weight", "min_eigenvalue", "reason"]
+_NO_LIGHT = pd.DataFrame(columns=_LIGHT_COLUMNS)
+"""The record of a fit without light components (shared, never handed out: only non-empty records are)."""
+
+
 def _light_components(gmm: GMM, threshold: float, n: int) -> pd.DataFrame:
     """Components lighter than ``threshold`` (fewer effective points than a full covariance needs)."""
     idx = np.flatnonzero(gmm.weights < threshold)
-    eig = np.linalg.eigvalsh(gmm.covariances[idx]).min(axis=1) if len(idx) else np.zeros(0)
+    if not len(idx):
+        return _NO_LIGHT
+    eig = np.linalg.eigvalsh(gmm.covariances[idx]).min(axis=1)
     reasons = [f"light component (weight {gmm.weights[i]:.2g} < {threshold:.2g}, {gmm.weights[i] * n:.1f} "
                "effective points)" for i in idx]
     return pd.DataFrame({"component": idx, "weight": gmm.weights[idx], "min_eigenvalue": eig, "reason": reasons},
-                        columns=["component", "weight", "min_eigenvalue", "reason"])
+                        columns=_LIGHT_COLUMNS)
 
 
 def _sweep(X: np.ndarray, s: _SweepSettings, notes: list[str]) -> dict[int, dict]:
@@ -797,7 +935,7 @@ def _sweep(X: np.ndarray, s: _SweepSettings, notes: list[str]) -> dict[int, dict
         else:
             if not res.converged:
                 notes.append(f"K={k}: EM did not converge within max_iter={s.max_iter}")
-            model = GMM(res.gmm.weights, res.gmm.means + shift, res.gmm.covariances)
+            model = res.gmm._translated(shift)
             light = _light_components(model, s.light_weight, n)
             valid = not (s.support_rule and len(light))
             if len(light):
@@ -888,6 +1026,7 @@ def fit_gmm(
     collapse_tol: float = 1e-4,
     resolution: float | Sequence[float] | None = None,
     n_effective: float | None = None,
+    backend: str = "auto",
 ) -> GMMFitResult:
     """Fit full-covariance GMMs by EM for each K and select K by BIC (thesis 2.2.2, 3.5).
 
@@ -916,12 +1055,20 @@ def fit_gmm(
     they differ, and whether the selected K is at an edge of ``k_range``; a
     selection at the upper end warns (the criterion may fall further).
 
-    How the sweep is made fast (see ``benchmarks/bench_core.py``):
+    How the sweep is made fast (see ``benchmarks/bench_core.py`` and ``benchmarks/bench_em.py``):
 
-    * **vectorised EM** -- all components are updated at once with batched
-      matrix products instead of a Python loop over components, and the
-      K-means initialisation is a short numpy Lloyd loop after
-      ``sklearn.cluster.kmeans_plusplus`` seeding;
+    * **compiled EM for 2-D data** (``backend="auto"``, the default, when numba
+      is available; :mod:`stgmm_lib.em_2d`) -- the K-means start (the same
+      k-means++ seeding from the same random numbers, and the Lloyd loop) and
+      EM in compiled loops: E- and M-step fused into one pass over the points,
+      closed-form 2x2 inverses, determinants and floor, exponentials in vector
+      instructions; all ``n_init`` runs of a K in one call.  It agrees with the
+      numpy path to rounding (``tests/test_em_2d.py``; on a full chapter-3 run,
+      ``benchmarks/bench_em_agreement.py``);
+    * **vectorised EM** (``backend="numpy"``, any D) -- all components are
+      updated at once with batched matrix products instead of a Python loop
+      over components, and the K-means initialisation is a short numpy Lloyd
+      loop after ``sklearn.cluster.kmeans_plusplus`` seeding;
     * **early stop of the sweep** -- once the criterion of the valid fits has
       not improved on its best value for ``patience`` consecutive K, larger K
       are not fitted (BIC grows roughly linearly in K past the optimum).
@@ -966,6 +1113,11 @@ def fit_gmm(
         autocorrelated data (e.g. densely sampled smooth trajectories): the
         criterion uses ``L * n_effective / N`` and ``ln n_effective``
         (default N, thesis eq. 2.4).
+    backend : {"auto", "numpy", "compiled"}, default "auto"
+        Implementation of the K-means starts and EM (:data:`BACKENDS`):
+        ``"compiled"`` for 2-D data (ValueError for other D, or without
+        numba), ``"numpy"`` for any D (the reference), ``"auto"``: compiled
+        for 2-D data when numba is available, else numpy.
 
     Returns
     -------
@@ -981,6 +1133,6 @@ def fit_gmm(
     X, settings, notes = _check_sweep_arguments(
         X, k_range, criterion, random_state, n_init=n_init, tol=tol, max_iter=max_iter, reg_covar=reg_covar,
         patience=patience, min_weight=min_weight, collapse_tol=collapse_tol, resolution=resolution,
-        n_effective=n_effective)
+        n_effective=n_effective, backend=backend)
     fits = _sweep(X, settings, notes)
     return _package(fits, settings, _select(fits, settings, notes), notes)
