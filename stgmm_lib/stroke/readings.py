@@ -19,7 +19,8 @@ their arguments:
 A :class:`Reading` fixes these and the fit and divergence settings (KL approximation, K range, covariance floor,
 EM restarts, early stop). :data:`READINGS` names the readings the kit compares; its first entry,
 :data:`DEFAULT_READING`, is the one the evidence and the text support (``environment_docs/ch3_analysis.md``).
-``"previous"`` is the kit's reading before readings were named: it reproduces the scores of that version bit for bit.
+``"previous"`` is the kit's reading before readings were named: it reproduces the scores of that version bit for bit
+(with the numpy EM it used; the other readings fit 2-D models with the compiled EM, which agrees with it to rounding).
 
 Why only an axis that differs between subjects can change a score: the KL divergence (and its variational
 approximation) is unchanged when both models get the same affine map of their axes, so seconds against normalised
@@ -180,9 +181,9 @@ READINGS: dict[str, Reading] = {r.name: r for r in (
     Reading("cohort-scale", "normalised", "cohort", "rate",
             summary="normalised time shared by all subjects; eq. 3.3 with one min and max per joint and target over "
                     "the cohort; each trial resampled at the recording rate over the subject's adapted duration"),
-    Reading("previous", "subject", "trial", "points", round_digits=6,
+    Reading("previous", "subject", "trial", "points", round_digits=6, fit_options={"backend": "numpy"},
             summary="the kit's earlier reading: each subject's own adapted duration (s), eq. 3.3 per trial, "
-                    "100 points per trial"),
+                    "100 points per trial, the numpy EM"),
     Reading("normalised-trial", "normalised", "trial", "points",
             summary="normalised time; eq. 3.3 per trial; 100 points per trial"),
     Reading("degrees", "normalised", "none", "rate",
