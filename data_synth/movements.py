@@ -145,6 +145,17 @@ SUBJECT_EFFECTS = ("time", "elbow", "trunk", "swivel", "rotation", "girdle", "re
 """Standard-normal subject effects (:func:`subject_effects`)."""
 TARGET_TIME_EFFECTS = tuple(f"time_{target}" for target in TARGETS)
 """Standard-normal subject x target effects on the log movement time (:func:`subject_effects`)."""
+STYLE_EFFECTS = ("style_timing", "style_share", "style_flex")
+"""Standard-normal subject effects on the coordination of a reach (:func:`subject_effects`): when the reach
+sub-movement starts, how much of the shoulder's motion the raising sub-movement does, and how far the elbow flexes
+while the arm is raised."""
+STYLE_SD = {"timing": 0.03, "share": 0.06, "flex_deg": 5.0}
+"""SDs of the coordination effects over subjects: of the raising sub-movement's share of the movement time (the
+reach's shrinks by as much), of its share of the shoulder motion, and of its elbow flexion (deg). Healthy people
+differ in how they coordinate a reach, not only in where it ends; these set how far apart two subjects' normalised
+paths lie, which the between-subject KLD measures (``environment_docs/arm_model_and_angles.md``)."""
+SHOULDER_SHARE_RANGE = (0.15, 0.45)
+"""Limits of a subject's shoulder share of the raising sub-movement (see :data:`RAISE_SHOULDER_SHARE`)."""
 TIME_TARGET_LOG_SD = 0.10
 """SD of a subject's own speed at one target relative to its other targets (log movement time): people are not
 equally fast to every target. With it the subject x target means of movement time vary about their subject's mean by
@@ -308,7 +319,7 @@ def subject_effects(subjects_all: pd.DataFrame, seed: int) -> pd.DataFrame:
     Returns
     -------
     pandas.DataFrame
-        Index subject_id, columns :data:`SUBJECT_EFFECTS` and :data:`TARGET_TIME_EFFECTS`.
+        Index subject_id, columns :data:`SUBJECT_EFFECTS`, :data:`TARGET_TIME_EFFECTS` and :data:`STYLE_EFFECTS`.
     """
     rng = np.random.default_rng([seed, 5])
     independent = [name for name in SUBJECT_EFFECTS if name != "compensation"]
@@ -316,6 +327,7 @@ def subject_effects(subjects_all: pd.DataFrame, seed: int) -> pd.DataFrame:
                      index=subjects_all["subject_id"].to_numpy())
     z["compensation"] = np.random.default_rng([seed, 6]).normal(size=len(subjects_all))
     z[list(TARGET_TIME_EFFECTS)] = np.random.default_rng([seed, 7]).normal(size=(len(subjects_all), len(TARGETS)))
+    z[list(STYLE_EFFECTS)] = np.random.default_rng([seed, 8]).normal(size=(len(subjects_all), len(STYLE_EFFECTS)))
     groups = subjects_all["group"].to_numpy()
     z = z - z.groupby(groups).transform("mean")
     for group in np.unique(groups):
@@ -473,6 +485,8 @@ class TrialDraws:
         Elbow flexion of the raising sub-movement (deg).
     rest_s, hold_s, raise_fraction, reach_fraction, corrections, elbow_catch
         As :class:`data_synth.reaching.ReachPlan`.
+    shoulder_share : float
+        Share of the shoulder motion in the raising sub-movement (the subject's, :data:`STYLE_SD`).
     """
 
     rest: dict[str, float]
@@ -483,6 +497,7 @@ class TrialDraws:
     reach_fraction: float
     corrections: tuple
     elbow_catch: tuple[float, float, float] | None
+    shoulder_share: float = RAISE_SHOULDER_SHARE
 
     def elbow_at_stop(self, final_elbow_deg: np.ndarray) -> np.ndarray:
         """Elbow extension (deg) when the other joints stop, for final elbow angles ``final_elbow_deg`` (any shape):
@@ -513,15 +528,21 @@ def trial_draws(subject: Subject, style: SubjectStyle, rng: np.random.Generator,
         "wrist_flexion": rng.normal(5.0 if stroke else 0.0, 3.0),
         "wrist_abduction": rng.normal(0.0, 2.0),
     }
-    raise_flex = float(rng.normal(22.0, 5.0) if stroke else rng.normal(18.0, 4.0))
+    z = style.z
+    flex_offset = STYLE_SD["flex_deg"] * float(z["style_flex"])
+    timing = STYLE_SD["timing"] * float(z["style_timing"])
+    share = float(np.clip(RAISE_SHOULDER_SHARE + STYLE_SD["share"] * float(z["style_share"]),
+                          *SHOULDER_SHARE_RANGE))
+    raise_flex = float(rng.normal(22.0, 5.0) if stroke else rng.normal(18.0, 4.0)) + flex_offset
     return TrialDraws(
-        rest=rest, raise_flex_deg=raise_flex,
+        rest=rest, raise_flex_deg=max(raise_flex, 0.0),
         rest_s=float(rng.uniform(0.6, 1.0)),
         hold_s=float(rng.uniform(0.12, 0.2) if short_hold else rng.uniform(0.7, 1.1)),
-        raise_fraction=float(rng.uniform(0.47, 0.53) if stroke else rng.uniform(0.48, 0.54)),
-        reach_fraction=float(rng.uniform(0.64, 0.7) if stroke else rng.uniform(0.66, 0.72)),
+        raise_fraction=float(rng.uniform(0.47, 0.53) if stroke else rng.uniform(0.48, 0.54)) + timing,
+        reach_fraction=float(rng.uniform(0.64, 0.7) if stroke else rng.uniform(0.66, 0.72)) - timing,
         corrections=_corrections(style, rng) if stroke else (),
         elbow_catch=_elbow_catch(style, rng) if stroke and style.biceps_mas > 0.0 else None,
+        shoulder_share=share,
     )
 
 
@@ -570,7 +591,7 @@ def reach_plan(subject: Subject, final: dict[str, float], draws: TrialDraws, *, 
             subject, {k: np.array([v]) for k, v in final.items()}, [target], elbow).items()}
     mid = {k: rest.get(k, 0.0) + 0.3 * (posture[k] - rest.get(k, 0.0)) for k in posture}
     for k in ("shoulder_flexion", "shoulder_abduction", "shoulder_rotation", "girdle_elevation"):
-        mid[k] = rest.get(k, 0.0) + RAISE_SHOULDER_SHARE * (stop.get(k, posture[k]) - rest.get(k, 0.0))
+        mid[k] = rest.get(k, 0.0) + draws.shoulder_share * (stop.get(k, posture[k]) - rest.get(k, 0.0))
     mid["elbow_extension"] = float(mid_elbow(rest["elbow_extension"], posture["elbow_extension"],
                                              draws.raise_flex_deg))
     mid["trunk_flexion"] = 0.25 * posture["trunk_flexion"]
