@@ -149,7 +149,7 @@ STYLE_EFFECTS = ("style_timing", "style_share", "style_flex")
 """Standard-normal subject effects on the coordination of a reach (:func:`subject_effects`): when the reach
 sub-movement starts, how much of the shoulder's motion the raising sub-movement does, and how far the elbow flexes
 while the arm is raised."""
-STYLE_SD = {"timing": 0.03, "share": 0.06, "flex_deg": 5.0}
+STYLE_SD = {"timing": 0.05, "share": 0.10, "flex_deg": 8.0}
 """SDs of the coordination effects over subjects: of the raising sub-movement's share of the movement time (the
 reach's shrinks by as much), of its share of the shoulder motion, and of its elbow flexion (deg). Healthy people
 differ in how they coordinate a reach, not only in where it ends; these set how far apart two subjects' normalised
