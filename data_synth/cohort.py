@@ -35,7 +35,8 @@ from typing import Iterable, Sequence
 import numpy as np
 import pandas as pd
 from scipy.spatial.transform import Rotation
-from tqdm.auto import tqdm
+
+from stgmm_lib.notebook import progress_bar
 
 from .arm_model import SENSORS, ArmPose, forward_kinematics, mirror
 from .movements import (
@@ -736,8 +737,8 @@ def write_cohort(
                         trials_per_target=trials_per_target, n_sets=n_sets, n_xlsx=n_xlsx, replicate=replicate)
     cal_ids = set(table["subject_id"]) if calibration is True else set() if calibration is False else set(calibration)
     n_trials_total = len(table) * n_sets * 4 * trials_per_target
-    with tqdm(total=n_trials_total, desc="synthetic cohort", disable=not progress, leave=False,
-              mininterval=10.0) as bar:
+    with progress_bar(total=n_trials_total, desc="synthetic cohort", disable=not progress, leave=False,
+                      mininterval=10.0) as bar:
         for _, row in table.iterrows():
             _write_subject(plan, row, row["subject_id"] in cal_ids, calibration_movement_s, static_s, bar)
     _write_tables(plan, table)

@@ -18,6 +18,11 @@ records the mode for the book (``RUN_MODE_KEY``).
 Two environment variables override the parameters, so a test suite can run the committed notebooks in quick
 mode into a scratch folder without editing them: ``STGMM_QUICK=1`` forces quick mode and ``STGMM_OUT_DIR``
 replaces ``out_dir``.
+
+The library's progress bars (:func:`progress_bar`) are widgets in a notebook that a person runs in Jupyter, and
+plain text in a terminal and in kernels that nobody watches: ``stgmm reproduce``, ``dev.py notebook`` and the
+notebook checks set ``STGMM_PLAIN_PROGRESS=1`` for their kernels, so stored outputs carry no widget and no notice
+about a missing one.
 """
 
 from __future__ import annotations
@@ -33,13 +38,17 @@ import matplotlib
 import numpy as np
 import pandas as pd
 
-__all__ = ["NotebookContext", "setup_notebook", "run_mode_text", "DATA_SOURCES", "OUTPUT_ID", "RUN_MODE_KEY"]
+__all__ = ["NotebookContext", "setup_notebook", "run_mode_text", "progress_bar", "DATA_SOURCES", "OUTPUT_ID",
+           "RUN_MODE_KEY", "PLAIN_PROGRESS"]
 
 DATA_SOURCES = ("thesis", "synthetic", "user")
 """Where a table's input came from: the thesis's published data, the kit's synthetic generators, or the user's files."""
 
 RUN_MODE_KEY = "stgmm_run"
 """Key of the output metadata in which :func:`setup_notebook` records the mode of the run (``{"quick": bool}``)."""
+
+PLAIN_PROGRESS = "STGMM_PLAIN_PROGRESS"
+"""Environment variable that makes :func:`progress_bar` draw text even inside a kernel (batch runs set it to 1)."""
 
 OUTPUT_ID = re.compile(r"^[a-z][a-z0-9_]*$")
 """Pattern every table and figure id must match (the thesis label in lower case, e.g. ``table_b5_2``)."""
@@ -287,3 +296,47 @@ def _announce_mode(*, quick: bool, requested: bool, forced: bool) -> None:
     plain = text.replace("**", "").replace("`", "")
     display({"text/markdown": text, "text/plain": plain}, raw=True,
             metadata={RUN_MODE_KEY: {"quick": bool(quick)}})
+
+
+def _in_kernel() -> bool:
+    """Whether this process is a Jupyter kernel (IPython's kernel app, not a terminal IPython)."""
+    try:
+        from IPython import get_ipython
+    except ImportError:
+        return False
+    shell = get_ipython()
+    return shell is not None and "IPKernelApp" in getattr(shell, "config", {})
+
+
+def _widgets_available() -> bool:
+    try:
+        import ipywidgets  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def progress_bar(iterable: Iterable | None = None, **options):
+    """A tqdm progress bar: a widget in a Jupyter kernel with ipywidgets, plain text everywhere else.
+
+    Unlike ``tqdm.auto`` it never warns about a missing widget library (it draws text instead), and it draws text
+    in kernels of batch runs, which set ``STGMM_PLAIN_PROGRESS=1`` (:data:`PLAIN_PROGRESS`).
+
+    Parameters
+    ----------
+    iterable : iterable, optional
+        What to iterate over, as for ``tqdm.tqdm``.
+    **options
+        tqdm's options (``total``, ``desc``, ``disable``, ``leave``, ...).
+
+    Returns
+    -------
+    tqdm.tqdm or tqdm.notebook.tqdm
+    """
+    if _env_flag(PLAIN_PROGRESS) is not True and _in_kernel() and _widgets_available():
+        from tqdm.notebook import tqdm as widget_bar
+
+        return widget_bar(iterable, **options)
+    from tqdm.std import tqdm as text_bar
+
+    return text_bar(iterable, **options)

@@ -17,8 +17,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 from joblib import Parallel, delayed
-from tqdm.auto import tqdm
 
+from stgmm_lib.notebook import progress_bar
 from stgmm_lib.robot import LEARNING_GOALS, RV2F
 
 from .action_space import expansion_order
@@ -251,7 +251,7 @@ def run_procedures(
     calls = (delayed(run_procedure)(setup, g, a, r, seed=seed, validate=validate, settings=settings)
              for g, a, r in jobs)
     outcomes = Parallel(n_jobs=n_jobs, return_as="generator")(calls)
-    done = list(tqdm(outcomes, total=len(jobs), desc="learning procedures", disable=not progress))
+    done = list(progress_bar(outcomes, total=len(jobs), desc="learning procedures", disable=not progress))
     goal_rank = {g: i for i, g in enumerate([g for g in GOAL_ORDER if g in goals] + [g for g in goals if g not in GOAL_ORDER])}
     return sorted(done, key=lambda o: (goal_rank[o.result.goal], ALGORITHMS.index(o.result.algorithm), o.run))
 
@@ -294,7 +294,7 @@ def run_experiment(
     validate : bool
         Execute every learned trajectory in PyBullet.
     progress : bool
-        Show a tqdm progress bar.
+        Show a progress bar (:func:`stgmm_lib.notebook.progress_bar`).
     settings : AdaptationSettings
         The open choices of the experiment (default: the kit's reading).
 

@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 from joblib import Parallel, delayed
-from tqdm.auto import tqdm
 
 from stgmm_lib.cache import content_key, read_entry, source_digest, write_entry
+from stgmm_lib.notebook import progress_bar
 
 from .adaptation import ALGORITHMS
 from .comparison import THESIS_NON_PRINCIPAL_GOALS, hypotheses_table, hypothesis_verdicts
@@ -103,7 +103,7 @@ def run_sensitivity(
         Trials already run with the default settings and the same seed (e.g. the experiment's, columns ``goal,
         algorithm, run, trials, converged``); its runs ``1..n_runs`` are used instead of running them again.
     progress : bool
-        Show a tqdm progress bar.
+        Show a progress bar (:func:`stgmm_lib.notebook.progress_bar`).
 
     Returns
     -------
@@ -130,8 +130,8 @@ def run_sensitivity(
     jobs = [(s, g, a, r) for s, a in missing for g in goals for r in range(1, int(n_runs) + 1)]
     jobs.sort(key=lambda job: job[2] != "Static_AS")  # longest first, so that the workers stay busy
     calls = (delayed(_procedure)(setup, s, g, a, r, seed) for s, g, a, r in jobs)
-    rows = list(tqdm(Parallel(n_jobs=n_jobs, return_as="generator")(calls), total=len(jobs),
-                     desc="sensitivity variants", disable=not progress))
+    rows = list(progress_bar(Parallel(n_jobs=n_jobs, return_as="generator")(calls), total=len(jobs),
+                             desc="sensitivity variants", disable=not progress))
     for (settings, algorithm), frame in _by_settings(jobs, rows).items():
         path = _cache_path(cache_dir, setup, settings, algorithm, goals, n_runs, seed)
         if path is not None:

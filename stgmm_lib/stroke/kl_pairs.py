@@ -27,11 +27,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 from joblib import Parallel, delayed
-from tqdm.auto import tqdm
 
 from stgmm_lib.cache import content_key, folder_visible, read_entry, source_digest, write_entry
 from stgmm_lib.divergence import MixtureStack, symmetric_kl, symmetric_kl_matrix
 from stgmm_lib.mixture import GMM
+from stgmm_lib.notebook import progress_bar
 
 __all__ = ["CellModels", "ROWS_PER_TASK", "pair_matrices"]
 
@@ -190,8 +190,9 @@ def pair_matrices(
     n_computed = 0
     if tasks:
         results = Parallel(n_jobs=n_jobs, return_as="generator")(task[-1] for task in tasks)
-        for (cell, chunk, cols, _, _), (values, written) in tqdm(zip(tasks, results, strict=True), total=len(tasks),
-                                                              disable=not progress, desc="KL pairs", unit="task"):
+        for (cell, chunk, cols, _, _), (values, written) in progress_bar(
+                zip(tasks, results, strict=True), total=len(tasks), disable=not progress, desc="KL pairs",
+                unit="task"):
             _, paths, known = state[(cell.joint, cell.target)]
             for s, new, done in zip(chunk, values, written, strict=True):
                 known.update({(s, cols[j]): v for j, v in new.items()})

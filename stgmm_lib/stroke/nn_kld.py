@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 from joblib import Parallel, delayed
-from tqdm.auto import tqdm
 
 from stgmm_lib.cache import cached_task, content_key, source_digest, write_entry
 from stgmm_lib.divergence import symmetric_kl
+from stgmm_lib.notebook import progress_bar
 from stgmm_lib.stroke.kl_pairs import CellModels, pair_matrices
 from stgmm_lib.stroke.subject_models import SubjectModelSet
 
@@ -208,8 +208,8 @@ def montecarlo_scores(models: SubjectModelSet, scores: pd.DataFrame, *, n_sample
                                               int(n_samples), int(random_state)))
     values = np.full(len(scores), np.nan)
     results = Parallel(n_jobs=n_jobs, return_as="generator")(jobs) if jobs else []
-    for (i, path), (entry, status) in tqdm(zip(pairs, results, strict=True), total=len(pairs),
-                                           disable=not progress, desc="Monte Carlo KL", unit="pair"):
+    for (i, path), (entry, status) in progress_bar(zip(pairs, results, strict=True), total=len(pairs),
+                                                   disable=not progress, desc="Monte Carlo KL", unit="pair"):
         values[i] = float(entry["kld_mc"])
         if status == "computed" and path is not None:
             write_entry(path, entry)

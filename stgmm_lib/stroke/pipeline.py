@@ -29,8 +29,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 from joblib import Parallel, delayed
-from tqdm.auto import tqdm
 
+from ..notebook import progress_bar
 from . import kinematics
 from .plausibility import ImplausibleRecording, PlausibilityLimits, check_plausibility
 from .recordings import (
@@ -347,8 +347,8 @@ def _plan_jobs(plan: pd.DataFrame, log: _SkipLog) -> list[tuple[str, str]]:
 def _collect(jobs: list[tuple[str, str]], outputs, log: _SkipLog, progress: bool) -> tuple[list, list, list]:
     """Measures rows, resampled curves and trial keys of the analysed trials; the others go to the skip log."""
     measures_rows, curves, meta = [], [], []
-    for (stem, old), out in tqdm(zip(jobs, outputs, strict=True), total=len(jobs), desc="recordings",
-                                 disable=not progress):
+    for (stem, old), out in progress_bar(zip(jobs, outputs, strict=True), total=len(jobs), desc="recordings",
+                                         disable=not progress):
         if "ok" not in out:
             log.skip(old, out["stage"], out["reason"], stem)
             continue

@@ -17,8 +17,8 @@ import dataclasses
 from dataclasses import dataclass
 
 import pandas as pd
-from tqdm.auto import tqdm
 
+from stgmm_lib.notebook import progress_bar
 from stgmm_lib.stroke.analysis import THESIS_READING, AnalysisChoice, Ch3Models, fit_ch3_models, fit_ordinal_variants
 from stgmm_lib.stroke.verdicts import FINDINGS, evaluate_findings
 
@@ -189,7 +189,7 @@ def run_sensitivity(table: pd.DataFrame, choices: list[AnalysisChoice] | None = 
         raise ValueError(f"analysis choices need distinct labels, got {labels}")
     fitted: dict[AnalysisChoice, Ch3Models] = {}
     frames = []
-    for choice in tqdm(choices, desc="analysis choices", disable=not progress):
+    for choice in progress_bar(choices, desc="analysis choices", disable=not progress):
         models = _models(table, choice, fitted)
         fitted[choice] = models
         frames.append(evaluate_findings(models, FINDINGS).reset_index().assign(choice=choice.label))

@@ -48,10 +48,10 @@ from typing import Iterable
 import numpy as np
 import pandas as pd
 from joblib import Parallel, delayed
-from tqdm.auto import tqdm
 
 from stgmm_lib.cache import cached_task, content_key, read_entry, source_digest, write_entry
 from stgmm_lib.mixture import GMM, fit_gmm
+from stgmm_lib.notebook import progress_bar
 
 __all__ = ["JOINTS", "TRAJECTORY_COLUMNS", "SubjectModel", "SubjectModelSet", "model_points", "fit_subject_models",
            "time_resolution"]
@@ -350,8 +350,8 @@ def fit_subject_models(
         jobs = (delayed(_fit_task)(cache / f"{meta[-1]}.npz" if cache is not None else None, points, ks, criterion,
                                    int(random_state), options) for meta, points in todo)
         results = Parallel(n_jobs=n_jobs, return_as="generator")(jobs)
-        for (meta, _), (fit, status) in tqdm(zip(todo, results, strict=True), total=len(todo),
-                                             disable=not progress, desc="ST-GMM fits", unit="model"):
+        for (meta, _), (fit, status) in progress_bar(zip(todo, results, strict=True), total=len(todo),
+                                                     disable=not progress, desc="ST-GMM fits", unit="model"):
             (loaded if status == "cached" else fitted)[meta[-1]] = fit  # "cached": another process wrote it
             if status == "computed" and cache is not None:
                 write_entry(cache / f"{meta[-1]}.npz", fit)
