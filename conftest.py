@@ -2,12 +2,30 @@
 
 The notebook checks (``pytest notebooks --nbval-lax``) run the committed notebooks in quick mode and write their
 outputs into a scratch folder, never into the source tree: the kernels inherit ``STGMM_QUICK`` and
-``STGMM_OUT_DIR`` from this process (see ``stgmm_lib.notebook.setup_notebook``).
+``STGMM_OUT_DIR`` from this process (see ``stgmm_lib.notebook.setup_notebook``), and ``STGMM_PLAIN_PROGRESS``,
+which draws the progress bars as text (``stgmm_lib.notebook.progress_bar``). Without PyBullet (the ``robot``
+extra) the robot notebooks 06 and 07 are skipped with the reason.
 """
 
+import importlib.util
 import os
 import tempfile
 
+import pytest
+
 os.environ.setdefault("MPLBACKEND", "Agg")
 os.environ["STGMM_QUICK"] = "1"
+os.environ["STGMM_PLAIN_PROGRESS"] = "1"
 os.environ.setdefault("STGMM_OUT_DIR", tempfile.mkdtemp(prefix="stgmm_nbval_"))
+
+ROBOT_NOTEBOOKS = ("06_robot_skill_model.ipynb", "07_rl_adaptation.ipynb")
+"""Notebooks that execute the robot in PyBullet."""
+
+
+def pytest_collection_modifyitems(config, items):
+    if importlib.util.find_spec("pybullet") is not None:
+        return
+    skip = pytest.mark.skip(reason="the notebook executes the robot in PyBullet: pip install 'stgmm-kit[robot]'")
+    for item in items:
+        if item.path.name in ROBOT_NOTEBOOKS:
+            item.add_marker(skip)

@@ -95,7 +95,11 @@ def test_a_normal_run_prints_only_its_progress_bar_and_one_line_per_notebook(tmp
     books.mkdir()
     noisy = (
         "import warnings\n"
-        "import stgmm_lib.robot  # pybullet prints a build-time banner from C at import\n"
+        "from stgmm_lib.robot.simulate import pybullet\n"
+        "try:\n"
+        "    pybullet.DIRECT  # the first use imports pybullet, whose C code prints a build-time banner\n"
+        "except ImportError:\n"
+        "    pass  # without the robot extra\n"
         "from stgmm_lib.notebook import setup_notebook\n"
         "ctx = setup_notebook('01_noisy', out_dir=out_dir, quick=quick, seed=seed, data_dir=data_dir)\n"
         "warnings.warn('a warning that matters')\n"

@@ -52,7 +52,14 @@ from .kinematics import (
     within_limits,
 )
 from .rv2f import RV2F
-from .simulate import ExecutionResult, execute_trajectory, link_frame_positions, pybullet_robot, render_image
+from .simulate import (
+    ExecutionResult,
+    PyBulletMissing,
+    execute_trajectory,
+    link_frame_positions,
+    pybullet_robot,
+    render_image,
+)
 from .trajectory import minimum_jerk
 from .urdf import JOINT_EFFORT_NM, LINK_MASSES_KG, URDF_FILE_NAME, default_cache_dir, generate_urdf, write_urdf
 
@@ -114,4 +121,5 @@ __all__ = [
     "render_image",
     "link_frame_positions",
     "pybullet_robot",
+    "PyBulletMissing",
 ]

@@ -4,11 +4,16 @@ PyBullet runs in DIRECT mode (no GUI, works on servers); the robot is the URDF g
 (:mod:`stgmm_lib.robot.urdf`), fixed to the world at the base frame, under gravity. Each joint follows its
 commanded angle under PyBullet's position control (``POSITION_CONTROL`` with the URDF effort limits); the
 executed joint angles and the flange (tool) path are read back every simulation step.
+
+PyBullet is the ``robot`` extra (``pip install 'stgmm-kit[robot]'``; wheels for Python 3.11, a source build
+elsewhere). It is imported on first use, so the rest of :mod:`stgmm_lib.robot` (kinematics, inverse kinematics,
+URDF, demonstrations) works without it; without it the functions here raise :class:`PyBulletMissing`.
 """
 
 from __future__ import annotations
 
 import ctypes
+import importlib.util
 import os
 import sys
 from contextlib import contextmanager
@@ -20,18 +25,33 @@ import numpy as np
 from stgmm_lib.robot.rv2f import RV2F
 from stgmm_lib.robot.urdf import JOINT_EFFORT_NM
 
-__all__ = ["ExecutionResult", "execute_trajectory", "render_image", "link_frame_positions", "pybullet_robot"]
+__all__ = ["ExecutionResult", "execute_trajectory", "render_image", "link_frame_positions", "pybullet_robot",
+           "PyBulletMissing"]
 
 _FLANGE_LINK = 6
+
+
+class PyBulletMissing(ModuleNotFoundError):
+    """PyBullet, needed to execute or render the robot, is not installed (the ``robot`` extra)."""
 
 
 def _import_pybullet():
     """Import pybullet without the "pybullet build time" line its C code prints on import.
 
+    Raises
+    ------
+    PyBulletMissing
+        If pybullet is not installed, saying how to install it.
+
     The line is written by C code below Python's ``sys.stdout``/``sys.stderr``, so it is silenced at the
     file-descriptor level: descriptors 1 and 2 point to the null device while the module loads, and C's buffers are
     flushed before they are restored. Without real descriptors (some embedded interpreters) it is imported as is.
     """
+    if importlib.util.find_spec("pybullet") is None:
+        raise PyBulletMissing(
+            "executing or rendering the RV-2F needs PyBullet: pip install 'stgmm-kit[robot]' (PyBullet has wheels "
+            "for Python 3.11; on other versions pip builds it from source, which needs a C++ compiler)",
+            name="pybullet")
     try:
         fds = [stream.fileno() for stream in (sys.__stdout__, sys.__stderr__)]
     except (AttributeError, OSError, ValueError):
@@ -58,7 +78,18 @@ def _import_pybullet():
     return pybullet
 
 
-pybullet = _import_pybullet()
+class _LazyPyBullet:
+    """The pybullet module, imported on the first attribute access."""
+
+    _module = None
+
+    def __getattr__(self, name: str):
+        if _LazyPyBullet._module is None:
+            _LazyPyBullet._module = _import_pybullet()
+        return getattr(_LazyPyBullet._module, name)
+
+
+pybullet = _LazyPyBullet()
 
 
 @dataclass(frozen=True)
