@@ -11,9 +11,16 @@
     python3 dev.py book [--out DIR] [--only NN ...] [--stored]      build the HTML book in results/book/ from the
                                                                     executed notebooks of results/ (quick runs
                                                                     where there are none)
+    python3 dev.py lock [uv pip compile options]                    refresh requirements/lock.txt to the newest
+                                                                    versions the bounds in pyproject.toml allow
+    python3 dev.py --newest COMMAND ...                             run COMMAND in .venv-newest/, the newest
+                                                                    versions instead of the locked ones
 
-Each command first creates ``.venv/`` beside this file and installs the kit into it (``pip install -e .[test]``);
-the installation is redone only when ``pyproject.toml`` changes.
+Each command first creates ``.venv/`` beside this file and installs the kit into it with the tested versions:
+``pip install -c requirements/lock.txt -e .[test,lab]``. The installation is redone only when ``pyproject.toml`` or
+the lock file changes. With ``--newest`` the environment is ``.venv-newest/``, upgraded to the newest releases the
+bounds allow at every call (``pip install --upgrade --upgrade-strategy eager -e .[test,lab]``), so that
+``python3 dev.py --newest test`` tests the stack a new user would get.
 """
 
 from __future__ import annotations
@@ -27,29 +34,51 @@ import venv
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent
-VENV = ROOT / ".venv"
-BIN = VENV / ("Scripts" if os.name == "nt" else "bin")
-PYTHON = BIN / ("python.exe" if os.name == "nt" else "python")
-STAMP = VENV / ".stgmm-installed"
+LOCK = ROOT / "requirements" / "lock.txt"
+EXTRAS = "test,lab"
+LOCK_COMMAND = ["pip", "compile", "pyproject.toml", "--extra", "test", "--extra", "lab", "--universal",
+                "--python-version", "3.11", "--output-file", "requirements/lock.txt"]
+"""``uv pip compile`` arguments of the lock: every supported Python (3.11 and newer) in one file, with markers."""
 
 
-def ensure_env() -> None:
-    """Create the virtual environment and install the kit if ``pyproject.toml`` changed since the last install."""
-    wanted = hashlib.sha256((ROOT / "pyproject.toml").read_bytes()).hexdigest()
-    if STAMP.exists() and STAMP.read_text().strip() == wanted and PYTHON.exists():
+class Env:
+    """The virtual environment the commands run in: ``.venv`` (locked versions) or ``.venv-newest``."""
+
+    def __init__(self, name: str) -> None:
+        self.path = ROOT / name
+        self.bin = self.path / ("Scripts" if os.name == "nt" else "bin")
+        self.python = self.bin / ("python.exe" if os.name == "nt" else "python")
+        self.stamp = self.path / ".stgmm-installed"
+
+
+ENV = Env(".venv")
+
+
+def ensure_env(*, newest: bool = False) -> None:
+    """Create the environment and install the kit: with the lock file, again when ``pyproject.toml`` or the lock
+    changed; with ``newest``, upgraded to the newest allowed versions at every call."""
+    inputs = [ROOT / "pyproject.toml"] + ([] if newest else [LOCK])
+    wanted = hashlib.sha256(b"".join(p.read_bytes() for p in inputs)).hexdigest()
+    if not newest and ENV.stamp.exists() and ENV.stamp.read_text().strip() == wanted and ENV.python.exists():
         return
-    if not PYTHON.exists():
-        print(f"creating virtual environment {VENV}", flush=True)
-        venv.EnvBuilder(with_pip=True).create(VENV)
-    print("installing stgmm-kit and its dependencies (first run takes a few minutes)", flush=True)
-    subprocess.run([str(PYTHON), "-m", "pip", "install", "--quiet", "--upgrade", "pip"], check=True)
-    subprocess.run([str(PYTHON), "-m", "pip", "install", "--quiet", "-e", f"{ROOT}[test]"], check=True)
-    STAMP.write_text(wanted + "\n")
+    if not ENV.python.exists():
+        print(f"creating virtual environment {ENV.path}", flush=True)
+        venv.EnvBuilder(with_pip=True).create(ENV.path)
+    pip = [str(ENV.python), "-m", "pip", "install", "--quiet"]
+    subprocess.run([*pip, "--upgrade", "pip"], check=True)
+    if newest:
+        print("installing stgmm-kit with the newest versions its bounds allow", flush=True)
+        subprocess.run([*pip, "--upgrade", "--upgrade-strategy", "eager", "-e", f"{ROOT}[{EXTRAS}]"], check=True)
+    else:
+        print("installing stgmm-kit and the tested versions of its dependencies (first run takes a few minutes)",
+              flush=True)
+        subprocess.run([*pip, "-c", str(LOCK), "-e", f"{ROOT}[{EXTRAS}]"], check=True)
+    ENV.stamp.write_text(wanted + "\n")
 
 
 def run(args: list[str], **kwargs) -> int:
     """Run a command inside the environment and return its exit code."""
-    env = dict(os.environ, PATH=f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}")
+    env = dict(os.environ, PATH=f"{ENV.bin}{os.pathsep}{os.environ.get('PATH', '')}")
     env.update(kwargs.pop("env", {}))
     return subprocess.run(args, cwd=kwargs.pop("cwd", ROOT), env=env, **kwargs).returncode
 
@@ -57,25 +86,25 @@ def run(args: list[str], **kwargs) -> int:
 def cmd_reproduce(extra: list[str]) -> int:
     if "--out" not in extra:
         extra = ["--out", str(ROOT / "results"), *extra]
-    return run([str(BIN / "stgmm"), "reproduce", *extra])
+    return run([str(ENV.bin / "stgmm"), "reproduce", *extra])
 
 
 def cmd_test(extra: list[str]) -> int:
     # conftest.py at the top level puts the notebook checks in quick mode and into a scratch folder;
     # given test paths (tests/test_x.py, notebooks/NN_name.ipynb) run only those
     paths = [] if any(Path(arg.split("::")[0]).exists() for arg in extra) else ["tests", "notebooks"]
-    return run([str(PYTHON), "-m", "pytest", *paths, "--nbval-lax", "-p", "no:cacheprovider", *extra])
+    return run([str(ENV.python), "-m", "pytest", *paths, "--nbval-lax", "-p", "no:cacheprovider", *extra])
 
 
 def cmd_lab(extra: list[str]) -> int:
-    return run([str(BIN / "jupyter"), "lab", str(ROOT / "notebooks"), *extra])
+    return run([str(ENV.bin / "jupyter"), "lab", str(ROOT / "notebooks"), *extra])
 
 
 def cmd_bench(extra: list[str]) -> int:
     code = 0
     for script in sorted((ROOT / "benchmarks").glob("bench_*.py")):
         print(f"== {script.name}", flush=True)
-        code |= run([str(PYTHON), str(script), *extra])
+        code |= run([str(ENV.python), str(script), *extra])
     return code
 
 
@@ -101,15 +130,15 @@ def cmd_notebook(paths: list[str]) -> int:
         src = Path(path).resolve()
         dst = src.with_suffix(".ipynb")
         with tempfile.TemporaryDirectory(prefix="stgmm_nb_") as scratch:
-            rc = run([str(PYTHON), "-c", script, str(src), str(dst), str(src.parent)],
-                     env={"STGMM_QUICK": "1", "STGMM_OUT_DIR": scratch})
+            rc = run([str(ENV.python), "-c", script, str(src), str(dst), str(src.parent)],
+                     env={"STGMM_QUICK": "1", "STGMM_OUT_DIR": scratch, "STGMM_PLAIN_PROGRESS": "1"})
         print(f"{dst.relative_to(ROOT)}: {'built' if rc == 0 else 'FAILED'}", flush=True)
         code |= rc
     return code
 
 
 def cmd_student(extra: list[str]) -> int:
-    return run([str(BIN / "stgmm"), "student", *extra])
+    return run([str(ENV.bin / "stgmm"), "student", *extra])
 
 
 def cmd_book(extra: list[str]) -> int:
@@ -117,7 +146,13 @@ def cmd_book(extra: list[str]) -> int:
     for flag, value in defaults.items():
         if flag not in extra:
             extra = [*extra, flag, str(value)]
-    return run([str(BIN / "stgmm"), "book", *extra])
+    return run([str(ENV.bin / "stgmm"), "book", *extra])
+
+
+def cmd_lock(extra: list[str]) -> int:
+    """Refresh requirements/lock.txt: the newest versions the bounds allow, for every supported Python (uv)."""
+    subprocess.run([str(ENV.python), "-m", "pip", "install", "--quiet", "uv"], check=True)
+    return run([str(ENV.python), "-m", "uv", *LOCK_COMMAND, "--upgrade", *extra])
 
 
 COMMANDS = {
@@ -128,16 +163,25 @@ COMMANDS = {
     "notebook": cmd_notebook,
     "student": cmd_student,
     "book": cmd_book,
+    "lock": cmd_lock,
 }
 
 
-def main() -> int:
-    if len(sys.argv) < 2 or sys.argv[1] not in COMMANDS:
+def main(argv: list[str]) -> int:
+    global ENV
+    if argv[:1] in (["-h"], ["--help"]):
+        print(__doc__)
+        return 0
+    newest = argv[:1] == ["--newest"]
+    if newest:
+        argv = argv[1:]
+        ENV = Env(".venv-newest")
+    if not argv or argv[0] not in COMMANDS:
         print(__doc__, file=sys.stderr)
         return 2
-    ensure_env()
-    return COMMANDS[sys.argv[1]](sys.argv[2:])
+    ensure_env(newest=newest)
+    return COMMANDS[argv[0]](argv[1:])
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(sys.argv[1:]))

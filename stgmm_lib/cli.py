@@ -9,6 +9,10 @@ Usage::
     stgmm report --out DIR
     stgmm student --out DIR [--only NN ...]
     stgmm book [--out DIR] [--results DIR] [--only NN ...] [--stored]
+    stgmm notebooks --out DIR [--only NN ...]
+
+``reproduce``, ``student`` and ``book`` run the kit's own notebooks (packaged with it, or ``notebooks/`` of a
+source checkout) unless ``--notebooks DIR`` names a folder of them, such as one ``stgmm notebooks`` wrote.
 
 ``stgmm reproduce`` keeps the terminal quiet: a progress bar and one line per notebook. What the notebooks' kernels
 print outside their cells goes to ``out/executed/NN_name.log``; papermill's and the runner's warnings, and the
@@ -32,10 +36,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import __version__
+from .notebook import PLAIN_PROGRESS
 from .parallel import ClusterError, DaskCluster, dask_cluster, parse_address
 
-__all__ = ["main", "find_notebooks", "NotebookFailure", "run_notebook", "run_quick", "CHAPTER3_NOTEBOOKS",
-           "notebook_warnings"]
+__all__ = ["main", "find_notebooks", "default_notebook_dir", "packaged_notebook_dir", "copy_notebooks",
+           "NotebookFailure", "run_notebook", "run_quick", "CHAPTER3_NOTEBOOKS", "notebook_warnings"]
 
 CHAPTER3_NOTEBOOKS = ("02", "03", "04", "05")
 """Numbers of the notebooks that read a chapter-3 dataset folder (``--data``)."""
@@ -44,9 +49,99 @@ BASE_PARAMETERS = ("out_dir", "quick", "seed", "data_dir")
 """Parameters every notebook declares."""
 
 
+NOTEBOOK_PATTERN = "[0-9][0-9]_*.ipynb"
+"""File names of the kit's ordered notebooks; each has its percent source ``NN_name.py`` beside it."""
+
+
+def packaged_notebook_dir() -> Path:
+    """Where an installed kit keeps its notebooks: ``stgmm_lib/notebooks/`` (written there by the wheel build)."""
+    return Path(__file__).resolve().parent / "notebooks"
+
+
 def default_notebook_dir() -> Path:
-    """The kit's ``notebooks/`` folder (beside the ``stgmm_lib`` package in a source checkout)."""
-    return Path(__file__).resolve().parent.parent / "notebooks"
+    """The kit's own notebooks: those packaged with an installed kit, else ``notebooks/`` of the source checkout.
+
+    Raises
+    ------
+    ValueError
+        If neither folder holds notebooks (an installation without its package data).
+    """
+    checkout = Path(__file__).resolve().parent.parent / "notebooks"
+    for folder in (packaged_notebook_dir(), checkout):
+        if any(folder.glob(NOTEBOOK_PATTERN)):
+            return folder
+    raise ValueError(f"the kit's notebooks are missing: neither {packaged_notebook_dir()} nor {checkout} holds "
+                     "NN_*.ipynb; reinstall stgmm-kit, or pass --notebooks DIR")
+
+
+def _notebook_dir(given: str | None) -> Path:
+    """The ``--notebooks`` folder, or the kit's own when none is given."""
+    return default_notebook_dir() if given is None else Path(given).expanduser().resolve()
+
+
+def _notebook_files(books: list[Path]) -> list[Path]:
+    """The files ``stgmm notebooks`` copies: each notebook, its percent source, and the folder's README.md."""
+    files = []
+    for book in books:
+        files.append(book)
+        if book.with_suffix(".py").is_file():
+            files.append(book.with_suffix(".py"))
+    readme = books[0].parent / "README.md" if books else None
+    return files + ([readme] if readme is not None and readme.is_file() else [])
+
+
+def copy_notebooks(out_dir: str | os.PathLike, *, only: list[str] | None = None,
+                   notebook_dir: str | os.PathLike | None = None) -> tuple[list[Path], list[Path]]:
+    """Copy the kit's notebooks, their percent sources and ``README.md`` into a working folder.
+
+    A file of the same name already in ``out_dir`` is kept if it is identical to the kit's, and otherwise makes the
+    copy refuse: nothing a user changed or wrote is ever overwritten. Other files in ``out_dir`` are left alone.
+
+    Parameters
+    ----------
+    out_dir : path-like
+        Working folder (created if missing).
+    only : list of str, optional
+        Notebook numbers to copy (default all), e.g. ``["01", "08"]``.
+    notebook_dir : path-like, optional
+        Folder to copy from (default :func:`default_notebook_dir`).
+
+    Returns
+    -------
+    written : list of pathlib.Path
+        Files copied into ``out_dir``.
+    unchanged : list of pathlib.Path
+        Files that were already there, identical.
+
+    Raises
+    ------
+    ValueError
+        If ``out_dir`` is a file, or holds a file of the same name with other content (nothing is copied then).
+    """
+    source = default_notebook_dir() if notebook_dir is None else Path(notebook_dir)
+    files = _notebook_files(find_notebooks(source, only))
+    out = Path(out_dir).expanduser().resolve()
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} is a file, not a folder: give a folder for the notebooks")
+    present = [f for f in files if (out / f.name).exists()]
+    differ = [f.name for f in present if (out / f.name).read_bytes() != f.read_bytes()]
+    if differ:
+        raise ValueError(f"{out} already holds {', '.join(differ)}, different from the kit's; refusing to overwrite "
+                         "them: choose another folder, or move those files away")
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for f in files:
+        if f in present:
+            continue
+        fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{f.name}.", suffix=".tmp")
+        os.close(fd)
+        try:
+            shutil.copyfile(f, tmp)
+            os.replace(tmp, out / f.name)
+        finally:
+            Path(tmp).unlink(missing_ok=True)
+        written.append(out / f.name)
+    return written, [out / f.name for f in present]
 
 
 def find_notebooks(notebook_dir: Path, only: list[str] | None = None) -> list[Path]:
@@ -57,7 +152,7 @@ def find_notebooks(notebook_dir: Path, only: list[str] | None = None) -> list[Pa
     ValueError
         If the folder has no notebooks or ``only`` names a number that has none.
     """
-    books = sorted(p for p in notebook_dir.glob("[0-9][0-9]_*.ipynb"))
+    books = sorted(p for p in notebook_dir.glob(NOTEBOOK_PATTERN))
     if not books:
         raise ValueError(f"no notebooks NN_*.ipynb in {notebook_dir}")
     if only:
@@ -157,7 +252,7 @@ def run_notebook(path: Path, executed: Path, parameters: dict) -> None:
     executed.parent.mkdir(parents=True, exist_ok=True)
     ipc_dir = Path(tempfile.mkdtemp(prefix="stgmm-kernel-")) if os.name == "posix" else None
     try:
-        with _inline_figures(), open(executed.with_suffix(".log"), "w") as log:
+        with _inline_figures(), _plain_progress(), open(executed.with_suffix(".log"), "w") as log:
             papermill.execute_notebook(
                 str(path), str(executed), parameters=parameters, cwd=str(path.parent), kernel_name="python3",
                 progress_bar=False, kernel_manager_class=_kernel_manager_class(log, ipc_dir),
@@ -185,6 +280,20 @@ def _inline_figures():
             os.environ.pop("MPLBACKEND", None)
         else:
             os.environ["MPLBACKEND"] = before
+
+
+@contextlib.contextmanager
+def _plain_progress():
+    """Let the kernel draw its progress bars as text: nobody watches a batch run's widgets."""
+    before = os.environ.get(PLAIN_PROGRESS)
+    os.environ[PLAIN_PROGRESS] = "1"
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop(PLAIN_PROGRESS, None)
+        else:
+            os.environ[PLAIN_PROGRESS] = before
 
 
 def _describe_cell(executed: Path) -> str:
@@ -321,7 +430,7 @@ def reproduce(args: argparse.Namespace) -> int:
     from .cache import FolderBusy, folder_lock
 
     out = _output_folder(args.out)
-    books = find_notebooks(Path(args.notebooks), args.only)
+    books = find_notebooks(_notebook_dir(args.notebooks), args.only)
     extra = dict(args.param or [])
     declared = {p.name: _declared_parameters(p) for p in books}
     for name in extra:
@@ -415,11 +524,21 @@ def student(args: argparse.Namespace) -> int:
 
     from .exercises import exercise_cells, write_student_version
 
-    books = find_notebooks(Path(args.notebooks), args.only)
+    books = find_notebooks(_notebook_dir(args.notebooks), args.only)
     for book, path in zip(books, write_student_version(books, args.out)):
         cells = exercise_cells(nbformat.read(book, as_version=4), name=book.name)
         n_solutions = sum(c.role == "solution" for c in cells)
         print(f"{path}: {n_solutions} exercise(s) to solve" if n_solutions else f"{path}: no exercise")
+    return 0
+
+
+def notebooks(args: argparse.Namespace) -> int:
+    """Copy the notebooks and their percent sources into a working folder; returns the exit code."""
+    written, unchanged = copy_notebooks(args.out, only=args.only, notebook_dir=_notebook_dir(args.notebooks))
+    out = Path(args.out).expanduser().resolve()
+    kept = f"; {len(unchanged)} already there, unchanged" if unchanged else ""
+    print(f"{out}: {len(written)} file(s) copied{kept}")
+    print(f"open them with 'jupyter lab {out}' (the lab extra), or run them with 'stgmm reproduce --notebooks {out}'")
     return 0
 
 
@@ -472,7 +591,7 @@ def book(args: argparse.Namespace) -> int:
     """Build the HTML book of the executed notebooks; returns the exit code."""
     from .book import build_book, check_book_folder
 
-    books = find_notebooks(Path(args.notebooks), args.only)
+    books = find_notebooks(_notebook_dir(args.notebooks), args.only)
     check_book_folder(Path(args.out).expanduser().resolve())
     with tempfile.TemporaryDirectory(prefix="stgmm_book_runs_") as scratch:
         sources, failures = _book_sources(books, args, Path(scratch))
@@ -481,6 +600,9 @@ def book(args: argparse.Namespace) -> int:
     for failure in failures:
         print(f"left out: {failure}", file=sys.stderr)
     return 1 if failures else 0
+
+
+NOTEBOOKS_HELP = "folder of notebooks NN_*.ipynb to use, e.g. one 'stgmm notebooks' wrote (default: the kit's own)"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -502,7 +624,7 @@ def build_parser() -> argparse.ArgumentParser:
                           "for N worker processes started for the run (needs the dask extra)")
     rep.add_argument("--wait", action="store_true",
                      help="if another run holds --out, wait until it has finished instead of refusing")
-    rep.add_argument("--notebooks", default=str(default_notebook_dir()), help=argparse.SUPPRESS)
+    rep.add_argument("--notebooks", default=None, metavar="DIR", help=NOTEBOOKS_HELP)
     rep.set_defaults(func=reproduce)
 
     syn = sub.add_parser("synth", help="write a synthetic chapter-3 dataset (G4 recordings) to a folder")
@@ -524,7 +646,7 @@ def build_parser() -> argparse.ArgumentParser:
     stu = sub.add_parser("student", help="write the student version of the notebooks (solutions removed)")
     stu.add_argument("--out", required=True, help="folder to write; must be new, empty or a previous student output")
     stu.add_argument("--only", nargs="+", metavar="NN", help="only these notebook numbers")
-    stu.add_argument("--notebooks", default=str(default_notebook_dir()), help=argparse.SUPPRESS)
+    stu.add_argument("--notebooks", default=None, metavar="DIR", help=NOTEBOOKS_HELP)
     stu.set_defaults(func=student)
 
     bk = sub.add_parser("book", help="build a static HTML book of the executed notebooks")
@@ -533,8 +655,14 @@ def build_parser() -> argparse.ArgumentParser:
     bk.add_argument("--only", nargs="+", metavar="NN", help="only these notebook numbers")
     bk.add_argument("--stored", action="store_true",
                     help="show the quick-mode outputs stored in the notebooks instead of runs of 'stgmm reproduce'")
-    bk.add_argument("--notebooks", default=str(default_notebook_dir()), help=argparse.SUPPRESS)
+    bk.add_argument("--notebooks", default=None, metavar="DIR", help=NOTEBOOKS_HELP)
     bk.set_defaults(func=book)
+
+    nbs = sub.add_parser("notebooks", help="copy the notebooks and their percent sources into a working folder")
+    nbs.add_argument("--out", required=True, help="working folder; files of the same names there are never replaced")
+    nbs.add_argument("--only", nargs="+", metavar="NN", help="only these notebook numbers")
+    nbs.add_argument("--notebooks", default=None, help=argparse.SUPPRESS)
+    nbs.set_defaults(func=notebooks)
     return parser
 
 
