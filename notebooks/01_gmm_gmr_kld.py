@@ -383,7 +383,7 @@ for i in range(fit.gmm.n_components):
 print(f"component_conditional matches the library on all {fit.gmm.n_components} components")
 
 # %%
-ctx.note(
+_ = ctx.note(
     "**Errata of section 2.2**\n\n"
     "- Eq. 2.2: the normaliser is printed as (2π)^(N+1/2); for N+1 dimensions it is (2π)^((N+1)/2). "
     "With the printed form a 2-D density integrates to "
@@ -431,9 +431,9 @@ for a, b in pairs:
     rows[f"{a} -> {b}"] = row
 kl_table = pd.DataFrame(rows).T
 kl_table[["K_p", "K_q"]] = kl_table[["K_p", "K_q"]].astype(int)
-ctx.save_table(kl_table.round(4), "table_kl_approximations",
-               caption="D_KL(P||Q) [nats] between synthetic subjects' ST-GMMs: Monte Carlo (with standard error) and three closed-form approximations.",
-               data_source="synthetic")
+_ = ctx.save_table(kl_table.round(4), "table_kl_approximations",
+                   caption="D_KL(P||Q) [nats] between synthetic subjects' ST-GMMs: Monte Carlo (with standard error) and three closed-form approximations.",
+                   data_source="synthetic")
 
 # %%
 # NBVAL_CHECK_OUTPUT

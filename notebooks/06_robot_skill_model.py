@@ -162,7 +162,7 @@ else:
     selection = prepare_demonstrations(user.demonstrations, demo_dir, n_learning=n_learning, seed=ctx.seed)
     data_source = "user"
 demos = load_learning_set(demo_dir)
-ctx.save_table(selection, "demonstration_screening", caption="Demonstrations tested on the RV-2F: accepted or rejected (reason), learning set", data_source=data_source)
+_ = ctx.save_table(selection, "demonstration_screening", caption="Demonstrations tested on the RV-2F: accepted or rejected (reason), learning set", data_source=data_source)
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -262,7 +262,7 @@ thesis_b9 = load_thesis_b9()
 moc_thesis = magnitude_of_contribution(thesis_b9["raw_loadings"], thesis_b9["initial_eigenvalues"])
 reference = load_reference()
 printed_table_2 = reference[reference["table_id"] == "table_2"].set_index("column").loc[list(model.joint_names), "value"]
-ctx.save_table(table_2(moc_thesis), "table_2", caption="Joints magnitude of contribution (%) from the thesis's Tables B9.1-B9.2", data_source="thesis")
+_ = ctx.save_table(table_2(moc_thesis), "table_2", caption="Joints magnitude of contribution (%) from the thesis's Tables B9.1-B9.2", data_source="thesis")
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -621,7 +621,7 @@ plt.show()
 # The note below goes to the reproduction report; it renders the numbers of this run.
 
 # %%
-ctx.note(
+_ = ctx.note(
     "## 06 robot skill model\n"
     "- Table B2.1 is kept as printed; Mitsubishi joint angles are `theta_DH = sign*q + offset` with signs "
     f"{JOINT_SIGNS.astype(int).tolist()} and offsets {JOINT_OFFSETS_DEG.tolist()} deg (J1 carries the half turn the "

@@ -349,7 +349,7 @@ print(f"within the non-principal joints (closest approach <= {tolerance:g} mm): 
 # %%
 rise_mm = float(LEARNING_GOALS["A2"][2] - LEARNING_GOALS["A1"][2])
 shift_mm = float(abs(LEARNING_GOALS["B1"][1] - LEARNING_GOALS["A1"][1]))
-ctx.note(
+_ = ctx.note(
     "## Which goals need the principal joints\n"
     f"Non-principal joints {joint_label(non_principal)}: within {tolerance:g} mm of {', '.join(inside)}; "
     f"{', '.join(outside)} need a principal joint. Largest rise of the flange by one joint alone: "
@@ -614,8 +614,8 @@ print("action space grew at trials:", [(trial, text) for trial, text in one.even
 # %%
 thesis = load_thesis_rl_trials()
 side = means_beside_thesis(results, thesis, needs_principal=outside)
-ctx.save_table(side.round(1), "table_rl_means_vs_thesis", caption="Mean and SD of trials to convergence per goal and algorithm: simulation beside Table B4.1",
-               data_source="synthetic")
+_ = ctx.save_table(side.round(1), "table_rl_means_vs_thesis", caption="Mean and SD of trials to convergence per goal and algorithm: simulation beside Table B4.1",
+                   data_source="synthetic")
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -772,9 +772,9 @@ grouping = grouping_table(
                         "Cartesian PCA, planar demonstrations (eq. B2.1)":
                             cartesian_non_principal(demonstration_positions, planar=True)},
     tolerance_mm=tolerance)
-ctx.save_table(grouping.round(1), "table_rl_grouping_readings",
-               caption="Closest approach (mm) to each goal under several readings of the non-principal space",
-               data_source="synthetic")
+_ = ctx.save_table(grouping.round(1), "table_rl_grouping_readings",
+                   caption="Closest approach (mm) to each goal under several readings of the non-principal space",
+                   data_source="synthetic")
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -850,7 +850,7 @@ print(f"summed MoC with two joints added ({joint_label(two_added)}): {epsilon_tw
 #    150 for both (the Try-it above separates them).
 
 # %%
-ctx.note(
+_ = ctx.note(
     "## Robot adaptation: results beside Table B4.1\n"
     f"{len(results)} learning procedures ({', '.join(labels)} x Dynamic_AS, Static_AS x {n_runs} run(s)); "
     f"{int(results['converged'].sum())} converged, {int(results['pybullet_reached'].sum())} ended within "
