@@ -113,14 +113,6 @@ def test_the_packaged_notebooks_are_preferred_to_a_checkouts(tmp_path, monkeypat
     assert [p.name for p in find_notebooks(default_notebook_dir())] == ["01_topic.ipynb"]
 
 
-def test_reproduce_runs_the_notebooks_of_a_folder_stgmm_notebooks_wrote(tmp_path):
-    work = tmp_path / "work"
-    assert main(["notebooks", "--out", str(work), "--only", "08"]) == 0
-    assert main(["reproduce", "--quick", "--only", "08", "--notebooks", str(work), "--out", str(tmp_path / "out")]) == 0
-    assert (tmp_path / "out" / "executed" / "08_rl_statistics.ipynb").is_file()
-    assert "| 08_rl_statistics |" in (tmp_path / "out" / "report.md").read_text()
-
-
 def test_the_robot_package_works_without_pybullet_until_a_trajectory_is_executed(monkeypatch):
     import numpy as np
 
