@@ -99,24 +99,22 @@ settings = sweep_settings(ctx.quick)
 chosen = get_reading(reading).for_mode(ctx.quick)  # quick mode: K = 2..8
 
 # %% [markdown]
-# **Try it.** Set `time_column = "t"` in the parameter cell and run the notebook: every model is then fitted over
-# normalised time, so a score no longer counts how long a reach took. Compare the median scores of section 5 with
-# those of the default run. In quick mode the median stroke scores at the far-centre target fall from 114.2 to 52.7
-# nats for EE, from 97.6 to 2.7 for SA and from 458.5 to 2.0 for SE, to or below the controls' (37.2 nats for SA,
-# 0.4 for SE); at every target the stroke group's SA and SE medians drop to 2.0-33.3 nats. In a full run the mean
-# stroke scores of this target (the rows of Table 1) fall from 139 to 36 nats for EE, from 123 to 4.5 for SA and from
-# 647 to 10 for SE (`environment_docs/arm_model_and_angles.md`, measured with `benchmarks/kld_time_axis.py`; section
-# 2, "One cell on both time axes", shows the EE cell). Most of the gap between the groups on the seconds axis is
-# duration.
+# **Try it.** Set `reading = "previous"` in the parameter cell and run the notebook: every model is then fitted over
+# each subject's own adapted duration in seconds, with eq. 3.3 applied to every trial on its own and 100 points per
+# trial, as the kit did before its readings. Compare the median scores of section 5 with those of the default run:
+# the stroke scores grow many times over, far above Table 1's, because on an axis that differs between the two
+# subjects compared a score counts how long a reach took (`environment_docs/ch3_analysis.md` gives the measured
+# factors of every reading in a full run, `table_ch3_readings` of notebook 05 their fold errors against Table 1).
 
 # %% [markdown]
 # ## 1. The trajectories
 #
-# Segmented reaches, each joint angle scaled to [-1, 1] (eq. 3.3) and resampled onto 100 instants of normalised
-# time (GRNN). In quick mode the synthetic cohort holds 4 subjects per group and K runs from 2 to 8. With
-# `trajectories` set, they come from a table of joint angles recorded by any tracker instead of the G4 batch. The
-# cohort is checked first: every control is compared with the other controls, so the models need at least two
-# controls and one subject with stroke, each with at least two trials to a target.
+# The segmented reaches of notebook 02 (degrees at the recording's samples), turned into the points of the models by
+# the reading: scaled (eq. 3.3), put on its time axis and resampled by a GRNN. In quick mode the synthetic cohort
+# holds 4 subjects per group and K runs from 2 to 8. With `trajectories` set, the segments come from a table of
+# joint angles recorded by any tracker instead of the G4 batch. The cohort is checked first: every control is
+# compared with the other controls, so the models need at least two controls and one subject with stroke, each with
+# at least two trials to a target.
 
 # %%
 segments, measures, subjects = load_ch3_tables(ctx.data_dir, ctx.out_dir, seed=ctx.seed, quick=ctx.quick,
@@ -137,18 +135,19 @@ print("points per trial and joint, median per group:", per_trial.groupby("group"
 # %% [markdown]
 # ### Seconds or normalised time?
 #
-# Every trial is resampled onto 100 instants of normalised time $t \in [0, 1]$ (column `t`). The thesis's models use
-# the "adapted duration" instead (column `t_s`, the x axis of its Figures 7-8),
+# Every point carries normalised time $t \in [0, 1]$ (column `t`) and the reading's time axis (column `time`):
+# $t$ itself, or the "adapted duration" of the thesis's Figures 7-8,
 #
 # $$t_s = t\,\bar T_{\text{subject, target}},$$
 #
-# with $\bar T$ the subject's mean movement time to the target. Table 1 of the thesis gives mean movement times of
-# 0.65-0.70 s for the controls and 1.84-1.98 s for the subjects with stroke, so a stroke subject's model covers
-# about three times as much time as a control's. Two mixtures over (time, angle) then differ even where the angles
-# follow the same path: a part of every stroke score on this axis measures duration, which the thesis also tests
-# on its own (movement time, Table 1 and Figure 10 A). The cell below measures $\bar T$ in these data beside the
-# thesis's values; section 2 fits one joint and target on both axes, and Exercise 1 asks how many nats a slower
-# but otherwise identical movement is worth.
+# with $\bar T$ the subject's mean movement time to the target.
+# Table 1 of the thesis gives mean movement times of 0.65-0.70 s for the controls and 1.84-1.98 s for the subjects
+# with stroke, so on $t_s$ a stroke subject's model covers about three times as much time as a control's. Two
+# mixtures over (time, angle) then differ even where the angles follow the same path: a part of every stroke score
+# on that axis measures duration, which the thesis also tests on its own (movement time, Table 1 and Figure 10 A).
+# The default reading fits over $t$, shared by every subject. The cell below measures $\bar T$ in these data beside
+# the thesis's values; section 2 fits one joint and target under two readings, and Exercise 1 asks how many nats a
+# slower but otherwise identical movement is worth.
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -174,7 +173,8 @@ print("time axis of this run's models:", chosen.time_label())
 #    restarts per K and holds every covariance above a floor at the data's resolution, section 3), K = 2..30 in the
 #    thesis (2..8 in quick mode), the K of minimum BIC kept (eq. 2.4),
 #    $$\mathrm{BIC} = -2L + T\ln N,\qquad T = (K-1) + 2K + 3K = 6K - 1,$$
-#    with $N$ = 100 samples times the subject's number of trials to the target;
+#    with $N$ the subject's points over its trials to the target (under the default reading each trial gives as many
+#    points as the recording rate gives over the subject's adapted duration);
 # 2. **the divergences**: the symmetric KL divergence between every subject's model and every control's;
 # 3. **the nearest-neighbour minimum**: a subject's score is its divergence to the nearest control;
 # 4. **the checks**: a Monte Carlo estimate of the same divergence, and the divergence between two fits of one
@@ -422,8 +422,8 @@ from stgmm_lib import symmetric_kl
 reference, other = cell_models[controls[0]], cell_models[controls[1]]
 slow = stretch_time(reference, duration_ratio)
 assert slow.n_components == reference.n_components, "the number of components must not change"
-points = reference.sample(500, random_state=ctx.seed)
-assert np.allclose(slow.pdf(points * [duration_ratio, 1.0]), reference.pdf(points) / duration_ratio), (
+samples = reference.sample(500, random_state=ctx.seed)
+assert np.allclose(slow.pdf(samples * [duration_ratio, 1.0]), reference.pdf(samples) / duration_ratio), (
     "the density does not follow the change of variables p_c(c t, s) = p(t, s) / c")
 assert np.isclose(symmetric_kl(stretch_time(reference, duration_ratio), stretch_time(other, duration_ratio)),
                   symmetric_kl(reference, other), rtol=1e-6), "stretching both mixtures must not change their divergence"
@@ -433,11 +433,13 @@ print(f"control {controls[0]}'s model against its own copy {duration_ratio:.2f} 
       f"{by_hand.groupby('group')['kld'].median().get('stroke', float('nan')):.1f} nats)")
 
 # %% [markdown]
-# What the number says: on the seconds axis a reach identical to a control's, only as slow as the median subject
-# with stroke, scores 99.1 nats against the original in quick mode (ratio 2.61), close to the median stroke score of
-# the cell (114.2 nats); a full run prints its own pair of numbers, on the whole cohort. On this axis most of a stroke
-# score of that size is duration, and it says little about the shape of the movement. Over normalised time the same copy scores 0 nats: $t$ removes the
-# stretch by construction.
+# What the numbers say: the first is what a reach identical to a control's, only as slow as the median subject with
+# stroke, scores against the original on an axis of seconds; the second is the median stroke score of this cell
+# under the reading in use. On the subject-seconds axis of the `previous` reading, the first was as large as the
+# stroke scores themselves (a control's FC model stretched 2.9 times scores hundreds of nats against itself, many
+# times Table 1's stroke means): most of such a score is duration, and it says little about the shape of the
+# movement. Over normalised time, the default reading's axis, the same copy scores 0 nats: $t$ removes the stretch
+# by construction.
 
 # %% [markdown]
 # ## 3. The model sweep
@@ -702,7 +704,7 @@ if run.floor is not None:
     run.floor.to_csv(ctx.data_out / "ch3_kld_noise_floor.csv", index=False)
 ctx.note(
     "## ST-GMM sweep and KLD scores\n"
-    f"{len(summary)} models (K = {min(settings['k_range'])}..{max(settings['k_range'])} by BIC, "
+    f"{len(summary)} models (K = {min(chosen.k_range)}..{max(chosen.k_range)} by BIC, "
     f"reading {chosen.name!r}: {chosen.label()}, method {chosen.method}); this run fitted {run.n_fitted} and loaded {run.n_cached} from the cache "
     "(`out_dir/cache/subject_models`). Mean K: "
     + ", ".join(f"{g} {k:.1f}" for g, k in summary.groupby("group")["k"].mean().items())
