@@ -68,8 +68,20 @@ def test_learning_goals_reachable_tool_down_within_limits(robot, goal):
     assert abs(np.degrees(q[0])) < 10.0  # goals in front are reached with J1 near 0 in Mitsubishi angles
 
 
+def _outside_base(position_mm) -> bool:
+    from stgmm_lib.robot.inverse import check_outside_base
+
+    try:
+        check_outside_base(position_mm)
+    except IKError:
+        return False
+    return True
+
+
 def test_ik_round_trip_random_postures(robot):
-    for q in _random_postures(robot, 30, 4):
+    postures = [q for q in _random_postures(robot, 30, 4) if _outside_base(robot.fk(q)[:3, 3])]
+    assert len(postures) >= 25  # within the joint limits, a few postures fold the flange into the robot's column
+    for q in postures:
         T = robot.fk(q)
         solutions = robot.ik_solutions(T[:3, 3], q0=q, orientation=T[:3, :3])
         assert solutions, "the posture itself is a solution"
@@ -86,6 +98,21 @@ def test_ik_keeps_seed_orientation_and_rejects_unreachable(robot):
         robot.ik([900.0, 0.0, 200.0], orientation="down")
     with pytest.raises(ValueError, match="orientation"):
         robot.ik([400.0, 0.0, 200.0], orientation="up")
+
+
+def test_a_target_inside_the_base_or_below_the_floor_is_refused(robot):
+    """solve_pose((0, 0, 0)) used to return postures with the flange inside the robot's base."""
+    from stgmm_lib.robot import solve_pose
+
+    down = np.diag([1.0, -1.0, -1.0])
+    for position, problem in (((0.0, 0.0, 0.0), r"\(0, 0, 0\) mm lies inside the robot's base"),
+                              ((50.0, 40.0, 250.0), r"inside the robot's base \(64 mm from the J1 axis, below 295 mm"),
+                              ((400.0, 0.0, -5.0), "below the floor")):
+        assert solve_pose(np.array([400.0, 0.0, 200.0]), down)  # a reachable target has solutions
+        with pytest.raises(IKError, match=problem):
+            solve_pose(np.array(position), down)
+        with pytest.raises(IKError, match=problem):
+            robot.ik(list(position), orientation="down")
 
 
 def test_joint_mapping_round_trip():

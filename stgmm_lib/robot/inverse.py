@@ -29,6 +29,8 @@ from stgmm_lib.robot.kinematics import (
 
 __all__ = [
     "IKError",
+    "BASE_ENVELOPE_MM",
+    "check_outside_base",
     "PathIK",
     "tool_down_rotation",
     "wrist_centre",
@@ -51,6 +53,29 @@ _HOME = np.radians(HOME_POSTURE_DEG)
 
 class IKError(ValueError):
     """No inverse-kinematics solution: goal out of reach or every branch outside the joint limits."""
+
+
+BASE_ENVELOPE_MM = ((100.0, 100.0), (80.0, _D1))
+"""The robot's own body below the shoulder, as ``(radius, top)`` cylinders about the J1 axis from the floor, mm: the
+base (100 mm radius, 100 mm high) and the J1 column up to the shoulder (80 mm radius), as in the kit's model of the
+arm (:mod:`stgmm_lib.robot.urdf`)."""
+
+
+def check_outside_base(position_mm: np.ndarray) -> None:
+    """Raise :class:`IKError` for a flange position below the floor or inside the robot's base or J1 column.
+
+    Such a target has analytic IK solutions (the chain does not know its own volume), but every one of them puts
+    the flange inside the robot. Only the flange position is checked, not the links of a posture.
+    """
+    x, y, z = np.asarray(position_mm, dtype=float).reshape(3)
+    where = f"flange position ({x:g}, {y:g}, {z:g}) mm"
+    if z < 0.0:
+        raise IKError(f"{where} is below the floor (z < 0 in the base frame, whose origin is on the floor under J1)")
+    radial = float(np.hypot(x, y))
+    for radius, top in BASE_ENVELOPE_MM:
+        if radial < radius and z < top:
+            raise IKError(f"{where} lies inside the robot's base ({radial:.3g} mm from the J1 axis, below "
+                          f"{top:g} mm where the base is {radius:g} mm wide in radius): no posture reaches it")
 
 
 def tool_down_rotation(position_mm: np.ndarray) -> np.ndarray:
@@ -200,7 +225,13 @@ def solve_pose(position_mm: np.ndarray, rotation: np.ndarray, *, seed: np.ndarra
     list of numpy.ndarray, shape (6,)
         Mitsubishi joint angles, radians; empty if the pose is out of reach or all branches violate limits.
         Ties are broken by branch index, so the order is deterministic.
+
+    Raises
+    ------
+    IKError
+        For a position below the floor or inside the robot's base (:func:`check_outside_base`).
     """
+    check_outside_base(position_mm)
     p = np.asarray(position_mm, dtype=float).reshape(1, 3)
     R = np.asarray(rotation, dtype=float).reshape(1, 3, 3)
     seed = _HOME if seed is None else np.asarray(seed, dtype=float)
