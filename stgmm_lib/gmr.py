@@ -25,13 +25,18 @@ available:
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any, Sequence
 
 import numpy as np
 
 from .mixture import GMM, check_dims
 
-__all__ = ["regress", "conditional_components"]
+__all__ = ["regress", "conditional_components", "EXTRAPOLATION_SD"]
+
+EXTRAPOLATION_SD = 8.0
+"""A query farther than this many input standard deviations from every component of a mixture of two or more
+components is an extrapolation :func:`regress` warns about."""
 
 
 def conditional_components(
@@ -78,6 +83,18 @@ def _chol_solve(chol: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.linalg.solve(np.swapaxes(chol, 1, 2), y)
 
 
+def _warn_extrapolation(x: np.ndarray, nearest_sd: np.ndarray, n_components: int) -> None:
+    """RuntimeWarning for queries far from every component of a mixture (see :func:`regress`)."""
+    far = nearest_sd > EXTRAPOLATION_SD
+    if n_components < 2 or not far.any():
+        return
+    worst = int(np.argmax(nearest_sd))
+    warnings.warn(f"GMR extrapolates: {int(far.sum())} of {len(x)} queries lie more than {EXTRAPOLATION_SD:g} input "
+                  f"SDs from every component (farthest: {x[worst].tolist()} at {nearest_sd[worst]:.3g} SDs); there "
+                  "the result is the nearest component's line continued outside the data", RuntimeWarning,
+                  stacklevel=3)
+
+
 def regress(
     gmm: GMM,
     x: Any,
@@ -106,6 +123,17 @@ def regress(
         Conditional mean ``E[s | t]`` (units of the output dimensions).
     cov : ndarray, shape (N, d_out, d_out)
         Conditional covariance (output units squared).
+
+    Warns
+    -----
+    RuntimeWarning
+        When a query lies more than :data:`EXTRAPOLATION_SD` input standard
+        deviations (Mahalanobis distance) from every component of a mixture
+        of two or more components: there the responsibilities are decided by
+        the components' far tails, and the result is the nearest component's
+        straight line continued far outside the data the mixture was fitted
+        to (e.g. -2.4e6 at t = 1e6 for trajectories on [0, 1]). A single
+        component is a linear regression, defined for every query.
 
     Notes
     -----
@@ -146,6 +174,7 @@ def regress(
         z = np.linalg.solve(chol_tt[None], diff[..., None])[..., 0]
         maha = np.einsum("nkd,nkd->nk", z, z)
         log_det = 2.0 * np.log(np.diagonal(chol_tt, axis1=1, axis2=2)).sum(axis=1)
+    _warn_extrapolation(x, np.sqrt(maha.min(axis=1)), gmm.n_components)
     log_r = np.log(np.maximum(gmm.weights, np.finfo(float).tiny))[None] - 0.5 * (
         maha + log_det[None] + d_in * math.log(2.0 * math.pi)
     )

@@ -87,6 +87,7 @@ def test_means_equal_gmr_package():
     np.testing.assert_allclose(regress(g, t)[0], ref, atol=1e-10)
 
 
+@pytest.mark.filterwarnings("ignore:GMR extrapolates")
 def test_far_away_queries_are_finite():
     g = two_component_gmm()
     t = np.array([-1e3, -50.0, 40.0, 1e4])
@@ -97,6 +98,20 @@ def test_far_away_queries_are_finite():
     # far to the right the component with the larger time variance dominates: its linear conditional
     mean, _ = regress(g, [40.0])
     assert mean[0, 0] == pytest.approx(3.0 - 0.02 / 0.03 * (40.0 - 0.7), rel=1e-9)
+
+
+def test_extrapolating_far_from_every_component_warns():
+    """GMR used to return -2.4e6 at t = 1e6 without a word."""
+    import warnings
+
+    g = two_component_gmm()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        regress(g, np.linspace(0.0, 1.0, 50))  # the span of the data: no warning
+        regress(GMM([1.0], [[0.2, 1.0]], [[[0.02, 0.01], [0.01, 0.05]]]), [1e6])  # one component: a line
+    with pytest.warns(RuntimeWarning, match=r"GMR extrapolates: 1 of 2 queries lie more than 8 input SDs from every "
+                                            r"component \(farthest: \[1000000.0\]"):
+        regress(g, [0.5, 1e6])
 
 
 def test_near_singular_covariance():
