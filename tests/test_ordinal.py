@@ -134,6 +134,20 @@ def test_separation_is_detected():
     assert not separation_check(x, noisy, np.array([2.0, 0.1]), ["a", "b"]).separated
 
 
+def test_a_separated_fit_warns():
+    """Under perfect separation ordinal_logit used to return p = 0.997 without a word."""
+    from stgmm_lib.stats.ordinal import SeparationWarning
+
+    rng = np.random.default_rng(1)
+    x = rng.normal(size=40)
+    data = pd.DataFrame({"mas": np.where(x < -0.3, "0", np.where(x < 0.4, "1", "2")), "x": x,
+                         "noise": rng.normal(size=40)})
+    with pytest.warns(SeparationWarning, match=r"ordinal model of 'mas' on x, noise: separation: the likelihood keeps "
+                                                r"rising .*not to be trusted"):
+        fit = ordinal_logit(data, "mas", ["x", "noise"])
+    assert not fit.separation.trusted
+
+
 def test_reference_fit_is_trusted_and_steep_slopes_are_flagged(fit):
     assert fit.separation.trusted and fit.separation.message == ""
     assert fit.separation.steepest < 5.0

@@ -29,7 +29,7 @@ import numpy as np
 import pandas as pd
 from scipy import optimize, stats
 
-__all__ = ["OrdinalFit", "SeparationCheck", "ordinal_logit", "separation_check", "MAS_GRADES", "mas_to_numeric",
+__all__ = ["OrdinalFit", "SeparationCheck", "SeparationWarning", "ordinal_logit", "separation_check", "MAS_GRADES", "mas_to_numeric",
            "STEEP_LOGIT_PER_SD"]
 
 STEEP_LOGIT_PER_SD = 5.0
@@ -66,6 +66,10 @@ def mas_to_numeric(grades: Iterable[str | float] | pd.Series) -> np.ndarray:
             raise ValueError(f"{g!r} is not a Modified Ashworth grade (expected one of {MAS_GRADES})")
         out.append(_MAS_NUMERIC[key])
     return np.asarray(out, dtype=float)
+
+
+class SeparationWarning(RuntimeWarning):
+    """An ordinal fit whose :class:`SeparationCheck` fails: its estimates and p-values are not to be trusted."""
 
 
 @dataclass(frozen=True)
@@ -215,6 +219,12 @@ def ordinal_logit(data: pd.DataFrame, response: str, predictors: list[str], *,
     ValueError
         For missing columns, non-numeric predictors, fewer than two observed categories, fewer than two clusters,
         or a fit without finite estimates.
+
+    Warns
+    -----
+    SeparationWarning
+        When the fit is separated or near-separated (:attr:`SeparationCheck.trusted` False): under perfect
+        separation the likelihood has no maximum, and the estimates and p-values (e.g. p = 0.997) mean nothing.
     """
     from statsmodels.miscmodels.ordinal_model import OrderedModel
 
@@ -244,6 +254,9 @@ def ordinal_logit(data: pd.DataFrame, response: str, predictors: list[str], *,
     k = len(predictors)
     coefficients, thr = _parameter_tables(params, cov, predictors, levels)
     check = separation_check(exog.to_numpy(), endog.cat.codes.to_numpy(), params[:k], predictors)
+    if not check.trusted:
+        warnings.warn(f"ordinal model of {response!r} on {', '.join(predictors)}: {check.message}; its estimates and "
+                      "p-values are not to be trusted (OrdinalFit.separation)", SeparationWarning, stacklevel=2)
     return OrdinalFit(coefficients, thr, tuple(levels), int(len(frame)), float(res.llf), res,
                       cov_type="cluster" if cluster else "model", n_clusters=n_clusters, separation=check)
 

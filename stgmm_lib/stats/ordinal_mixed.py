@@ -189,7 +189,7 @@ def ordinal_logit_mixed(data: pd.DataFrame, response: str, predictors: list[str]
     ValueError
         For missing columns, non-numeric predictors, fewer than two categories or two subjects.
     """
-    from stgmm_lib.stats.ordinal import ordinal_logit
+    from stgmm_lib.stats.ordinal import SeparationWarning, ordinal_logit
 
     if int(n_agq) < 1:
         raise ValueError(f"n_agq must be at least 1, got {n_agq}")
@@ -199,7 +199,9 @@ def ordinal_logit_mixed(data: pd.DataFrame, response: str, predictors: list[str]
         raise ValueError(f"grouping column {group!r} must have at least two subjects")
     x = frame[predictors].to_numpy(float)
     codes = endog.cat.codes.to_numpy()
-    start = ordinal_logit(frame, response, predictors, levels=levels)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SeparationWarning)  # only the start values; the fit has its own check
+        start = ordinal_logit(frame, response, predictors, levels=levels)
     theta, beta, sigma, res = _maximise(x, codes, groups, len(levels), int(n_agq), start)
     problem = _Problem(x, codes, groups, len(levels), int(n_agq))
     j = len(levels) - 1

@@ -53,7 +53,7 @@ import numpy as np
 import pandas as pd
 
 from stgmm_lib.stats.mixed import LmmFit, SingularFitWarning, fit_lmm
-from stgmm_lib.stats.ordinal import OrdinalFit, mas_to_numeric, ordinal_logit
+from stgmm_lib.stats.ordinal import OrdinalFit, SeparationWarning, mas_to_numeric, ordinal_logit
 from stgmm_lib.stats.ordinal_mixed import ordinal_logit_mixed
 from stgmm_lib.stroke.kinematics import thesis_shoulder_angle
 
@@ -409,7 +409,9 @@ def fit_ordinal_variants(table: pd.DataFrame, *, which: tuple | None = None) -> 
     }
     for v in which:
         try:
-            fits[v] = makers[v]()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", SeparationWarning)  # recorded on the fit and shown in the tables
+                fits[v] = makers[v]()
         except (ValueError, np.linalg.LinAlgError) as err:
             failed["ordinal_mas" if v == "rows" else f"ordinal_mas ({v})"] = str(err)
     return fits, failed
