@@ -218,3 +218,44 @@ def test_reproduce_refuses_a_wrong_address_within_seconds(tmp_path, capsys):
     assert f"no Dask scheduler answered at {address}" in capsys.readouterr().err
     assert time.perf_counter() - start < 10
     assert not (tmp_path / "b" / "executed").exists()  # nothing ran
+
+
+@pytest.fixture
+def not_a_scheduler():
+    """Two endpoints that accept TCP connections but are no Dask scheduler: a silent HTTP server and an SSH banner."""
+    import http.server
+    import socketserver
+    import threading
+
+    class Banner(socketserver.BaseRequestHandler):
+        def handle(self):
+            self.request.sendall(b"SSH-2.0-OpenSSH_9.6\r\n")
+
+    servers = {"http": http.server.ThreadingHTTPServer(("127.0.0.1", 0), http.server.SimpleHTTPRequestHandler),
+               "ssh": socketserver.ThreadingTCPServer(("127.0.0.1", 0), Banner)}
+    for server in servers.values():
+        server.daemon_threads = True
+        threading.Thread(target=server.serve_forever, daemon=True).start()
+    yield {kind: f"tcp://127.0.0.1:{server.server_address[1]}" for kind, server in servers.items()}
+    for server in servers.values():
+        server.shutdown()
+        server.server_close()
+
+
+def test_an_endpoint_that_is_not_a_dask_scheduler_is_one_clear_line(not_a_scheduler, tmp_path, capsys):
+    """It used to hang (an HTTP server waits for a request) or end in a 40-line traceback ("Unable to allocate 3.07
+    EiB": an SSH banner read as a message length)."""
+    from stgmm_lib.cli import main
+
+    expected = {"http": "accepted the connection but sent nothing within 2 s", "ssh": "answered b'SSH-2.0-', not the "
+                "greeting of a Dask scheduler"}
+    for kind, address in not_a_scheduler.items():
+        start = time.perf_counter()
+        with pytest.raises(ClusterError, match=expected[kind]):
+            DaskCluster(address, timeout_s=2)
+        assert time.perf_counter() - start < 6
+    books = _sums_notebook(tmp_path / "nbs")
+    assert main(["reproduce", "--out", str(tmp_path / "out"), "--notebooks", str(books), "--dask",
+                 not_a_scheduler["ssh"]]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "not the greeting of a Dask scheduler" in err

@@ -13,6 +13,8 @@ from __future__ import annotations
 import logging
 import os
 import re
+import socket
+import struct
 import time
 import warnings
 from collections import Counter
@@ -77,6 +79,37 @@ def parse_address(address: str) -> tuple[str, int | str]:
         raise ValueError(f"Dask address {address!r}: expected local, local:N or a scheduler address host:port "
                          "(e.g. tcp://10.0.0.5:8786)")
     return "scheduler", text
+
+
+_GREETING_MAX_BYTES = 1 << 20
+
+
+def _probe_scheduler(address: str, timeout_s: float) -> None:
+    """Check that a TCP endpoint greets as a Dask scheduler does, before :class:`distributed.Client` talks to it.
+
+    A scheduler writes its handshake as soon as it accepts a connection: 8 bytes giving the length of a small message
+    (a few hundred bytes), then the message. An endpoint that accepts the connection but sends nothing (an HTTP
+    server waits for a request) would make the client wait forever, and one that sends something else (an SSH
+    banner) would make it allocate the exabytes its first 8 bytes read as; both are a ClusterError here, within
+    ``timeout_s``. Addresses other than plain TCP (``tls://``, ``ws://``, ...) are left to distributed.
+    """
+    scheme, _, rest = address.rpartition("://")
+    if scheme not in ("", "tcp"):
+        return
+    host, _, port = rest.rpartition(":")
+    host = host.strip("[]") or "127.0.0.1"
+    with socket.create_connection((host, int(port)), timeout=timeout_s) as probe:
+        probe.settimeout(timeout_s)
+        try:
+            greeting = probe.recv(8, socket.MSG_WAITALL)
+        except TimeoutError:
+            raise ClusterError(f"{address} accepted the connection but sent nothing within {timeout_s:g} s, where a "
+                               "Dask scheduler greets at once: not a Dask scheduler (an HTTP or another server?)") \
+                from None
+    size = struct.unpack("Q", greeting)[0] if len(greeting) == 8 else -1
+    if not 0 < size <= _GREETING_MAX_BYTES:
+        raise ClusterError(f"{address} answered {greeting[:8]!r}, not the greeting of a Dask scheduler (an SSH, HTTP "
+                           "or another server?)")
 
 
 def _import_distributed():
@@ -146,13 +179,19 @@ class DaskCluster:
                 "processes that import the script)") from None
 
     def _connect(self, distributed, address: str):
+        hint = (f"Start one (`dask scheduler`, then `dask worker {address}` on every machine), check the address, or "
+                "use local:N for worker processes on this machine")
         try:
+            _probe_scheduler(address, self.timeout_s)
             return distributed.Client(address, timeout=f"{self.timeout_s}s")
+        except ClusterError as error:
+            raise ClusterError(f"{error}. {hint}") from None
         except (OSError, TimeoutError) as error:
-            raise ClusterError(
-                f"no Dask scheduler answered at {address} within {self.timeout_s:g} s ({error}). Start one "
-                f"(`dask scheduler`, then `dask worker {address}` on every machine), check the address, or use "
-                "local:N for worker processes on this machine") from None
+            raise ClusterError(f"no Dask scheduler answered at {address} within {self.timeout_s:g} s ({error}). "
+                               f"{hint}") from None
+        except Exception as error:  # the endpoint answers, but not in the Dask protocol
+            raise ClusterError(f"{address} is not a Dask scheduler ({type(error).__name__}: {error}). {hint}") \
+                from None
 
     def _wait_for_workers(self) -> None:
         try:
