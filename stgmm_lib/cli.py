@@ -18,7 +18,6 @@ warnings the notebooks raised in their cells, are listed in ``report.md``.
 from __future__ import annotations
 
 import argparse
-import ast
 import contextlib
 import logging
 import os
@@ -33,6 +32,7 @@ from pathlib import Path
 
 from . import __version__
 from .parallel import ClusterError, DaskCluster, dask_cluster, parse_address
+from .parameters import BASE_FLAGS, split_assignment, typed_parameters
 
 __all__ = ["main", "find_notebooks", "NotebookFailure", "run_notebook", "run_quick", "CHAPTER3_NOTEBOOKS",
            "notebook_warnings"]
@@ -40,8 +40,8 @@ __all__ = ["main", "find_notebooks", "NotebookFailure", "run_notebook", "run_qui
 CHAPTER3_NOTEBOOKS = ("02", "03", "04", "05")
 """Numbers of the notebooks that read a chapter-3 dataset folder (``--data``)."""
 
-BASE_PARAMETERS = ("out_dir", "quick", "seed", "data_dir")
-"""Parameters every notebook declares."""
+BASE_PARAMETERS = tuple(BASE_FLAGS)
+"""Parameters every notebook declares (set by ``--out``, ``--quick``, ``--seed`` and ``--data``, never by ``-p``)."""
 
 
 def default_notebook_dir() -> Path:
@@ -246,18 +246,12 @@ def notebook_warnings(executed: Path) -> list[str]:
     return [text + (f" (x{n})" if n > 1 else "") for text, n in counts.items()]
 
 
-def _parse_assignment(text: str) -> tuple[str, object]:
-    name, sep, value = text.partition("=")
-    if not sep or not name.strip().isidentifier():
-        raise argparse.ArgumentTypeError(f"-p expects NAME=VALUE, got {text!r}")
+def _parse_assignment(text: str) -> tuple[str, str]:
+    """argparse type of ``-p``: ``NAME=VALUE`` split; the value is typed once the notebooks are known."""
     try:
-        parsed = ast.literal_eval(value)
-    except (ValueError, SyntaxError):
-        parsed = value
-    looks_like_path = isinstance(parsed, str) and ("/" in parsed or os.sep in parsed or "." in parsed)
-    if looks_like_path and not Path(parsed).is_absolute() and Path(parsed).expanduser().exists():
-        parsed = str(Path(parsed).expanduser().resolve())  # notebooks run in notebooks/: pass paths absolute
-    return name.strip(), parsed
+        return split_assignment(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
 
 
 def _output_folder(text: str) -> Path:
@@ -320,13 +314,10 @@ def reproduce(args: argparse.Namespace) -> int:
     """Run the notebooks in order and write the report; returns the exit code."""
     from .cache import FolderBusy, folder_lock
 
-    out = _output_folder(args.out)
     books = find_notebooks(Path(args.notebooks), args.only)
-    extra = dict(args.param or [])
     declared = {p.name: _declared_parameters(p) for p in books}
-    for name in extra:
-        if not any(name in params for params in declared.values()):
-            raise SystemExit(f"stgmm reproduce: no selected notebook declares the parameter {name!r}")
+    extra = typed_parameters(args.param or [], declared)  # before anything is created or run
+    out = _output_folder(args.out)
     data_dir = None
     if args.data:
         data_dir = str(Path(args.data).expanduser().resolve())
@@ -496,7 +487,9 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--only", nargs="+", metavar="NN", help="run only these notebook numbers, e.g. --only 01 08")
     rep.add_argument("--seed", type=int, default=0, help="seed passed to every notebook (default 0)")
     rep.add_argument("-p", "--param", action="append", type=_parse_assignment, metavar="NAME=VALUE",
-                     help="extra parameter for the notebooks that declare it, e.g. -p trials_source=regenerated")
+                     help="extra parameter for the notebooks that declare it, typed as they declare it, e.g. -p "
+                          "trials_source=regenerated (out_dir, quick, seed and data_dir: use --out, --quick, --seed, "
+                          "--data)")
     rep.add_argument("--dask", default=None, metavar="ADDRESS",
                      help="run the parallel steps on a Dask cluster: a scheduler address (tcp://host:8786) or local:N "
                           "for N worker processes started for the run (needs the dask extra)")

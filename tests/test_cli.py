@@ -57,9 +57,39 @@ def test_only_selects_notebooks(books, tmp_path):
     assert (out / "tables" / "table_demo.csv").read_text().strip().endswith("a,0.0")
 
 
-def test_unknown_parameter_is_rejected(books, tmp_path):
-    with pytest.raises(SystemExit, match="no selected notebook declares the parameter 'alpha'"):
-        main(["reproduce", "--out", str(tmp_path), "--notebooks", str(books), "-p", "alpha=0.5"])
+def test_unknown_parameter_is_rejected(books, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["reproduce", "--out", str(out), "--notebooks", str(books), "-p", "alpha=0.5"]) == 2
+    err = capsys.readouterr().err
+    assert "none of the selected notebooks (01_ok.ipynb, 02_broken.ipynb) declares a parameter 'alpha'" in err
+    assert not out.exists()  # refused before anything is written
+
+
+@pytest.mark.parametrize("assignment, flag", [("quick=false", "--quick"), ("seed=3", "--seed N"),
+                                              ("data_dir=/tmp", "--data DIR"), ("out_dir=/tmp/x", "--out DIR")])
+def test_a_base_parameter_under_p_is_refused_naming_its_flag(books, tmp_path, capsys, assignment, flag):
+    """-p quick=false used to run quick (bool("false")) while report.md said "mode: full"; -p seed=3 ran seed 3 while
+    the report said 0; -p data_dir analysed lab data while the report said synthetic; -p out_dir wrote outside --out."""
+    out = tmp_path / "out"
+    assert main(["reproduce", "--out", str(out), "--notebooks", str(books), "-p", assignment]) == 2
+    err = capsys.readouterr().err
+    assert f"is set by the command line; use {flag}" in err and not out.exists()
+
+
+def test_p_values_are_parsed_to_the_declared_type():
+    from stgmm_lib.parameters import typed_parameters
+
+    declared = {"07_x.ipynb": {n: {"default": d} for n, d in (("flag", "False"), ("n_jobs", "-1"), ("alpha", "0.05"),
+                                                               ("ddf", '"satterthwaite"'), ("table", "None"))},
+                "08_y.ipynb": {"alpha": {"default": "0.05"}}}
+    typed = typed_parameters([("flag", "false"), ("n_jobs", "2"), ("alpha", "1e-2"), ("ddf", "kenward-roger"),
+                              ("table", "None")], declared)
+    assert typed == {"flag": False, "n_jobs": 2, "alpha": 0.01, "ddf": "kenward-roger", "table": None}
+    assert typed_parameters([("flag", "TRUE"), ("ddf", "'0.5'")], declared) == {"flag": True, "ddf": "0.5"}
+    for assignment, problem in ((("flag", "X"), "'X' is not true or false"), (("n_jobs", "2.5"), "not a whole number"),
+                                (("alpha", "a lot"), "not a number"), (("alpha", "nan"), "not a number")):
+        with pytest.raises(ValueError, match=rf"-p {assignment[0]}=.*{problem}; the notebooks declare 07_x.ipynb: "):
+            typed_parameters([assignment], declared)
 
 
 def test_unknown_notebook_number(books, tmp_path, capsys):
@@ -187,6 +217,39 @@ def test_synth_refuses_a_folder_that_is_not_empty(tmp_path, capsys):
                  "--force"]) == 2
     assert "did not write" in capsys.readouterr().err and (lab / "subjects.csv").read_text() == "subject_id\nS99\n"
     assert sorted(p.name for p in lab.rglob("*")) == ["mine.csv", "recordings", "subjects.csv"]
+
+
+def test_synth_force_never_removes_a_file_it_did_not_write_whatever_marker_the_folder_holds(tmp_path, capsys):
+    """A lab folder holding cohort_request.json (the marker of earlier versions of the kit) used to be taken for the
+    kit's own: stgmm synth --force deleted every file under it, recordings and notes, and exited 0."""
+    import hashlib
+
+    lab = tmp_path / "lab"
+    (lab / "recordings").mkdir(parents=True)
+    (lab / "cohort_request.json").write_text('{"seed": 0, "subjects": ["C01"]}')
+    (lab / "subjects.csv").write_text("subject_id,group,country,initials\nS99,stroke,IL,ABc\n")
+    (lab / "recordings" / "g4_ILABcS1T1PRE.csv").write_text("time_s\n0\n")
+    (lab / "notes.txt").write_text("calibration done at 9:00")
+    (lab / ".stgmm_synth.json").write_text("not a manifest the kit wrote")  # a file under the manifest's name
+
+    def tree():
+        return {p.relative_to(lab).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
+                for p in lab.rglob("*") if p.is_file()}
+
+    before = tree()
+    args = ["synth", "--out", str(lab), "--subjects", "C01", "--trials-per-target", "1", "--sets", "1", "--force"]
+    assert main(args) == 2  # a file under the manifest's name that the kit did not write: refused, nothing removed
+    assert ".stgmm_synth.json: not a manifest stgmm synth wrote" in capsys.readouterr().err and tree() == before
+    (lab / ".stgmm_synth.json").rename(lab / "manifest_of_the_lab.json")
+    before = tree()
+    assert main(args) == 2  # its subjects.csv would replace the lab's: refused, nothing removed
+    assert "did not write" in capsys.readouterr().err and tree() == before
+    (lab / "subjects.csv").rename(lab / "subjects_of_the_lab.csv")
+    before = tree()
+    assert main(args) == 0  # no clash: the cohort is written beside the lab's files
+    after = tree()
+    assert {name: sha for name, sha in after.items() if name in before} == before  # every file kept, unchanged
+    assert "subjects.csv" in after and len([n for n in after if n.startswith("recordings/g4_")]) == 1 + 4
 
 
 def test_synth_force_replaces_only_its_own_files(tmp_path):
