@@ -66,11 +66,48 @@ def _drop(table, **where):
     (lambda t: t.assign(angle_deg=t["angle_deg"].where(t.index != 7, np.nan)),
      r"column 'angle_deg' has a missing or non-numeric value 'nan' at line 9"),
     (lambda t: t.assign(subject=t["subject"].replace("H03", "X9")), r"subject\(s\) X9 not in the subjects table"),
+    # each of these used to be analysed silently, or to end in a bare ValueError without file, trial or line
+    (lambda t: t.assign(trial=t["trial"].astype(float).where(t["trial"] != 2, 1.5)),
+     r"trajectory table: trial '1.5' at line \d+ is not a whole number"),
+    (lambda t: t.assign(angle_deg=np.radians(t["angle_deg"])),
+     r"subject P01, target NC, set 1, session PRE, trial 1: every angle lies within \+-2 pi .* the angles are in "
+     r"radians"),
+    (lambda t: t.assign(time_s=1000 * t["time_s"]),
+     r"subject P01, target NC, set 1, session PRE, trial 1 lasts \d+ s \(lines 2 to \d+\); .* is time_s in "
+     r"milliseconds\?"),
+    (lambda t: t.assign(time_s=t["time_s"] / 60), r"trial 1 lasts 0.0\d+ s .* is time_s in minutes\?"),
+    (lambda t: t.assign(angle_deg=t["angle_deg"].where(t.index != 3, 4000.0)),
+     r"angle_deg 4000 at line 5 is beyond \+-360 deg"),
+    (lambda t: t.assign(angle_deg=t["angle_deg"].where(~((t["subject"] == "P02") & (t["trial"] == 3)
+                                                          & (t["joint"] == "SA")), 12.0)),
+     r"subject P02, target NC, set 1, session PRE, trial 3, joint SA: the angle is 12 deg on every row \(lines \d+ "
+     r"to \d+\)"),
+    (lambda t: t.assign(trunk_displacement_cm=np.where(t.index % 2 == 0, 1.0, 2.0)),
+     r"trial 1: trunk_displacement_cm is 1 at line 2 but 2 at line 3; it is one value per trial"),
+    (lambda t: t.assign(trunk_displacement_cm=pd.Series(1.5, index=t.index).where(t.index != 6)),
+     r"trial 1: trunk_displacement_cm is missing on some rows only \(line 8\)"),
+    (lambda t: t.assign(trunk_displacement_cm=pd.Series("1.5", index=t.index).where(t.index != 0, "n/a")),
+     r"trunk_displacement_cm 'n/a' at line 2 is not a number"),
+    (lambda t: t.assign(trunk_displacement_cm=pd.Series("1.5", index=t.index).where(t.index != 9, "n/a")),
+     r"trunk_displacement_cm 'n/a' at line 11 is not a number"),
 ], ids=["missing-column", "missing-joint", "missing-target", "too-few-trials", "time-backwards", "unknown-joint",
-        "unknown-target", "missing-value", "unknown-subject"])
+        "unknown-target", "missing-value", "unknown-subject", "fractional-trial", "radians", "time-in-ms",
+        "time-in-minutes", "angle-beyond-360", "constant-angle", "trunk-varies", "trunk-missing-later",
+        "trunk-na-first-row", "trunk-na-later-row"])
 def test_a_table_with_a_problem_is_refused_with_its_place(table, change, message):
     with pytest.raises(ValueError, match=message):
         trajectories_from_table(change(table.copy()), SUBJECTS)
+
+
+def test_a_trunk_displacement_per_trial_is_read_and_a_table_written_with_n_a_is_refused_with_its_file(table, tmp_path):
+    with_trunk = table.assign(trunk_displacement_cm=table["trial"] * 0.5)
+    _, measures = trajectories_from_table(with_trunk, SUBJECTS)
+    assert (measures["trunk_displacement_cm"] == measures["trial"] * 0.5).all()
+    path = tmp_path / "angles.csv"
+    with_trunk.assign(trunk_displacement_cm=with_trunk["trunk_displacement_cm"].astype(object).where(
+        with_trunk.index != 9, "n/a")).to_csv(path, index=False)
+    with pytest.raises(ValueError, match=rf"{path}: trunk_displacement_cm 'n/a' at line 11 is not a number"):
+        trajectories_from_table(path, SUBJECTS)
 
 
 def test_a_table_file_in_a_spreadsheet_export_is_named(table, tmp_path):

@@ -19,8 +19,13 @@ column                    content
 
 Each trial must hold the movement only, from onset to offset (the segmentation is the lab's), every one of the
 three joints, at least :data:`MIN_SAMPLES` samples per joint; each subject needs at least :data:`MIN_TRIALS_PER_CELL`
-trials for every target that occurs in the table. :func:`trajectories_from_table` checks all of this, naming the
-file, the trial and the line, then applies the kit's own steps (thesis 3.4.2): each angle is scaled to [-1, 1]
+trials for every target that occurs in the table. Refused as well, because analysed they give a silently wrong
+answer: a trial or set number that is not a whole number (``1.5`` would merge two trials); a trial lasting less
+than :data:`MIN_MOVEMENT_S` or more than :data:`MAX_MOVEMENT_S` (``time_s`` in minutes or milliseconds); a trial
+whose angles all lie within ±2π (radians); an angle beyond ±360 deg; a joint whose angle does not change within a
+trial; a ``trunk_displacement_cm`` that is not a number, or that differs between the rows of a trial (it is one
+value per trial), or is missing on some of its rows only. :func:`trajectories_from_table` checks all of this, naming
+the file, the trial and the line, then applies the kit's own steps (thesis 3.4.2): each angle is scaled to [-1, 1]
 (eq. 3.3) and resampled by a GRNN on ``n_points`` instants of normalised time; ``t_s`` is normalised time times the
 subject's mean movement time to the target. The per-trial measures (movement time, final angles, trunk displacement)
 come from the same table.
@@ -36,11 +41,12 @@ import numpy as np
 import pandas as pd
 
 from .pipeline import JOINT_ANGLE_COLUMNS, MEASURE_COLUMNS, tidy_trajectories
+from .dataset_tables import TARGETS
 from .recordings import SESSIONS, TableError, decode_text, separator_problem
 from .signals import grnn_resample, scale_to_unit
 
 __all__ = ["TABLE_COLUMNS", "OPTIONAL_TABLE_COLUMNS", "MIN_TRIALS_PER_CELL", "MIN_SAMPLES", "TABLE_TARGETS",
-           "read_trajectory_table", "trajectories_from_table"]
+           "MIN_MOVEMENT_S", "MAX_MOVEMENT_S", "read_trajectory_table", "trajectories_from_table"]
 
 TABLE_COLUMNS = ("subject", "target", "trial", "joint", "time_s", "angle_deg")
 """Required columns of a trajectory table."""
@@ -48,7 +54,7 @@ TABLE_COLUMNS = ("subject", "target", "trial", "joint", "time_s", "angle_deg")
 OPTIONAL_TABLE_COLUMNS = ("group", "set", "session", "trunk_displacement_cm")
 """Optional columns of a trajectory table."""
 
-TABLE_TARGETS = ("NC", "FC", "FCL", "FIL")
+TABLE_TARGETS = TARGETS
 """Targets of the reach-to-grasp task (thesis 3.2.2)."""
 
 MIN_TRIALS_PER_CELL = 2
@@ -56,6 +62,12 @@ MIN_TRIALS_PER_CELL = 2
 
 MIN_SAMPLES = 5
 """Fewest samples per trial and joint."""
+
+MIN_MOVEMENT_S = 0.1
+"""Shortest plausible reach-to-grasp movement, s (the thesis's movements last about 0.5 to 3 s)."""
+
+MAX_MOVEMENT_S = 30.0
+"""Longest plausible movement of one trial, s; longer is ``time_s`` in ms, or several movements in one trial."""
 
 _TRIAL_KEYS = ["subject", "target", "set", "session", "trial"]
 
@@ -101,13 +113,37 @@ def _checked_columns(table: pd.DataFrame, where: str, subjects: pd.DataFrame | N
             line = int(np.argmax(bad)) + 2
             raise TableError(f"{where}: column {col!r} has a missing or non-numeric value "
                              f"{str(table[col].iloc[line - 2])!r} at line {line}")
+        if col in ("trial", "set"):
+            fractional = values.to_numpy(float) != np.round(values.to_numpy(float))
+            if fractional.any():
+                line = int(np.argmax(fractional)) + 2
+                raise TableError(f"{where}: {col} {str(table[col].iloc[line - 2])!r} at line {line} is not a whole number "
+                                 f"(each {col} is numbered 1, 2, ...)")
         table[col] = values.astype(int) if col in ("trial", "set") else values.astype(float)
+    beyond = table["angle_deg"].abs() > 360.0
+    if beyond.any():
+        line = int(np.argmax(beyond.to_numpy())) + 2
+        raise TableError(f"{where}: angle_deg {table['angle_deg'].iloc[line - 2]:g} at line {line} is beyond +-360 deg: "
+                         "not a joint angle in degrees")
+    if "trunk_displacement_cm" in table:
+        table["trunk_displacement_cm"] = _trunk_values(table["trunk_displacement_cm"], where)
     for col, allowed in (("joint", tuple(JOINT_ANGLE_COLUMNS)), ("target", TABLE_TARGETS), ("session", SESSIONS)):
         bad = ~table[col].astype(str).isin(allowed)
         if bad.any():
             raise TableError(f"{where}: {col} {table[col][bad].iloc[0]!r} at line {int(np.argmax(bad)) + 2} is not one "
                              f"of {', '.join(allowed)}")
     return _with_groups(table, where, subjects)
+
+
+def _trunk_values(column: pd.Series, where: str) -> pd.Series:
+    """``trunk_displacement_cm`` as floats (empty cells NaN); a cell that is not a number is a TableError."""
+    values = pd.to_numeric(column, errors="coerce")
+    bad = values.isna() & column.notna() & (column.astype(str).str.strip() != "")
+    if bad.any():
+        line = int(np.argmax(bad.to_numpy())) + 2
+        raise TableError(f"{where}: trunk_displacement_cm {column.iloc[line - 2]!r} at line {line} is not a number "
+                         "(leave the column empty for every row of a trial without one)")
+    return values.astype(float)
 
 
 def _with_groups(table: pd.DataFrame, where: str, subjects: pd.DataFrame | None) -> pd.DataFrame:
@@ -131,8 +167,39 @@ def _with_groups(table: pd.DataFrame, where: str, subjects: pd.DataFrame | None)
     return table
 
 
+def _check_trial_values(trial: pd.DataFrame, where: str, label: str) -> None:
+    """One trial's duration, angle units, varying angles and one trunk displacement."""
+    duration = float(trial["time_s"].max() - trial["time_s"].min())
+    if not MIN_MOVEMENT_S <= duration <= MAX_MOVEMENT_S:
+        unit = "milliseconds" if duration > MAX_MOVEMENT_S else "minutes"
+        raise TableError(f"{where}: {label} lasts {duration:.4g} s (lines {trial.index[0] + 2} to "
+                         f"{trial.index[-1] + 2}); a reach lasts {MIN_MOVEMENT_S:g} to {MAX_MOVEMENT_S:g} s: is time_s "
+                         f"in {unit}? It must be in seconds")
+    if float(trial["angle_deg"].abs().max()) <= 2 * np.pi:
+        raise TableError(f"{where}: {label}: every angle lies within +-2 pi (largest "
+                         f"{trial['angle_deg'].abs().max():.3g}, lines {trial.index[0] + 2} to {trial.index[-1] + 2}): "
+                         "the angles are in radians; angle_deg must be in degrees (multiply by 180/pi)")
+    for joint, rows in trial.groupby("joint", sort=False):
+        if float(np.ptp(rows["angle_deg"].to_numpy())) == 0.0:
+            raise TableError(f"{where}: {label}, joint {joint}: the angle is {rows['angle_deg'].iloc[0]:g} deg on "
+                             f"every row (lines {rows.index[0] + 2} to {rows.index[-1] + 2}): a joint that does not "
+                             "move cannot be scaled (eq. 3.3); a tracker that lost the joint?")
+    if "trunk_displacement_cm" in trial:
+        trunk = trial["trunk_displacement_cm"]
+        if trunk.isna().any() and trunk.notna().any():
+            line = int(trunk.index[trunk.isna() != trunk.isna().iloc[0]][0]) + 2
+            raise TableError(f"{where}: {label}: trunk_displacement_cm is missing on some rows only (line {line}); "
+                             "give the trial's value on all its rows, or on none")
+        if trunk.nunique() > 1:
+            line = int(trunk.index[trunk != trunk.iloc[0]][0]) + 2
+            raise TableError(f"{where}: {label}: trunk_displacement_cm is {trunk.iloc[0]:g} at line "
+                             f"{trunk.index[0] + 2} but {trunk.loc[line - 2]:g} at line {line}; it is one value per "
+                             "trial (the forward trunk displacement from onset to offset), the same on all its rows")
+
+
 def _check_trials(table: pd.DataFrame, where: str, min_trials: int) -> None:
-    """Every trial has every joint, enough samples and increasing time; every cell has enough trials."""
+    """Every trial has every joint, enough samples, increasing time and plausible values; every cell has enough
+    trials."""
     for keys, trial in table.groupby(_TRIAL_KEYS, sort=False):
         joints = set(trial["joint"])
         if joints != set(JOINT_ANGLE_COLUMNS):
@@ -148,6 +215,7 @@ def _check_trials(table: pd.DataFrame, where: str, min_trials: int) -> None:
                 line = int(rows.index[1:][steps <= 0][0]) + 2
                 raise TableError(f"{where}: time_s does not increase at line {line} ({_label(keys)}, joint {joint}); "
                                  "each trial's samples must be in time order")
+        _check_trial_values(trial, where, _label(keys))
     cells = table.drop_duplicates(_TRIAL_KEYS).groupby(["subject", "target"]).size()
     few = cells[cells < min_trials]
     if len(few):
@@ -171,7 +239,7 @@ def _resampled_trial(trial: pd.DataFrame, grid: np.ndarray) -> tuple[dict, np.nd
         t = (rows["time_s"].to_numpy() - t0) / (t1 - t0)
         curves.append(grnn_resample(t, scale_to_unit(rows["angle_deg"].to_numpy()), grid))
         finals[f"final_{joint}_deg"] = float(rows["angle_deg"].iloc[-1])
-    trunk = trial["trunk_displacement_cm"].iloc[0] if "trunk_displacement_cm" in trial else np.nan
+    trunk = trial["trunk_displacement_cm"].iloc[0] if "trunk_displacement_cm" in trial else np.nan  # one per trial
     measures = {"movement_time_s": t1 - t0, "trunk_displacement_cm": float(trunk), **finals,
                 "onset_frame": pd.NA, "split_frame": pd.NA, "offset_frame": pd.NA, "faulty_fraction": 0.0}
     return measures, np.stack(curves, axis=1)
