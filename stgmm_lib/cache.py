@@ -22,10 +22,12 @@ and writes the manifest last, holding the key and each file's SHA-256; :func:`re
 when the manifest exists, its key is the current one and every file still has its recorded hash. An interrupted
 write therefore leaves no manifest, and a file edited or replaced afterwards fails its hash: neither is read.
 
-Inputs that are files are fingerprinted by :func:`file_fingerprints` (size, modification time and SHA-256; a
-file whose size and time match the previous fingerprint keeps its hash, any other is hashed again), and the code
-that computes a step is one of its inputs too (:func:`source_digest`), so a changed algorithm never reads the
-results of the old one. :func:`folder_lock` keeps two runs out of the same output folder.
+Inputs that are files are fingerprinted by :func:`file_fingerprints`: the SHA-256 of every file, computed every
+time (an edit that keeps the size and restores the modification time, as ``cp -p`` or ``rsync -t`` do, changes the
+key like any other), with an unreadable file recorded as such instead of stopping the run. The code that computes a
+step is one of its inputs too (:func:`source_digest`), so a changed algorithm never reads the results of the old
+one. :func:`folder_lock` keeps two runs out of the same output folder. A write that fails (a read-only folder, a
+full disk) raises an ``OSError`` naming the file (:func:`atomic_write`).
 """
 
 from __future__ import annotations
@@ -51,6 +53,7 @@ __all__ = [
     "file_fingerprints",
     "atomic_write",
     "remove_stale_temporaries",
+    "process_alive",
     "cached",
     "read_entry",
     "write_entry",
@@ -121,18 +124,28 @@ def atomic_write(path: str | os.PathLike) -> Iterator[Path]:
 
     The temporary name keeps the suffix (so ``np.savez`` and ``to_csv`` see the right extension) and is unique per
     process and call, so concurrent writers never share one.
+
+    Raises
+    ------
+    OSError
+        When the folder cannot be created or written (read-only, full disk, ...): the message names ``path`` and the
+        operating system's reason, e.g. ``".../ch3_skipped.csv: cannot write (No space left on device)"``; the
+        original error is chained.
     """
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
     tmp = target.with_name(f".{target.stem}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp{target.suffix}")
     try:
+        target.parent.mkdir(parents=True, exist_ok=True)
         yield tmp
         os.replace(tmp, target)
+    except OSError as err:
+        raise type(err)(err.errno, f"{target}: cannot write ({err.strerror or err})") from err
     finally:
         tmp.unlink(missing_ok=True)
 
 
-def _pid_alive(pid: int) -> bool:
+def process_alive(pid: int) -> bool:
+    """Whether a process with this id runs (or cannot be told apart from one that does: another user's)."""
     if pid == os.getpid():
         return True
     try:
@@ -154,7 +167,7 @@ def remove_stale_temporaries(path: str | os.PathLike) -> list[Path]:
     removed = []
     for tmp in target.parent.glob(f".{target.stem}.*.tmp{target.suffix}"):
         parts = tmp.name[len(target.stem) + 2:].split(".")
-        if parts and parts[0].isdigit() and not _pid_alive(int(parts[0])):
+        if parts and parts[0].isdigit() and not process_alive(int(parts[0])):
             tmp.unlink(missing_ok=True)
             removed.append(tmp)
     return removed
@@ -257,12 +270,13 @@ def source_digest(*modules: str) -> str:
     return digest.hexdigest()
 
 
-def file_fingerprints(root: str | os.PathLike, names: Iterable[str],
-                      previous: dict[str, dict] | None = None) -> dict[str, dict]:
-    """Size, modification time and SHA-256 of files under ``root``.
+def file_fingerprints(root: str | os.PathLike, names: Iterable[str]) -> dict[str, dict]:
+    """Size, modification time and SHA-256 of files under ``root``, every file hashed.
 
-    A file whose size and modification time (ns) equal its ``previous`` record keeps the recorded hash; any other
-    file is hashed. Two fingerprints with equal hashes describe the same content, whatever the time stamps.
+    The hash is computed every time: a file edited in place with its size kept and its modification time restored
+    (``cp -p``, ``rsync -t``, ``touch -r``) gets a new hash like any other edit. A file that cannot be read (e.g.
+    ``PermissionError``) is recorded with ``sha256`` None and ``error`` the reason, so that the step that reads it
+    reports it in its own way (the chapter-3 batch skips it) instead of the fingerprint stopping the run.
 
     Parameters
     ----------
@@ -270,25 +284,23 @@ def file_fingerprints(root: str | os.PathLike, names: Iterable[str],
         Folder the names are relative to.
     names : iterable of str
         Relative paths (``/``-separated) of existing files.
-    previous : dict, optional
-        An earlier result of this function for (some of) the same files.
 
     Returns
     -------
     dict
-        ``{name: {"size": int, "mtime_ns": int, "sha256": str}}``, sorted by name.
+        ``{name: {"size": int, "mtime_ns": int, "sha256": str | None[, "error": str]}}``, sorted by name. Two
+        fingerprints with equal hashes describe the same content, whatever the time stamps.
     """
     root = Path(root)
-    previous = previous or {}
     out = {}
     for name in sorted(names):
-        stat = (root / name).stat()
-        old = previous.get(name)
-        if old and old.get("size") == stat.st_size and old.get("mtime_ns") == stat.st_mtime_ns and old.get("sha256"):
-            sha = old["sha256"]
-        else:
-            sha = file_digest(root / name)
-        out[name] = {"size": stat.st_size, "mtime_ns": stat.st_mtime_ns, "sha256": sha}
+        path = root / name
+        try:
+            stat = path.stat()
+            out[name] = {"size": stat.st_size, "mtime_ns": stat.st_mtime_ns, "sha256": file_digest(path)}
+        except OSError as err:
+            out[name] = {"size": None, "mtime_ns": None, "sha256": None,
+                         "error": f"{type(err).__name__}: {err.strerror or err}"}
     return out
 
 

@@ -19,6 +19,8 @@ read. The library's other modules never import :mod:`data_synth`.
 from __future__ import annotations
 
 import dataclasses
+import gzip
+import io
 import json
 import os
 import shutil
@@ -38,6 +40,7 @@ from stgmm_lib.cache import (
     cached,
     content_key,
     file_fingerprints,
+    process_alive,
     read_outputs,
     source_digest,
     write_outputs,
@@ -78,7 +81,6 @@ SYNTH_MANIFEST = ".stgmm_synth.json"
 
 _SYNTH_CODE = ("data_synth",)
 _TMP_PREFIX = ".stgmm-synth-tmp-"
-_LEGACY_REQUEST = "cohort_request.json"  # marker of a cohort written by earlier versions of the kit
 
 
 def _dataset_files(folder: Path) -> list[str]:
@@ -104,16 +106,19 @@ def _read_json(path: Path) -> dict | None:
 
 
 def _kit_files(folder: Path) -> dict[str, dict]:
-    """Files of ``folder`` the kit wrote and nobody changed since (by the manifest; size, time, then hash)."""
+    """Files of ``folder`` the kit wrote and nobody changed since: listed in its manifest with the same SHA-256.
+
+    Only the manifest :data:`SYNTH_MANIFEST` makes a file the kit's, and only while its content is the one recorded
+    there (hashed every time, whatever the size and time stamps say); a folder without a manifest holds no file of
+    the kit, whatever else it holds.
+    """
     manifest = _read_json(folder / SYNTH_MANIFEST)
-    present = set(_dataset_files(folder))
-    if manifest is None:
-        if (folder / _LEGACY_REQUEST).is_file():  # written by an earlier version of the kit, without a manifest
-            return file_fingerprints(folder, present)
+    if manifest is None or not isinstance(manifest.get("files"), dict):
         return {}
-    recorded = {n: r for n, r in manifest.get("files", {}).items() if n in present}
-    now = file_fingerprints(folder, recorded, recorded)
-    return {n: r for n, r in now.items() if r["sha256"] == recorded[n]["sha256"]}
+    present = set(_dataset_files(folder))
+    recorded = {n: r for n, r in manifest["files"].items() if n in present and isinstance(r, dict)}
+    now = file_fingerprints(folder, recorded)
+    return {n: r for n, r in now.items() if r["sha256"] is not None and r["sha256"] == recorded[n].get("sha256")}
 
 
 def _write_manifest(folder: Path, record: dict) -> None:
@@ -124,6 +129,10 @@ def _write_manifest(folder: Path, record: dict) -> None:
 def _replace_dataset(folder: Path, tmp: Path, record: dict) -> None:
     """Move the files generated in ``tmp`` into ``folder``, replacing only files the kit wrote there."""
     new = file_fingerprints(tmp, _dataset_files(tmp))
+    manifest = folder / SYNTH_MANIFEST
+    if manifest.exists() and not isinstance((_read_json(manifest) or {}).get("files"), dict):
+        raise ValueError(f"{manifest}: not a manifest stgmm synth wrote (it writes it whole, as JSON listing its "
+                         "files); it is kept. Move it away, or choose another folder")
     ours = _kit_files(folder)
     conflicts = [n for n in new if (folder / n).exists() and n not in ours]
     if conflicts:
@@ -142,14 +151,16 @@ def _replace_dataset(folder: Path, tmp: Path, record: dict) -> None:
         while parent != folder and parent.is_dir() and not any(parent.iterdir()):
             parent.rmdir()
             parent = parent.parent
-    _write_manifest(folder, {**record, "complete": True, "files": file_fingerprints(folder, new, new)})
+    _write_manifest(folder, {**record, "complete": True, "files": new})  # moved, not rewritten: same content
 
 
 def _generate(folder: Path, record: dict, generate: Callable[[Path], object]) -> None:
     """Run ``generate(tmp)`` in a temporary folder inside ``folder``, then move its files into place."""
     folder.mkdir(parents=True, exist_ok=True)
-    for stale in folder.glob(f"{_TMP_PREFIX}*"):  # left by an interrupted run
-        shutil.rmtree(stale, ignore_errors=True)
+    for stale in folder.glob(f"{_TMP_PREFIX}*"):  # left by an interrupted run whose process has ended
+        pid = stale.name[len(_TMP_PREFIX):].split("-", 1)[0]
+        if stale.is_dir() and pid.isdigit() and not process_alive(int(pid)):
+            shutil.rmtree(stale, ignore_errors=True)
     tmp = folder / f"{_TMP_PREFIX}{os.getpid()}-{uuid.uuid4().hex[:8]}"
     try:
         generate(tmp)
@@ -230,8 +241,8 @@ def _valid_synthetic(folder: Path, key: str) -> bool:
     files = manifest.get("files", {})
     if not all((folder / n).is_file() for n in files):
         return False
-    now = file_fingerprints(folder, files, files)
-    return all(now[n]["sha256"] == files[n]["sha256"] for n in files)
+    now = file_fingerprints(folder, files)
+    return all(now[n]["sha256"] is not None and now[n]["sha256"] == files[n].get("sha256") for n in files)
 
 
 def synthetic_dataset(
@@ -240,7 +251,7 @@ def synthetic_dataset(
     """The synthetic chapter-3 cohort under ``out_dir/data/synthetic_cohort``, generated if absent or stale.
 
     The folder is reused when its manifest is complete, was written for the same seed, subjects and generator code,
-    and every file still has its recorded content (size and time, the hash checked on a mismatch); otherwise the
+    and every file still has its recorded content (its SHA-256, computed every time); otherwise the
     cohort is generated again (see :func:`write_synthetic_dataset`).
     """
     folder = Path(out_dir) / "data" / "synthetic_cohort"
@@ -269,15 +280,31 @@ _BATCH_CODE = ("stgmm_lib.stroke.pipeline", "stgmm_lib.stroke.recordings", "stgm
 
 
 def _batch_key(dataset: Path, fingerprints: dict, n_points: int) -> str:
-    contents = {name: record["sha256"] for name, record in fingerprints.items()}
+    contents = {name: record["sha256"] or record["error"] for name, record in fingerprints.items()}
     return content_key(str(dataset.resolve()), contents, {"n_points": int(n_points)}, source_digest(*_BATCH_CODE))
+
+
+_BATCH_TEXT_COLUMNS = ("subject", "subject_id", "group", "target", "session", "joint", "file", "stage", "reason",
+                       "old", "new", "status")
+"""Columns of the batch tables read back as text: an id such as ``001`` keeps its zeros."""
+
+
+def _write_csv_gz(frame: pd.DataFrame, path: str | os.PathLike, **to_csv) -> None:
+    """Write a table as gzip-compressed CSV whose bytes depend on the table only.
+
+    ``DataFrame.to_csv(compression="gzip")`` stores the time of writing and the file's name (here a temporary one)
+    in the gzip header, so two runs with equal tables wrote different files; this header has neither.
+    """
+    with open(path, "wb") as raw, gzip.GzipFile(filename="", mode="wb", fileobj=raw, mtime=0) as packed, \
+            io.TextIOWrapper(packed, encoding="utf-8", newline="") as text:
+        frame.to_csv(text, index=False, lineterminator="\n", **to_csv)
 
 
 def _write_batch(result: BatchResult, data_out: Path, key: str, info: dict) -> None:
     def writer(attr: str):
-        float_format = "%.6g" if attr == "trajectories" else None
-        return lambda tmp: getattr(result, attr).to_csv(tmp, index=False, float_format=float_format,
-                                                        compression="gzip" if attr == "trajectories" else None)
+        if attr == "trajectories":
+            return lambda tmp: _write_csv_gz(result.trajectories, tmp, float_format="%.6g")
+        return lambda tmp: getattr(result, attr).to_csv(tmp, index=False)
 
     write_outputs(data_out, BATCH_MANIFEST, key, {name: writer(attr) for attr, name in BATCH_FILES.items()},
                   info=info)
@@ -285,7 +312,8 @@ def _write_batch(result: BatchResult, data_out: Path, key: str, info: dict) -> N
 
 def _read_batch(data_out: Path) -> BatchResult:
     """The batch tables as stored, so a fresh run and a re-run return the same (stored-precision) tables."""
-    tables = {key: pd.read_csv(data_out / name, keep_default_na=False, na_values=[""])
+    tables = {key: pd.read_csv(data_out / name, keep_default_na=False, na_values=[""],
+                               dtype=dict.fromkeys(_BATCH_TEXT_COLUMNS, str))
               for key, name in BATCH_FILES.items()}
     for key in ("skipped", "rename_plan", "trials"):
         text = tables[key].select_dtypes(exclude="number").columns
@@ -319,8 +347,8 @@ def load_or_process(
     """The chapter-3 batch outputs, read from ``out_dir/data/`` if they answer the same inputs, else computed.
 
     The outputs (:data:`BATCH_FILES`) are keyed by the content of every file the batch reads (``subjects.csv``,
-    ``trials.csv``, the recordings: size and time, with the hash checked on a mismatch), ``n_points``, the dataset's
-    location and the source of the batch code; they are written atomically with :data:`BATCH_MANIFEST` last, and
+    ``trials.csv``, the recordings: the SHA-256 of each, computed on every call; an unreadable file by its error,
+    and the batch skips it), ``n_points``, the dataset's location and the source of the batch code; they are written atomically with :data:`BATCH_MANIFEST` last, and
     reused only when the key matches and every output still has its recorded hash.
 
     Parameters
@@ -356,13 +384,11 @@ def load_or_process(
         dataset = Path(data_dir)
         if not dataset.is_dir():
             raise ValueError(f"data_dir {str(dataset)!r} is not a folder")
-    previous = read_outputs(data_out, BATCH_MANIFEST, None)
-    known = (previous or {}).get("info", {}).get("inputs")
-    fingerprints = file_fingerprints(dataset, batch_input_files(dataset), known)
+    fingerprints = file_fingerprints(dataset, batch_input_files(dataset))
     key = _batch_key(dataset, fingerprints, n_points)
     if force or read_outputs(data_out, BATCH_MANIFEST, key) is None:
         result = process_dataset(dataset, n_points=n_points, n_jobs=n_jobs, progress=progress)
-        after = file_fingerprints(dataset, batch_input_files(dataset), fingerprints)
+        after = file_fingerprints(dataset, batch_input_files(dataset))
         if after != fingerprints:
             warnings.warn(f"{dataset} changed while the batch read it; its outputs will be recomputed on the next "
                           "run", RuntimeWarning, stacklevel=2)

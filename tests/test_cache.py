@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import os
 import subprocess
 import sys
@@ -15,6 +16,7 @@ import pytest
 
 from stgmm_lib.cache import (
     FolderBusy,
+    atomic_write,
     cached,
     content_key,
     file_digest,
@@ -55,18 +57,49 @@ def test_source_digest_changes_with_the_code(tmp_path, monkeypatch):
         source_digest("no_such_module_here")
 
 
-def test_fingerprints_reuse_the_hash_only_while_size_and_time_match(tmp_path):
+def test_fingerprints_hash_every_file_every_time(tmp_path):
     path = tmp_path / "rec.csv"
     path.write_text("time_s\n0\n")
     first = file_fingerprints(tmp_path, ["rec.csv"])
     assert first["rec.csv"]["sha256"] == file_digest(path)
-    fake = {"rec.csv": {**first["rec.csv"], "sha256": "recorded"}}
-    assert file_fingerprints(tmp_path, ["rec.csv"], fake)["rec.csv"]["sha256"] == "recorded"  # size and time match
-    os.utime(path, ns=(first["rec.csv"]["mtime_ns"] + 10**9,) * 2)  # touched, same content: hashed, same hash
-    touched = file_fingerprints(tmp_path, ["rec.csv"], fake)["rec.csv"]
+    os.utime(path, ns=(first["rec.csv"]["mtime_ns"] + 10**9,) * 2)  # touched, same content: same hash
+    touched = file_fingerprints(tmp_path, ["rec.csv"])["rec.csv"]
     assert touched["sha256"] == first["rec.csv"]["sha256"] and touched["mtime_ns"] != first["rec.csv"]["mtime_ns"]
-    path.write_text("time_s\n1\n")  # edited, same size
-    assert file_fingerprints(tmp_path, ["rec.csv"], first)["rec.csv"]["sha256"] != first["rec.csv"]["sha256"]
+    path.write_text("time_s\n1\n")  # edited, same size, time stamps restored (cp -p, rsync -t): another hash
+    os.utime(path, ns=(first["rec.csv"]["mtime_ns"],) * 2)
+    edited = file_fingerprints(tmp_path, ["rec.csv"])["rec.csv"]
+    assert (edited["size"], edited["mtime_ns"]) == (first["rec.csv"]["size"], first["rec.csv"]["mtime_ns"])
+    assert edited["sha256"] != first["rec.csv"]["sha256"]
+
+
+def test_an_unreadable_file_is_fingerprinted_by_its_error(tmp_path, monkeypatch):
+    import stgmm_lib.cache as cache
+
+    (tmp_path / "a.csv").write_text("a")
+    (tmp_path / "b.csv").write_text("b")
+    real = cache.file_digest
+
+    def refuse(path):
+        if Path(path).name == "b.csv":
+            raise PermissionError(13, "Permission denied", str(path))
+        return real(path)
+
+    monkeypatch.setattr(cache, "file_digest", refuse)
+    prints = file_fingerprints(tmp_path, ["a.csv", "b.csv"])
+    assert prints["a.csv"]["sha256"] == real(tmp_path / "a.csv")
+    assert prints["b.csv"]["sha256"] is None and prints["b.csv"]["error"] == "PermissionError: Permission denied"
+
+
+@pytest.mark.parametrize("problem", [(errno.EROFS, "Read-only file system"), (errno.ENOSPC, "No space left on device")],
+                         ids=["read-only", "disk-full"])
+def test_a_write_that_fails_names_the_file(tmp_path, problem):
+    target = tmp_path / "data" / "ch3_skipped.csv"
+    with pytest.raises(OSError, match=rf"{target}: cannot write \({problem[1]}\)") as caught:
+        with atomic_write(target) as tmp:
+            tmp.write_text("partial")
+            raise OSError(*problem)  # what write() raises on a read-only folder or a full disk
+    assert caught.value.errno == problem[0]
+    assert not target.exists() and not list(target.parent.iterdir())  # nothing half-written is left
 
 
 def _writers(values: dict[str, str]):
