@@ -32,12 +32,14 @@ from joblib import Parallel, delayed
 from tqdm.auto import tqdm
 
 from . import kinematics
-from .plausibility import ImplausibleRecording, PlausibilityLimits, check_plausibility
+from .dataset_tables import check_subjects, check_trials
+from .plausibility import ImplausibleRecording, PlausibilityLimits, check_plausibility, duplicate_groups
 from .recordings import (
     RECORDING_EXTENSIONS,
     Recording,
-    TableError,
+    content_digest,
     faulty_fraction,
+    inserted_samples,
     load_recording,
     plan_renames,
     read_text_table,
@@ -93,8 +95,6 @@ TASK_FAILURE_PATTERN = r"(?i)collid|hit the table|not completed|task fail|did no
 """Experimenter-exclusion reasons counted as task failures in :func:`exclusion_summary` (thesis 3.3.2, 3.7: the
 subject did not perform the task well, e.g. the hand collided with the table or the task was not completed); other
 reasons (did not wait after grasping, target misplaced) are other experimenter exclusions."""
-
-_TRUE = {"true", "1", "yes", "y", "t"}
 
 BATCH_TRAJECTORY_COLUMNS = ("subject", "group", "target", "trial", "set", "session", "joint", "t", "t_s", "value")
 """Columns of the tidy trajectory table of the batch (:attr:`BatchResult.trajectories`)."""
@@ -157,36 +157,18 @@ def read_dataset_tables(data_dir: str | os.PathLike) -> tuple[pd.DataFrame, pd.D
     Raises
     ------
     TableError
-        A ValueError naming the file and the problem (missing file or columns, not UTF-8, separated by semicolons,
-        non-integer set or trial numbers, an unknown group, duplicated subjects or files, trials of unknown
-        subjects).
+        A ValueError naming the file, the line and the problem: missing file or columns, not UTF-8, separated by
+        semicolons, or a cell :func:`stgmm_lib.stroke.dataset_tables.check_subjects` and
+        :func:`~stgmm_lib.stroke.dataset_tables.check_trials` refuse (a group, country, initials, set, trial, session,
+        target or exclusion mark outside the protocol, duplicated subjects, initials or files, trials of unknown
+        subjects, a file name that is not the row's subject, set, trial and session).
     """
     data_dir = Path(data_dir)
     hint = "; a dataset folder needs subjects.csv, trials.csv and recordings/"
     subjects = read_text_table(data_dir / "subjects.csv", "subjects", SUBJECT_COLUMNS, missing_hint=hint)
     trials = read_text_table(data_dir / "trials.csv", "trials", TRIAL_COLUMNS, missing_hint=hint)
-    subjects_file, trials_file = data_dir / "subjects.csv", data_dir / "trials.csv"
-    doubled = subjects["subject_id"][subjects["subject_id"].duplicated()]
-    if len(doubled):
-        raise TableError(f"{subjects_file}: subject {doubled.iloc[0]!r} listed more than once")
-    groups = ~subjects["group"].isin(["stroke", "control"])
-    if groups.any():
-        raise TableError(f"{subjects_file}: group {subjects['group'][groups].iloc[0]!r} at line {groups.idxmax() + 2} "
-                         "is neither 'stroke' nor 'control'")
-    for col in ("set", "trial"):
-        bad = ~trials[col].str.fullmatch(r"\d+")
-        if bad.any():
-            raise TableError(f"{trials_file}: column {col!r} has non-integer values, e.g. line {bad.idxmax() + 2}")
-        trials[col] = trials[col].astype(int)
-    trials["file"] = trials["file"].str.replace(r"\.(csv|xlsx)$", "", regex=True, case=False)
-    trials["experimenter_excluded"] = trials["experimenter_excluded"].str.strip().str.lower().isin(_TRUE)
-    unknown = sorted(set(trials["subject_id"]) - set(subjects["subject_id"]))
-    if unknown:
-        raise TableError(f"{trials_file}: subject(s) {', '.join(unknown[:5])} not in subjects.csv")
-    duplicated = trials["file"][trials["file"].duplicated()]
-    if len(duplicated):
-        raise TableError(f"{trials_file}: file {duplicated.iloc[0]!r} listed more than once")
-    return subjects, trials
+    check_subjects(subjects, data_dir / "subjects.csv")
+    return subjects, check_trials(trials, subjects, data_dir / "trials.csv")
 
 
 def reach_speeds(recording: Recording, *, cutoff_hz: float | None = CUTOFF_HZ) -> np.ndarray:
@@ -210,25 +192,30 @@ def reach_speeds(recording: Recording, *, cutoff_hz: float | None = CUTOFF_HZ) -
     return tangential_velocity(positions, recording.sampling_rate_hz)
 
 
-def _fail(stage: str, reason: str) -> dict:
-    return {"stage": stage, "reason": reason}
+def _fail(stage: str, reason: object) -> dict:
+    return {"stage": stage, "reason": str(reason)}
 
 
 def _load_checked(path: str, max_faulty_fraction: float,
                   limits: PlausibilityLimits) -> tuple[Recording | None, float, dict | None]:
-    """Stages ``load``, ``damaged`` and ``plausibility``: the recording and its faulty fraction, or the skip."""
+    """Stages ``load``, ``damaged`` and ``plausibility``: the recording and its faulty fraction, or the skip.
+
+    A skip after loading carries the recording's content digest (``"digest"``), for the ``duplicate`` rule.
+    """
     try:
         recording = load_recording(path)
     except Exception as err:  # a bad file never stops the batch
-        return None, 0.0, _fail("load", str(err))
-    fraction = faulty_fraction(recording)
+        return None, 0.0, _fail("load", err if isinstance(err, ValueError) else f"{path}: cannot be read ({err})")
+    fraction, digest = faulty_fraction(recording), content_digest(recording)
     if fraction > max_faulty_fraction:
-        return None, fraction, _fail(
-            "damaged", f"{fraction:.1%} of samples dropped (> {max_faulty_fraction:.0%}): damaged file")
+        skipped = inserted_samples(recording)
+        of_which = f", {skipped} of them skipped by the time stamps" if skipped else ""
+        return None, fraction, {**_fail("damaged", f"{fraction:.1%} of samples dropped{of_which} "
+                                                   f"(> {max_faulty_fraction:.0%}): damaged file"), "digest": digest}
     try:
         check_plausibility(recording, limits)
     except ImplausibleRecording as err:
-        return None, fraction, _fail("plausibility", str(err))
+        return None, fraction, {**_fail("plausibility", str(err)), "digest": digest}
     return recording, fraction, None
 
 
@@ -262,17 +249,19 @@ def _process_file(
     recording, fraction, skip = _load_checked(path, max_faulty_fraction, limits)
     if skip is not None:
         return skip
+    digest = content_digest(recording)
     try:
         filled = fill_dropped(recording)
         speeds = reach_speeds(filled, cutoff_hz=cutoff_hz)
         seg = segment_reach(speeds[:, 0], speeds[:, 1], fraction=onset_fraction)
     except Exception as err:
-        return _fail("segmentation", str(err))
+        return {**_fail("segmentation", err), "digest": digest}
     try:
         measures, resampled = _trajectory_of(filled, seg, n_points=n_points, cutoff_hz=cutoff_hz)
     except Exception as err:
-        return _fail("kinematics", f"{path}: {type(err).__name__}: {err}")
-    return {"ok": True, "measures": {**measures, "faulty_fraction": fraction}, "resampled": resampled}
+        return {**_fail("kinematics", f"{path}: {type(err).__name__}: {err}"), "digest": digest}
+    return {"ok": True, "measures": {**measures, "faulty_fraction": fraction}, "resampled": resampled,
+            "digest": digest}
 
 
 def batch_input_files(data_dir: str | os.PathLike) -> list[str]:
@@ -344,11 +333,24 @@ def _plan_jobs(plan: pd.DataFrame, log: _SkipLog) -> list[tuple[str, str]]:
     return jobs
 
 
-def _collect(jobs: list[tuple[str, str]], outputs, log: _SkipLog, progress: bool) -> tuple[list, list, list]:
+def _mark_duplicates(jobs: list[tuple[str, str]], outputs: list[dict], rec_dir: Path) -> None:
+    """Rule ``duplicate``: files of several trials with the same sensor values are skipped, each naming the others."""
+    digests = {old: out["digest"] for (_, old), out in zip(jobs, outputs, strict=True) if "digest" in out}
+    position = {old: i for i, (_, old) in enumerate(jobs)}
+    for group in duplicate_groups(digests):
+        for old in group:
+            out = outputs[position[old]]
+            others = ", ".join(g for g in group if g != old)
+            out.clear()
+            out.update(_fail("plausibility", f"{rec_dir / old}: duplicate: the same sensor values as {others} "
+                                             "(equal content digests): one recording filed under several trial "
+                                             "names; which trial it is cannot be told, so none is analysed"))
+
+
+def _collect(jobs: list[tuple[str, str]], outputs: list[dict], log: _SkipLog) -> tuple[list, list, list]:
     """Measures rows, resampled curves and trial keys of the analysed trials; the others go to the skip log."""
     measures_rows, curves, meta = [], [], []
-    for (stem, old), out in tqdm(zip(jobs, outputs, strict=True), total=len(jobs), desc="recordings",
-                                 disable=not progress):
+    for (stem, old), out in zip(jobs, outputs, strict=True):
         if "ok" not in out:
             log.skip(old, out["stage"], out["reason"], stem)
             continue
@@ -422,10 +424,11 @@ def process_dataset(
     jobs = _plan_jobs(plan, log)
     options = dict(n_points=n_points, cutoff_hz=cutoff_hz, onset_fraction=onset_fraction,
                    max_faulty_fraction=max_faulty_fraction, limits=limits)
-    outputs = Parallel(n_jobs=n_jobs, return_as="generator")(
+    outputs = list(tqdm(Parallel(n_jobs=n_jobs, return_as="generator")(
         delayed(_process_file)(str(rec_dir / old), **options) for _, old in jobs
-    )
-    measures, curves, meta = _sorted_measures(*_collect(jobs, outputs, log, progress))
+    ), total=len(jobs), desc="recordings", disable=not progress))
+    _mark_duplicates(jobs, outputs, rec_dir)
+    measures, curves, meta = _sorted_measures(*_collect(jobs, outputs, log))
     trajectories = tidy_trajectories(meta, curves, measures, n_points)
     trials_out = trials.assign(status=log.status.reindex(trials["file"]).to_numpy())
     return BatchResult(trajectories, measures, log.table(), plan, trials_out)
