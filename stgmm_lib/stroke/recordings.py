@@ -19,6 +19,7 @@ Raw data is never modified: :func:`apply_rename_plan` copies or links files into
 
 from __future__ import annotations
 
+import hashlib
 import io
 import os
 import re
@@ -50,6 +51,8 @@ __all__ = [
     "Recording",
     "load_recording",
     "faulty_fraction",
+    "inserted_samples",
+    "content_digest",
 ]
 
 COUNTRIES = ("CA", "IL", "IN")
@@ -81,6 +84,8 @@ RECORDING_EXTENSIONS = (".csv", ".xlsx")
 """File extensions a recording may have."""
 
 _RATE_TOLERANCE = 0.02  # relative tolerance on the mean sampling rate
+_STEP_TOLERANCE = 0.10  # relative tolerance on the median time step (a rounded time stamp moves it by a few %)
+_GAP_RESIDUAL = 0.3  # a step of n sampling periods must lie within n +- this many periods
 
 
 # ----------------------------------------------------------------------------------------------------------- names
@@ -523,6 +528,9 @@ class Recording:
         True for dropped samples (all sensor values zero); their positions and orientations are zeros as recorded.
     sampling_rate_hz : float
         Mean sampling rate from the time column (first to last valid sample; 120 Hz within 2 %).
+    file_rows : ndarray of int, shape (N,), optional
+        0-based data row of the file of every sample (its line is ``row + 2``), -1 for a sample the time stamps skip
+        (a gap, inserted as a dropped sample); None: sample k is row k.
     """
 
     path: Path
@@ -531,6 +539,7 @@ class Recording:
     orientations: np.ndarray
     dropped: np.ndarray
     sampling_rate_hz: float
+    file_rows: np.ndarray | None = None
 
     @property
     def n_samples(self) -> int:
@@ -557,6 +566,25 @@ def _unit_problem(columns: list[str]) -> str | None:
     return None
 
 
+def _trailing_separator(path: Path, text: str) -> bool:
+    """Whether every data line ends with a comma the header does not have (read as an empty last field).
+
+    Read as it is, such a file would shift every column by one (pandas takes the first column for the index);
+    every data line with one value more than the header names, not all of them empty, is a RecordingError.
+    """
+    lines = [line.rstrip("\r") for line in text.split("\n")]
+    header, data = lines[0], [line for line in lines[1:] if line.strip()]
+    n_header = header.count(",") + 1
+    if not data or any(line.count(",") + 1 != n_header + 1 for line in data):
+        return False
+    full = next((i for i, line in enumerate(lines[1:]) if line.strip() and not line.rstrip().endswith(",")), None)
+    if full is not None:
+        raise RecordingError(f"{path}: every data line has {n_header + 1} values but the header names {n_header} "
+                             f"columns (line {full + 2} ends with {lines[full + 1].rsplit(',', 1)[-1]!r}): a column "
+                             "without a name, or a decimal comma?")
+    return True
+
+
 def _read_raw(path: Path) -> pd.DataFrame:
     suffix = path.suffix.lower()
     if suffix not in RECORDING_EXTENSIONS:
@@ -571,7 +599,8 @@ def _read_raw(path: Path) -> pd.DataFrame:
             problem = separator_problem(text.split("\n", 1)[0])
             if problem is not None:
                 raise RecordingError(f"{path}: {problem}")
-            return pd.read_csv(io.StringIO(text), skipinitialspace=True)
+            trailing = _trailing_separator(path, text)
+            return pd.read_csv(io.StringIO(text), skipinitialspace=True, index_col=False if trailing else None)
         return pd.read_excel(path, engine="openpyxl")
     except TableError as err:
         raise RecordingError(str(err)) from None
@@ -628,8 +657,16 @@ def load_recording(path: str | os.PathLike) -> Recording:
     RecordingError
         Naming the file and the problem: unsupported extension, empty file, header without data, missing columns,
         a column in other units (e.g. ``time_ms``, ``M1_x_mm``), a non-numeric or missing value (with its line and
-        column, e.g. a truncated last line), all samples zero, non-increasing time, or a sampling rate other than
-        120 Hz.
+        column, e.g. a truncated last line), every data line with one value more than the header names (a trailing
+        comma on every line is read correctly), all samples zero, non-increasing or irregular time stamps, or a
+        sampling rate other than 120 Hz.
+
+    Notes
+    -----
+    Samples the time stamps skip (a step of n whole sampling periods, n >= 2) are inserted as dropped samples, so
+    the recording is on the uniform 120-Hz time base the filters and the segmentation assume, and they count
+    towards the faulty fraction like the all-zero rows; :attr:`Recording.file_rows` maps every sample to its row
+    of the file.
     """
     path = Path(path)
     raw = _read_raw(path)
@@ -651,34 +688,105 @@ def load_recording(path: str | os.PathLike) -> Recording:
     dropped = np.all(sensors == 0.0, axis=(1, 2))
     if dropped.all():
         raise RecordingError(f"{path}: all {len(values)} samples are zero (no sensor data)")
-    time = values[:, 0].copy()
-    valid_t = ~dropped | (time != 0.0)
-    idx = np.flatnonzero(valid_t)
-    if not np.all(np.diff(time[idx]) > 0):
-        line = idx[1:][np.diff(time[idx]) <= 0][0] + 2
-        raise RecordingError(f"{path}: time_s does not increase at line {line}")
-    span = time[idx[-1]] - time[idx[0]]
-    rate = float((idx[-1] - idx[0]) / span)  # mean rate: insensitive to time stamps rounded to a few decimals
-    if abs(rate - SAMPLING_RATE_HZ) > _RATE_TOLERANCE * SAMPLING_RATE_HZ:
-        raise RecordingError(
-            f"{path}: sampling rate {rate:.4g} Hz ({idx[-1] - idx[0] + 1} samples in {span:.4g} s), expected "
-            f"{SAMPLING_RATE_HZ:g} Hz; is time_s in seconds?"
-        )
-    if len(idx) < len(time):  # dropped rows written with time 0: restore their time stamps
-        time = np.interp(np.arange(len(time)), idx, time[idx])
+    time, file_rows, rate = _uniform_time_base(path, values[:, 0].copy(), dropped)
+    if file_rows is not None:  # samples the time stamps skip: inserted as dropped (all-zero) samples
+        full = np.zeros((len(file_rows), N_SENSORS, 6))
+        full[file_rows >= 0] = sensors
+        sensors, dropped = full, np.all(full == 0.0, axis=(1, 2))
     return Recording(
         path=path,
         time=time,
         positions=np.ascontiguousarray(sensors[:, :, :3]),
         orientations=np.ascontiguousarray(sensors[:, :, 3:]),
         dropped=dropped,
-        sampling_rate_hz=float(rate),
+        sampling_rate_hz=rate,
+        file_rows=file_rows,
     )
 
 
+def _uniform_time_base(path: Path, time: np.ndarray,
+                       dropped: np.ndarray) -> tuple[np.ndarray, np.ndarray | None, float]:
+    """The time of every sample on the 120-Hz base, the file row of every sample if the time stamps skip some, and
+    the mean sampling rate.
+
+    Dropped rows may carry the time 0 (restored from their neighbours). The median step between time stamps must be
+    within 10 % of 1/120 s, and the mean rate (samples the time stamps skip counted) within 2 % of 120 Hz. A step of
+    up to half a period more than its rows is sampling jitter (time stamps rounded to a few decimals); a longer one,
+    within 0.3 periods of n whole periods, leaves samples out, which are inserted as dropped samples; a step shorter
+    than half a period or between whole numbers of periods is a RecordingError naming its lines.
+    """
+    idx = np.flatnonzero(~dropped | (time != 0.0))
+    steps = np.diff(time[idx])
+    if not np.all(steps > 0):
+        line = idx[1:][steps <= 0][0] + 2
+        raise RecordingError(f"{path}: time_s does not increase at line {line}")
+    period, rows = 1.0 / SAMPLING_RATE_HZ, np.diff(idx)
+    median = float(np.median(steps / rows))
+    if abs(median - period) > _STEP_TOLERANCE * period:
+        raise RecordingError(
+            f"{path}: sampling rate {1.0 / median:.4g} Hz (median step {1000 * median:.4g} ms between samples), "
+            f"expected {SAMPLING_RATE_HZ:g} Hz; is time_s in seconds?")
+    x = steps / period
+    periods = np.where(x <= rows + 0.5, rows, np.rint(x).astype(int))
+    odd = (x < 0.5 * rows) | ((periods > rows) & (np.abs(x - periods) > _GAP_RESIDUAL))
+    if odd.any():
+        i = int(np.flatnonzero(odd)[0])
+        raise RecordingError(
+            f"{path}: irregular time stamps: {1000 * steps[i]:.4g} ms between lines {idx[i] + 2} and {idx[i + 1] + 2}"
+            f" ({x[i]:.3g} sampling periods of {1000 * period:.4g} ms for {rows[i]} sample(s)): neither the "
+            "sampling period nor a gap of whole samples")
+    span = time[idx[-1]] - time[idx[0]]
+    rate = float(periods.sum() / span)  # insensitive to time stamps rounded to a few decimals
+    if abs(rate - SAMPLING_RATE_HZ) > _RATE_TOLERANCE * SAMPLING_RATE_HZ:
+        raise RecordingError(
+            f"{path}: sampling rate {rate:.4g} Hz ({periods.sum() + 1} samples in {span:.4g} s), expected "
+            f"{SAMPLING_RATE_HZ:g} Hz; is time_s in seconds?")
+    if not (periods > rows).any():
+        if len(idx) < len(time):  # dropped rows written with time 0: restore their time stamps
+            time = _restored_time(np.arange(len(time)), idx, time[idx], period)
+        return time, None, rate
+    inserted = np.zeros(len(time), dtype=int)  # samples the time stamps skip before each file row
+    inserted[idx[1:]] = periods - rows
+    position = np.arange(len(time)) + np.cumsum(inserted)  # each file row's sample on the full time base
+    file_rows = np.full(int(position[-1]) + 1, -1)
+    file_rows[position] = np.arange(len(time))
+    return _restored_time(np.arange(len(file_rows)), position[idx], time[idx], period), file_rows, rate
+
+
+def _restored_time(samples: np.ndarray, known: np.ndarray, stamps: np.ndarray, period: float) -> np.ndarray:
+    """Time of every sample from the known stamps: interpolated between them, one period a sample before and after."""
+    time = np.interp(samples, known, stamps)
+    time[samples < known[0]] = stamps[0] - (known[0] - samples[samples < known[0]]) * period
+    time[samples > known[-1]] = stamps[-1] + (samples[samples > known[-1]] - known[-1]) * period
+    return time
+
+
 def faulty_fraction(recording: Recording) -> float:
-    """Fraction of dropped (all-zero) samples of a recording, in [0, 1].
+    """Fraction of dropped samples of a recording (all-zero rows, and samples the time stamps skip), in [0, 1].
 
     Files with more than 10 % faulty samples are considered damaged (thesis 3.3.2).
     """
     return float(np.mean(recording.dropped))
+
+
+def inserted_samples(recording: Recording) -> int:
+    """Number of samples the file's time stamps skip (inserted by :func:`load_recording` as dropped samples)."""
+    return 0 if recording.file_rows is None else int(np.count_nonzero(recording.file_rows < 0))
+
+
+_DIGEST_DECIMALS = 4
+"""Decimals (cm, deg) of the values :func:`content_digest` hashes: finer than the G4 reports, coarser than the
+digits a spreadsheet drops."""
+
+
+def content_digest(recording: Recording) -> str:
+    """SHA-256 (hex) of a recording's sensor values, the positions and orientations of every sample.
+
+    The values are rounded to :data:`_DIGEST_DECIMALS` decimals first (1e-4 cm and deg), and the time column, the
+    file's format and its name are left out, so the same samples saved twice, under two names, as ``.csv`` and as
+    ``.xlsx`` (which keeps 15 to 16 significant digits) or with shifted time stamps, have the same digest; two
+    recordings of different movements never do (the tracker's noise alone makes them differ by far more).
+    """
+    values = np.concatenate([recording.positions, recording.orientations], axis=2)
+    rounded = np.ascontiguousarray(np.round(values, _DIGEST_DECIMALS) + 0.0, dtype="<f8")  # + 0.0: no -0.0
+    return hashlib.sha256(rounded.tobytes()).hexdigest()
