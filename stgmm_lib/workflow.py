@@ -275,7 +275,8 @@ BATCH_FILES = {
 }
 """The batch outputs, by :class:`~stgmm_lib.stroke.BatchResult` attribute."""
 
-_BATCH_CODE = ("stgmm_lib.stroke.pipeline", "stgmm_lib.stroke.recordings", "stgmm_lib.stroke.signals",
+_BATCH_CODE = ("stgmm_lib.stroke.pipeline", "stgmm_lib.stroke.recordings", "stgmm_lib.stroke.dataset_tables",
+               "stgmm_lib.stroke.signals",
                "stgmm_lib.stroke.kinematics", "stgmm_lib.stroke.plausibility")
 
 

@@ -13,8 +13,8 @@ import numpy as np
 import pandas as pd
 from joblib import Parallel, delayed
 
-from .plausibility import RULES, PlausibilityLimits, plausibility_problems
-from .recordings import RECORDING_EXTENSIONS, load_recording
+from .plausibility import RULES, PlausibilityLimits, duplicate_groups, plausibility_problems
+from .recordings import RECORDING_EXTENSIONS, content_digest, load_recording
 
 __all__ = ["read_name_truth", "segmentation_errors", "segmentation_accuracy", "name_repair_check", "plausibility_rates"]
 
@@ -117,11 +117,12 @@ def name_repair_check(plan: pd.DataFrame, name_truth: pd.DataFrame) -> pd.DataFr
     return merged[["old", "status", "new", "true_file", "error", "repairable", "correct"]]
 
 
-def _rules_broken(path: Path, limits: PlausibilityLimits) -> list[str] | None:
+def _rules_broken(path: Path, limits: PlausibilityLimits) -> tuple[list[str], str] | None:
     try:
-        return list(plausibility_problems(load_recording(path), limits))
+        recording = load_recording(path)
     except ValueError:
         return None  # not loadable: the loader's rules apply, not these
+    return list(plausibility_problems(recording, limits)), content_digest(recording)
 
 
 def plausibility_rates(dataset_dir: str | os.PathLike, *, limits: PlausibilityLimits = PlausibilityLimits(),
@@ -145,7 +146,10 @@ def plausibility_rates(dataset_dir: str | os.PathLike, *, limits: PlausibilityLi
     """
     folder = Path(dataset_dir) / "recordings"
     files = sorted(p for p in folder.iterdir() if p.suffix.lower() in RECORDING_EXTENSIONS)
-    broken = [b for b in Parallel(n_jobs=n_jobs)(delayed(_rules_broken)(f, limits) for f in files) if b is not None]
+    checked = dict(zip(files, Parallel(n_jobs=n_jobs)(delayed(_rules_broken)(f, limits) for f in files), strict=True))
+    loaded = {f: c for f, c in checked.items() if c is not None}
+    duplicates = {f for group in duplicate_groups({f: c[1] for f, c in loaded.items()}) for f in group}
+    broken = [c[0] + (["duplicate"] if f in duplicates else []) for f, c in loaded.items()]
     counts = {rule: sum(rule in b for b in broken) for rule in RULES}
     table = pd.DataFrame({"recordings": len(broken), "discarded": pd.Series(counts)})
     table["discarded_pct"] = 100.0 * table["discarded"] / max(len(broken), 1)
