@@ -52,6 +52,7 @@ __all__ = [
     "source_digest",
     "file_fingerprints",
     "atomic_write",
+    "naming_failed_writes",
     "remove_stale_temporaries",
     "process_alive",
     "cached",
@@ -119,6 +120,19 @@ def content_key(*parts: Any, length: int = 32) -> str:
 
 
 @contextmanager
+def naming_failed_writes(path: str | os.PathLike) -> Iterator[None]:
+    """Re-raise an ``OSError`` of the ``with`` block as the same error naming ``path`` and the reason.
+
+    ``write()`` on a full disk raises ``OSError: [Errno 28] No space left on device`` without the file; the message
+    becomes ``"<path>: cannot write (No space left on device)"`` (the errno is kept, the original error chained).
+    """
+    try:
+        yield
+    except OSError as err:
+        raise type(err)(err.errno, f"{path}: cannot write ({err.strerror or err})") from err
+
+
+@contextmanager
 def atomic_write(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; on success it is renamed onto ``path``, on failure removed.
 
@@ -135,11 +149,10 @@ def atomic_write(path: str | os.PathLike) -> Iterator[Path]:
     target = Path(path)
     tmp = target.with_name(f".{target.stem}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp{target.suffix}")
     try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        yield tmp
-        os.replace(tmp, target)
-    except OSError as err:
-        raise type(err)(err.errno, f"{target}: cannot write ({err.strerror or err})") from err
+        with naming_failed_writes(target):
+            target.parent.mkdir(parents=True, exist_ok=True)
+            yield tmp
+            os.replace(tmp, target)
     finally:
         tmp.unlink(missing_ok=True)
 

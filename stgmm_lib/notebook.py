@@ -33,6 +33,8 @@ import matplotlib
 import numpy as np
 import pandas as pd
 
+from .cache import naming_failed_writes
+
 __all__ = ["NotebookContext", "setup_notebook", "run_mode_text", "DATA_SOURCES", "OUTPUT_ID", "RUN_MODE_KEY"]
 
 DATA_SOURCES = ("thesis", "synthetic", "user")
@@ -160,15 +162,17 @@ class NotebookContext:
         flat.columns = _flat_labels(flat.columns)
         flat.index.name = flat.index.name or "row"
         path = self.tables_dir / f"{output_id}.csv"
-        flat.to_csv(path)
+        with naming_failed_writes(path):
+            flat.to_csv(path)
         shown = flat
         if display is not None:
             shown = display.copy()
             shown.index = _flat_labels(shown.index)
             shown.columns = _flat_labels(shown.columns)
-        (self.tables_dir / f"{output_id}.md").write_text(
-            (f"**{output_id}**: {caption}\n\n" if caption else "") + shown.to_markdown() + "\n"
-        )
+        with naming_failed_writes(self.tables_dir / f"{output_id}.md"):
+            (self.tables_dir / f"{output_id}.md").write_text(
+                (f"**{output_id}**: {caption}\n\n" if caption else "") + shown.to_markdown() + "\n"
+            )
         meta = {
             "id": output_id,
             "caption": caption,
@@ -179,22 +183,25 @@ class NotebookContext:
             "tolerance": tolerance,
             "calibrated_cells": [[str(r), str(c)] for r, c in (calibrated or ())],
         }
-        (self.tables_dir / f"{output_id}.json").write_text(json.dumps(meta, indent=2) + "\n")
+        with naming_failed_writes(self.tables_dir / f"{output_id}.json"):
+            (self.tables_dir / f"{output_id}.json").write_text(json.dumps(meta, indent=2) + "\n")
         return path
 
     def save_figure(self, fig: "matplotlib.figure.Figure", output_id: str, *, caption: str = "", dpi: int = 150) -> Path:
         """Write a figure as ``figures/<id>.png`` and record its caption in ``figures/<id>.json``."""
         _check_id(output_id)
         path = self.figures_dir / f"{output_id}.png"
-        fig.savefig(path, dpi=dpi, bbox_inches="tight")
+        with naming_failed_writes(path):
+            fig.savefig(path, dpi=dpi, bbox_inches="tight")
         meta = {"id": output_id, "caption": caption, "notebook": self.name}
-        (self.figures_dir / f"{output_id}.json").write_text(json.dumps(meta, indent=2) + "\n")
+        with naming_failed_writes(self.figures_dir / f"{output_id}.json"):
+            (self.figures_dir / f"{output_id}.json").write_text(json.dumps(meta, indent=2) + "\n")
         return path
 
     def note(self, markdown: str) -> Path:
         """Append a Markdown paragraph to ``notes/<notebook>.md``; the reproduction report includes it."""
         path = self.notes_dir / f"{self.name}.md"
-        with path.open("a") as handle:
+        with naming_failed_writes(path), path.open("a") as handle:
             handle.write(markdown.rstrip() + "\n\n")
         return path
 

@@ -66,3 +66,19 @@ def test_run_mode_text_names_the_mode_and_what_set_it():
     assert "quick-mode run" in forced and "`STGMM_QUICK=1` overrides the parameter cell's `quick = False`" in forced
     assert "(`quick = True`)" in run_mode_text(quick=True, requested=True, forced=False)
     assert "full run** (`quick = False`)" in run_mode_text(quick=False, requested=False, forced=False)
+
+
+def test_a_full_disk_or_a_read_only_folder_is_reported_with_the_file(ctx, monkeypatch):
+    import errno
+
+    def full(self, *args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")  # what write() raises: no file name
+
+    monkeypatch.setattr(pd.DataFrame, "to_csv", full)
+    with pytest.raises(OSError, match=rf"{ctx.tables_dir / 'table_x.csv'}: cannot write \(No space left on device\)"):
+        ctx.save_table(pd.DataFrame({"a": [1]}), "table_x", data_source="thesis")
+    monkeypatch.setattr(type(ctx.notes_dir), "open", lambda *a, **k: (_ for _ in ()).throw(
+        PermissionError(errno.EROFS, "Read-only file system")))
+    with pytest.raises(PermissionError, match=rf"{ctx.notes_dir / '99_example.md'}: cannot write \(Read-only file "
+                                              r"system\)"):
+        ctx.note("a paragraph")
