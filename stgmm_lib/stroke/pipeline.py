@@ -2,12 +2,15 @@
 
 For every recording of a dataset folder (layout in ``environment_docs/data_format.md``) :func:`process_dataset`
 
-1. checks the file name and repairs it in memory (:func:`stgmm_lib.stroke.recordings.plan_renames`; files are never
-   renamed) and joins it to its ``trials.csv`` row;
+1. checks ``subjects.csv`` and ``trials.csv`` against the protocol and the file names
+   (:mod:`stgmm_lib.stroke.dataset_tables`), checks each file name and repairs it in memory
+   (:func:`stgmm_lib.stroke.recordings.plan_renames`; files are never renamed) and joins it to its ``trials.csv``
+   row;
 2. skips trials the experimenter excluded (``trials.csv``) and files that cannot be loaded;
-3. skips damaged files, with more than 10 % dropped samples (thesis 3.3.2), and files holding values no arm and no G4
-   can produce (a constant sensor, a jump, a position out of the tracker's range:
-   :mod:`stgmm_lib.stroke.plausibility`);
+3. skips damaged files, with more than 10 % dropped samples (thesis 3.3.2, samples the time stamps skip included),
+   files holding values no arm and no G4 can produce (a constant or stuck sensor, a position out of the tracker's
+   range, radians, a jump, sensors swapped, impossible joint angles) and recordings filed under two trial names
+   (:mod:`stgmm_lib.stroke.plausibility`);
 4. interpolates the remaining dropped samples, low-passes the sensor positions at 6 Hz (zero phase), and finds
    movement onset and offset from the M2 speed and the sub-movement split from the M3 speed (thesis 3.3.3);
 5. computes the joint angles (:func:`stgmm_lib.stroke.kinematics.joint_angles`), low-passes them the same way and keeps

@@ -716,6 +716,8 @@ def _uniform_time_base(path: Path, time: np.ndarray,
     than half a period or between whole numbers of periods is a RecordingError naming its lines.
     """
     idx = np.flatnonzero(~dropped | (time != 0.0))
+    if idx.size < 2:
+        raise RecordingError(f"{path}: only {idx.size} sample with a time stamp, cannot determine the sampling rate")
     steps = np.diff(time[idx])
     if not np.all(steps > 0):
         line = idx[1:][steps <= 0][0] + 2
