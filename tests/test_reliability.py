@@ -390,3 +390,20 @@ def test_a_run_killed_while_writing_leaves_nothing_a_later_run_accepts(corpus, t
     pd.testing.assert_frame_equal(again.trajectories, clean.trajectories)
     assert "g4_ILDAkS1T2PRE" not in set(again.measures["file"])
     assert not list((out / "data").glob(".*.tmp*"))  # the dead run's temporary file is cleaned up
+
+
+def test_what_the_plausibility_rules_do_not_catch(tmp_path):
+    """The limits stated in reliability.md ("Not yet caught"): a swap within a checked segment pair keeps its
+    distance, and a sensor stuck for less than the rule's 0.5 s passes."""
+    from g4_files import _sensor, _swap
+    from stgmm_lib.stroke import plausibility_problems
+    from stgmm_lib.stroke.recordings import load_recording
+
+    frame = good_reach(5)
+    rules = lambda f: list(plausibility_problems(load_recording(write(f, tmp_path / "x.csv"))))  # noqa: E731
+    assert rules(frame) == []
+    assert rules(_swap(frame, 1, 2)) == [] and rules(_swap(frame, 3, 4)) == []  # not caught
+    assert "sensor distance" in rules(_swap(frame, 4, 5))  # caught
+    short = frame.copy()
+    short.loc[150:197, _sensor(frame, 2)] = frame.loc[150, _sensor(frame, 2)].to_numpy()  # 48 samples: 0.4 s
+    assert "stuck sensor" not in rules(short)
