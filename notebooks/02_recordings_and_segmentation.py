@@ -312,13 +312,14 @@ for stage, part in skipped.groupby("stage"):
 # ### Plausibility
 #
 # A file that loads can still hold values no arm and no G4 can produce: a sensor that reports the same values for the
-# whole file (unplugged or stuck), a jump between two samples faster than an arm moves (a corrupted sample), or a
-# position outside the tracker's range. Analysed, they give silently wrong angles or a wrong onset (one sample of
-# 99999 cm makes the movement last 0.07 s), so the batch skips them at the `plausibility` stage, with the rule and
-# the sample in the reason. The thresholds and their basis are in `environment_docs/data_format.md`. On the
-# synthetic cohort the rules skip only a few recordings: one in quick mode, a control's trial in which the arm
-# sensors leave the smooth reach for two samples and snap back (the `plausibility` line above: the index sensor moves
-# 11 cm in 1/120 s), and four of the 2320 in full mode (that jump and three recordings out of range).
+# whole file or for half a second of it (unplugged or stuck), a position outside the tracker's range, orientations in
+# radians, a jump between two samples faster than an arm moves (a corrupted sample), two sensors of one segment
+# farther apart than on an adult arm or joint angles no arm reaches (sensors swapped or plugged into the wrong
+# ports), and one recording filed under two trial names. Analysed, they give silently wrong angles or a wrong onset
+# (one sample of 99999 cm makes the movement last 0.07 s), so the batch skips them at the `plausibility` stage, with
+# the rule and the sample in the reason. The thresholds and their basis are in `environment_docs/data_format.md`. On
+# the clean synthetic cohort the rules skip no recording in quick mode, and two of the 2320 recordings of the full
+# cohort break a rule (out of range), below the 0.5 % the rules may cost.
 
 # %%
 # NBVAL_CHECK_OUTPUT
