@@ -239,14 +239,14 @@ def _segments(recording: Recording, valid: np.ndarray, limits: PlausibilityLimit
 
 
 def _joint_angles(recording: Recording, valid: np.ndarray, limits: PlausibilityLimits) -> str | None:
-    o = recording.orientations[valid]
-    rot = rotation_zyx(o[..., 0], o[..., 1], o[..., 2])  # (n, 5, 3, 3)
+    o = recording.orientations[valid][:, [1, 2, 4]]  # M2, M3, M5: the sensors of the elbow and shoulder angles
+    rot = rotation_zyx(o[..., 0], o[..., 1], o[..., 2])  # (n, 3, 3, 3)
     if arm_side(recording) == "L":
         mirror = np.diag([1.0, -1.0, 1.0])
         rot = mirror @ rot @ mirror
-    x2, x3 = rot[:, 1, :, 0], rot[:, 2, :, 0]
+    x2, x3 = rot[:, 0, :, 0], rot[:, 1, :, 0]
     elbow = np.degrees(np.arccos(np.clip(np.einsum("ni,ni->n", x3, x2), -1.0, 1.0)))
-    d = -np.einsum("nji,nj->ni", rot[:, 4], x3)  # distal humerus direction in trunk axes
+    d = -np.einsum("nji,nj->ni", rot[:, 2], x3)  # distal humerus direction in trunk axes
     defined = np.hypot(d[:, 0], d[:, 2]) >= 0.5
     flexion = np.degrees(np.arctan2(d[:, 0], d[:, 2]))
     low, high = limits.impossible_flexion_deg
