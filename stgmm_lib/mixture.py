@@ -14,7 +14,7 @@ for every K of a range and selects K by BIC (thesis eq. 2.4, section 3.5),
 with every covariance held above a floor at the data's resolution
 (:func:`covariance_floor`).  Two implementations compute the same fits
 (:data:`BACKENDS`): vectorised numpy for any dimension, and compiled loops for
-the 2-D (time, angle) models (:mod:`stgmm_lib.em_2d`), used by default there.
+the 2-D (time, angle) models (:mod:`stgmm_lib.compiled.em_2d`), used by default there.
 """
 
 from __future__ import annotations
@@ -326,7 +326,8 @@ def information_criterion(log_likelihood: float, n_components: int, dim: int, n_
 # ------------------------------------------------------------- backends
 BACKENDS = ("auto", "numpy", "compiled")
 """Implementations of the K-means start and EM: ``"numpy"`` (any D, the reference), ``"compiled"`` (D = 2, the
-numba kernels of :mod:`stgmm_lib.em_2d`) and ``"auto"`` (compiled for D = 2 when numba is available, else numpy)."""
+numba kernels of :mod:`stgmm_lib.compiled.em_2d`) and ``"auto"`` (compiled for D = 2 when numba is available, else
+numpy)."""
 
 
 def _compiled_backend(backend: str, dim: int) -> bool:
@@ -335,7 +336,7 @@ def _compiled_backend(backend: str, dim: int) -> bool:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     if backend == "numpy" or (backend == "auto" and dim != 2):
         return False
-    from .jit import JIT_ENABLED, PLAIN_REASON
+    from .compiled.jit import JIT_ENABLED, PLAIN_REASON
 
     if backend == "compiled" and dim != 2:
         raise ValueError(f"backend='compiled' fits 2-D data only, got D={dim}; use backend='numpy' or 'auto'")
@@ -374,7 +375,7 @@ def kmeans_init(
     max_iter : int, default 100
     backend : {"auto", "numpy", "compiled"}, default "auto"
         ``"numpy"``: ``sklearn.cluster.kmeans_plusplus`` and a numpy Lloyd loop; ``"compiled"`` (D = 2): the same
-        seeding and Lloyd loop compiled (:mod:`stgmm_lib.em_2d`), fed with the same random numbers, so the
+        seeding and Lloyd loop compiled (:mod:`stgmm_lib.compiled.em_2d`), fed with the same random numbers, so the
         partitions agree (to rounding of the distances); ``"auto"``: compiled for 2-D data when numba is available.
 
     Returns
@@ -383,7 +384,7 @@ def kmeans_init(
     """
     rng = np.random.default_rng(random_state)  # a Generator is used as it is
     if _compiled_backend(backend, X.shape[1]):
-        from . import em_2d
+        from .compiled import em_2d
 
         if X.shape[0] < n_components:
             raise ValueError(f"n_samples={X.shape[0]} should be >= n_clusters={n_components}.")
@@ -529,8 +530,8 @@ def em_full(
         ``Sigma_k >= diag(floor)``.
     backend : {"auto", "numpy", "compiled"}, default "auto"
         ``"numpy"``: the vectorised iteration described above (any D, the reference); ``"compiled"`` (D = 2): the
-        same iteration fused into one compiled pass over the points per step (:mod:`stgmm_lib.em_2d`), equal to
-        the numpy one to rounding; ``"auto"``: compiled for 2-D data when numba is available.
+        same iteration fused into one compiled pass over the points per step (:mod:`stgmm_lib.compiled.em_2d`),
+        equal to the numpy one to rounding; ``"auto"``: compiled for 2-D data when numba is available.
 
     Returns
     -------
@@ -590,7 +591,7 @@ def _floor_argument(floor: np.ndarray | None) -> tuple[np.ndarray, bool]:
 
 def _em_failure(status: int, n_iter: int) -> str:
     """The numpy path's message for a compiled EM run that failed with ``status``."""
-    from .em_2d import SINGULAR
+    from .compiled.em_2d import SINGULAR
 
     return f"{_EM_FAILED} (iteration {n_iter})" if status == SINGULAR else _EM_FAILED
 
@@ -598,7 +599,7 @@ def _em_failure(status: int, n_iter: int) -> str:
 def _em_result(weights: np.ndarray, means: np.ndarray, covariances: np.ndarray, status: int, n_iter: int,
                converged: bool, log_likelihood: float) -> EMResult:
     """:class:`EMResult` of a compiled EM run (ValueError with the numpy path's message if it failed)."""
-    from .em_2d import OK
+    from .compiled.em_2d import OK
 
     if status != OK:
         raise ValueError(_em_failure(status, n_iter))
@@ -612,7 +613,7 @@ def _em_result(weights: np.ndarray, means: np.ndarray, covariances: np.ndarray, 
 def _em_compiled(X: np.ndarray, weights: Any, means: Any, covariances: Any, *, tol: float, max_iter: int,
                  reg_covar: float, floor: np.ndarray | None) -> EMResult:
     """:func:`em_full` by the compiled 2-D kernel."""
-    from .em_2d import em
+    from .compiled.em_2d import em
 
     w = np.array(weights, dtype=float)
     k = w.shape[0]
@@ -890,7 +891,7 @@ def _fit_one_k(Xc: np.ndarray, Fc: np.ndarray, k: int, s: _SweepSettings) -> EMR
 def _fit_one_k_compiled(Xc: np.ndarray, k: int, s: _SweepSettings) -> EMResult | str:
     """:func:`_fit_one_k` by the compiled 2-D kernel: the same starts from the same random numbers, all runs in
     one call."""
-    from .em_2d import OK, fit_components
+    from .compiled.em_2d import OK, fit_components
 
     seeds = np.array([_start_seed(s.seed, k, run) for run in range(s.n_init)], dtype=np.int64)
     w, mu, cov, ll, n_iter, converged, status, iters = fit_components(
@@ -1058,7 +1059,7 @@ def fit_gmm(
     How the sweep is made fast (see ``benchmarks/bench_core.py`` and ``benchmarks/bench_em.py``):
 
     * **compiled EM for 2-D data** (``backend="auto"``, the default, when numba
-      is available; :mod:`stgmm_lib.em_2d`) -- the K-means start (the same
+      is available; :mod:`stgmm_lib.compiled.em_2d`) -- the K-means start (the same
       k-means++ seeding from the same random numbers, and the Lloyd loop) and
       EM in compiled loops: E- and M-step fused into one pass over the points,
       closed-form 2x2 inverses, determinants and floor, exponentials in vector

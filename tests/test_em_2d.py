@@ -1,4 +1,4 @@
-"""The compiled 2-D EM (stgmm_lib.em_2d) against the general numpy path, to rounding, on random and degenerate data.
+"""The compiled 2-D EM (stgmm_lib.compiled.em_2d) against the general numpy path, to rounding, on random and degenerate data.
 
 ``tests/data/ch3_cells.csv.gz`` holds three subject x joint x target cells of the kit's quick chapter-3 run
 (``python -m stgmm_lib.cli reproduce --quick --only 02``, file ``data/ch3_trajectories.csv.gz``).
@@ -16,7 +16,7 @@ import pytest
 from sklearn.cluster import kmeans_plusplus
 
 from data_synth.toy_trials import reach_like_trials
-from stgmm_lib import em_2d, jit
+from stgmm_lib.compiled import em_2d, jit
 from stgmm_lib.mixture import (_apply_floor, _features, _params_from_stats, covariance_floor, em_full, fit_gmm,
                                kmeans_init)
 from stgmm_lib.stroke.subject_models import model_points, time_resolution

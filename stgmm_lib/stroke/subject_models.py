@@ -230,7 +230,7 @@ def model_points(cell: pd.DataFrame, half: int | None = None, time_column: str =
 
 def _cache_key(points: np.ndarray, settings: dict) -> str:
     return content_key(np.asarray(points, dtype=np.float64), {"version": _CACHE_VERSION, **settings},
-                       source_digest("stgmm_lib.mixture", "stgmm_lib.em_2d"))  # the fitting code: an input of every fit
+                       source_digest("stgmm_lib.mixture", "stgmm_lib.compiled"))  # the fitting code: an input of every fit
 
 
 def time_resolution(times: np.ndarray) -> float:

@@ -2,7 +2,7 @@
 
 The kernels compute what the general-D numpy path of :mod:`stgmm_lib.mixture` computes (:func:`~stgmm_lib.mixture.
 kmeans_init`, :func:`~stgmm_lib.mixture.em_full`, the covariance floor), for D = 2, in loops compiled with numba
-(:mod:`stgmm_lib.jit`):
+(:mod:`stgmm_lib.compiled.jit`):
 
 * **EM**: one pass over the points per iteration fuses the E-step (log densities, log-sum-exp responsibilities,
   the log-likelihood) with the sums of the M-step (``sum_n r_nk [1, x, x x^T]``); inverses and determinants of the

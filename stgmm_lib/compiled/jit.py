@@ -1,4 +1,4 @@
-"""Compilation of the kit's numerical kernels outside reinforcement learning (the 2-D EM of :mod:`stgmm_lib.em_2d`).
+"""Compilation of the kit's kernels outside reinforcement learning (the 2-D EM, :mod:`stgmm_lib.compiled.em_2d`).
 
 The policy is that of :mod:`stgmm_lib.rl.jit`, without importing the RL package: with numba installed (a
 dependency of the kit) a function decorated with :func:`njit` is compiled to machine code on first use and the
