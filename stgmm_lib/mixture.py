@@ -874,12 +874,13 @@ def _fit_one_k(Xc: np.ndarray, Fc: np.ndarray, k: int, s: _SweepSettings) -> EMR
     failure = ""
     for run in range(s.n_init):
         rng = np.random.default_rng([s.seed, k, run])
-        labels = kmeans_init(Xc, k, rng, max_iter=10 if run == 0 else 1)
+        labels = kmeans_init(Xc, k, rng, max_iter=10 if run == 0 else 1, backend="numpy")
         resp = np.zeros((n, k))
         resp[np.arange(n), labels] = 1.0
         w0, mu0, cov0 = _params_from_stats(resp.T @ Fc, n, d, s.reg_covar, s.floor)
         try:
-            res = em_full(Xc, w0, mu0, cov0, tol=s.tol, max_iter=s.max_iter, reg_covar=s.reg_covar, floor=s.floor)
+            res = em_full(Xc, w0, mu0, cov0, tol=s.tol, max_iter=s.max_iter, reg_covar=s.reg_covar, floor=s.floor,
+                          backend="numpy")
         except ValueError as exc:
             failure = str(exc)
             continue
