@@ -5,6 +5,10 @@ outputs into a scratch folder, never into the source tree: the kernels inherit `
 ``STGMM_OUT_DIR`` from this process (see ``stgmm_lib.notebook.setup_notebook``), and ``STGMM_PLAIN_PROGRESS``,
 which draws the progress bars as text (``stgmm_lib.notebook.progress_bar``). Without PyBullet (the ``robot``
 extra) the robot notebooks 06 and 07 are skipped with the reason.
+
+Under pytest-xdist (``dev.py test`` runs ``-n auto --dist loadgroup``) every test file stays on one worker, so its
+module-scoped fixtures are built once, and the notebooks run one after the other on one worker, in their order,
+since notebooks 03-05 read what notebook 02 wrote into the shared output folder.
 """
 
 import importlib.util
@@ -23,6 +27,9 @@ ROBOT_NOTEBOOKS = ("06_robot_skill_model.ipynb", "07_rl_adaptation.ipynb")
 
 
 def pytest_collection_modifyitems(config, items):
+    if config.pluginmanager.hasplugin("xdist"):
+        for item in items:
+            item.add_marker(pytest.mark.xdist_group("notebooks" if item.path.suffix == ".ipynb" else item.path.name))
     if importlib.util.find_spec("pybullet") is not None:
         return
     skip = pytest.mark.skip(reason="the notebook executes the robot in PyBullet: pip install 'stgmm-kit[robot]'")

@@ -93,7 +93,9 @@ def cmd_test(extra: list[str]) -> int:
     # conftest.py at the top level puts the notebook checks in quick mode and into a scratch folder;
     # given test paths (tests/test_x.py, notebooks/NN_name.ipynb) run only those
     paths = [] if any(Path(arg.split("::")[0]).exists() for arg in extra) else ["tests", "notebooks"]
-    return run([str(ENV.python), "-m", "pytest", *paths, "--nbval-lax", "-p", "no:cacheprovider", *extra])
+    # two or more workers (pytest-xdist): each test file on one worker, the notebooks in order on one (conftest.py)
+    return run([str(ENV.python), "-m", "pytest", *paths, "--nbval-lax", "-p", "no:cacheprovider",
+                "-n", "auto", "--dist", "loadgroup", *extra])
 
 
 def cmd_lab(extra: list[str]) -> int:

@@ -1,7 +1,9 @@
 """The compiled 2-D EM (stgmm_lib.compiled.em_2d) against the general numpy path, to rounding, on random and degenerate data.
 
 ``tests/data/ch3_cells.csv.gz`` holds three subject x joint x target cells of the kit's quick chapter-3 run
-(``python -m stgmm_lib.cli reproduce --quick --only 02``, file ``data/ch3_trajectories.csv.gz``).
+(``python -m stgmm_lib.cli reproduce --quick --only 02`` before the chapter-3 readings, file
+``data/ch3_trajectories.csv.gz``): each subject's adapted duration in seconds (``t_s``, read as the points' ``time``)
+and the angle scaled per trial.
 """
 
 import os
@@ -28,16 +30,16 @@ CELLS = Path(__file__).parent / "data" / "ch3_cells.csv.gz"
 
 def ch3_cells(points_per_trial: int | None = None) -> dict[tuple, np.ndarray]:
     """(time, scaled angle) points of the stored cells, optionally resampled to ``points_per_trial`` per trial."""
-    table = pd.read_csv(CELLS)
+    table = pd.read_csv(CELLS).rename(columns={"t_s": "time"})
     cells = {}
     for key, cell in table.groupby(["subject", "joint", "target"]):
         if points_per_trial is not None:
             rows = []
             for _, trial in cell.groupby(["session", "set", "trial"]):
-                t = np.linspace(trial["t_s"].min(), trial["t_s"].max(), points_per_trial)
+                t = np.linspace(trial["time"].min(), trial["time"].max(), points_per_trial)
                 rows.append(pd.DataFrame({"session": trial["session"].iloc[0], "set": trial["set"].iloc[0],
-                                          "trial": trial["trial"].iloc[0], "t_s": t,
-                                          "value": np.interp(t, trial["t_s"], trial["value"])}))
+                                          "trial": trial["trial"].iloc[0], "time": t,
+                                          "value": np.interp(t, trial["time"], trial["value"])}))
             cell = pd.concat(rows, ignore_index=True)
         cells[key] = model_points(cell)[0]
     return cells

@@ -140,7 +140,9 @@ def example_batch(tmp_path_factory):
     return load_or_process(ROOT / "data_synth" / "example", tmp_path_factory.mktemp("example"), progress=False)
 
 
-def test_the_previous_reading_gives_the_earlier_scores_bit_for_bit(example_batch, tmp_path):
+def test_the_previous_reading_gives_the_earlier_scores_to_rounding(example_batch, tmp_path):
+    """The scores stored before the readings, from the same points: the ids, neighbours and K exactly, the divergences
+    within 1e-12 relative (the numpy EM's sums run in another order since; 4 of 45 scores differ in the last bit)."""
     reading = READINGS["previous"].for_mode(True)
     points = prepare_points(example_batch.segments, reading)
     run = run_kld_analysis(points, reading=reading, mc_samples=2_000, random_state=0, n_jobs=1, progress=False)
@@ -148,8 +150,8 @@ def test_the_previous_reading_gives_the_earlier_scores_bit_for_bit(example_batch
                                                                                                "neighbour": str})
     keys = ["subject", "joint", "target"]
     now = run.scores.sort_values(keys).reset_index(drop=True)
-    pd.testing.assert_frame_equal(now, before.sort_values(keys).reset_index(drop=True), check_exact=True,
-                                  check_dtype=False)
+    pd.testing.assert_frame_equal(now, before.sort_values(keys).reset_index(drop=True), check_exact=False,
+                                  rtol=1e-12, atol=0.0, check_dtype=False)
 
 
 def test_scores_carry_their_provenance_and_another_reading_is_refused(example_batch, tmp_path):

@@ -19,8 +19,9 @@ their arguments:
 A :class:`Reading` fixes these and the fit and divergence settings (KL approximation, K range, covariance floor,
 EM restarts, early stop). :data:`READINGS` names the readings the kit compares; its first entry,
 :data:`DEFAULT_READING`, is the one the evidence and the text support (``environment_docs/ch3_analysis.md``).
-``"previous"`` is the kit's reading before readings were named: it reproduces the scores of that version bit for bit
-(with the numpy EM it used; the other readings fit 2-D models with the compiled EM, which agrees with it to rounding).
+``"previous"`` is the kit's reading before readings were named: it reproduces the scores of that version to rounding
+(within 1e-12 relative: with the numpy EM it used, whose sums now run in another order; the other readings fit 2-D
+models with the compiled EM, which agrees with the numpy EM to rounding).
 
 Why only an axis that differs between subjects can change a score: the KL divergence (and its variational
 approximation) is unchanged when both models get the same affine map of their axes, so seconds against normalised
