@@ -409,3 +409,25 @@ def test_a_nan_start_from_statsmodels_does_not_hang(monkeypatch):
     reml, sd_subject, sd_residual = LME4["A"]
     assert fit.sigma_subject == pytest.approx(sd_subject, rel=1e-6)
     assert fit.sigma_residual == pytest.approx(sd_residual, rel=1e-6)
+
+
+@pytest.mark.parametrize("model_id", sorted(LMERTEST))
+@pytest.mark.parametrize("start", [0.0, 1.0, 20.0])
+def test_a_given_start_skips_statsmodels_and_reaches_the_same_optimum(model_id, start, monkeypatch):
+    """``start`` (what a power simulation knows: the true variance ratio) replaces statsmodels' estimate as the
+    start of the REML search; every start gives lme4's optimum and the same lmerTest tables."""
+    formula, subset, _ = LMERTEST[model_id]
+    default = fit_lmm(_data(subset), formula, "subject")
+    from statsmodels.regression.mixed_linear_model import MixedLM
+
+    monkeypatch.setattr(MixedLM, "fit", lambda self, **kwargs: pytest.fail("statsmodels ran despite a start"))
+    fit = fit_lmm(_data(subset), formula, "subject", start=start)
+    assert fit.statsmodels_result is None
+    reml, sd_subject, sd_residual = LME4[model_id]
+    assert fit.reml_deviance == pytest.approx(reml, rel=1e-9)
+    assert fit.sigma_subject == pytest.approx(sd_subject, rel=1e-6)
+    for ddf in ("satterthwaite", "kenward-roger"):
+        np.testing.assert_allclose(fit.anova(ddf=ddf)[["num_df", "den_df", "F", "p"]].to_numpy(),
+                                   default.anova(ddf=ddf)[["num_df", "den_df", "F", "p"]].to_numpy(), rtol=1e-9)
+    with pytest.raises(ValueError, match="start must be"):
+        fit_lmm(_data(subset), formula, "subject", start=-1.0)

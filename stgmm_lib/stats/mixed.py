@@ -710,7 +710,7 @@ def _ddf_method(ddf: str) -> str:
     return method
 
 
-def fit_lmm(data: pd.DataFrame, formula: str, group: str) -> LmmFit:
+def fit_lmm(data: pd.DataFrame, formula: str, group: str, *, start: float | None = None) -> LmmFit:
     """Fit a random-intercept linear mixed model by REML.
 
     Parameters
@@ -721,6 +721,12 @@ def fit_lmm(data: pd.DataFrame, formula: str, group: str) -> LmmFit:
         Fixed effects, e.g. ``"kld ~ group * target"``; factors are non-numeric columns or ``C(col)``.
     group : str
         Column with the grouping of the random intercept (the subject).
+    start : float, optional
+        Start of the REML search for ``theta = sigma_subject / sigma`` (>= 0). None (the default) starts from
+        statsmodels' ``MixedLM`` estimate; a given start skips statsmodels (``statsmodels_result`` is then None),
+        which a simulation that knows the true ratio uses to save most of the fitting time. The search covers
+        ``[0, max(4 start, 10)]`` on a grid before it refines the best point, so the optimum does not depend on
+        the start.
 
     Returns
     -------
@@ -743,7 +749,7 @@ def fit_lmm(data: pd.DataFrame, formula: str, group: str) -> LmmFit:
     y = frame[response].to_numpy(float)
     codes, sizes = _group_index(frame[group].to_numpy())
     _check_identifiable(formula, group, design, frame, x, codes)
-    sm_result, theta, sigma, deriv = _reml_optimum(y, x, codes, sizes)
+    sm_result, theta, sigma, deriv = _reml_optimum(y, x, codes, sizes, start=start)
     if theta == 0.0:
         # Singular fit (subject variance at its boundary): cov(beta) does not depend on theta there
         # (d cov / d theta = 0), so only sigma's variance enters the Satterthwaite df, which become
@@ -834,19 +840,25 @@ def _check_identifiable(formula: str, group: str, design: _Design, frame: pd.Dat
                          f"{group!r}: no subject df is left to estimate the subject variance")
 
 
-def _reml_optimum(y, x, codes, sizes) -> tuple[object, float, float, _VarparDerivatives]:
-    """REML estimates: statsmodels MixedLM start, 1-D polish of theta, Newton steps on (theta, sigma)."""
+def _reml_optimum(y, x, codes, sizes, *, start: float | None = None
+                  ) -> tuple[object, float, float, _VarparDerivatives]:
+    """REML estimates: statsmodels MixedLM start (or ``start``), 1-D polish of theta, Newton steps on (theta, sigma)."""
     from statsmodels.regression.mixed_linear_model import MixedLM
 
     n, p = x.shape
     sm_result, theta0 = None, 1.0
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        try:
-            sm_result = MixedLM(y, x, groups=codes).fit(reml=True, method="lbfgs")
-            theta0 = math.sqrt(max(float(np.asarray(sm_result.cov_re)[0, 0]), 0.0) / sm_result.scale)
-        except (np.linalg.LinAlgError, ValueError, ZeroDivisionError):
-            sm_result = None  # e.g. a boundary fit: the polish below then starts from theta = 1
+    if start is not None:
+        if not math.isfinite(start) or start < 0.0:
+            raise ValueError(f"start must be a finite ratio sigma_subject / sigma >= 0, got {start!r}")
+        theta0 = float(start)
+    else:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                sm_result = MixedLM(y, x, groups=codes).fit(reml=True, method="lbfgs")
+                theta0 = math.sqrt(max(float(np.asarray(sm_result.cov_re)[0, 0]), 0.0) / sm_result.scale)
+            except (np.linalg.LinAlgError, ValueError, ZeroDivisionError):
+                sm_result = None  # e.g. a boundary fit: the polish below then starts from theta = 1
     theta = _polish_theta(theta0, y, x, codes, sizes)
     gamma = theta * theta
     c = gamma / (1.0 + sizes * gamma)
