@@ -6,6 +6,8 @@ and otherwise built, generating synthetic data with :mod:`data_synth` when the u
 * :func:`write_synthetic_dataset`, :func:`synthetic_dataset`, :func:`load_or_process`, :func:`load_ch3_tables`
   (chapter 3: the cohort, the batch of notebook 02 and the tables notebooks 03-05 read, also from a trajectory
   table of any tracker);
+* :func:`pipeline_pool` (notebook 09: arms of synthetic subjects, each written with its own generator parameters,
+  e.g. a planted effect, and run through the real batch, for full-pipeline power replicates);
 * :func:`load_or_build_skill_model` (chapter 4: the latent skill model of notebook 06, the initial policy of
   notebook 07), :func:`load_or_run_procedures` (the learning procedures of notebook 07);
 * :func:`load_trials_source` (the trials table of notebook 08: the thesis's, the regenerated one, or a user's).
@@ -20,11 +22,13 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import os
 import shutil
+import tempfile
 import uuid
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -33,13 +37,17 @@ import pandas as pd
 from data_synth.calibrate import calibrated_cells as _calibrated_cells
 from data_synth.cohort import generator_fingerprint, write_cohort
 from data_synth.demonstrations import write_synthetic_demonstrations
+from data_synth.movements import GeneratorParameters
+from data_synth.replicate import N_THESIS_SUBJECTS
 from stgmm_lib.cache import (
     atomic_write,
     cached,
+    cached_task,
     content_key,
     file_fingerprints,
     read_outputs,
     source_digest,
+    write_entry,
     write_outputs,
 )
 from stgmm_lib.rl import (
@@ -67,8 +75,8 @@ from stgmm_lib.stroke import (
 from stgmm_lib.thesis import load_thesis_rl_trials
 
 __all__ = ["calibrated_cells", "write_synthetic_dataset", "synthetic_dataset", "SYNTH_MANIFEST", "load_or_process", "BATCH_MANIFEST",
-           "BATCH_FILES", "load_ch3_tables", "load_or_build_skill_model", "load_or_run_procedures",
-           "load_trials_source"]
+           "BATCH_FILES", "load_ch3_tables", "PipelinePool", "pipeline_pool", "REFERENCE_ARM",
+           "load_or_build_skill_model", "load_or_run_procedures", "load_trials_source"]
 
 
 # --------------------------------------------------------------------------- chapter 3: synthetic datasets
@@ -422,6 +430,177 @@ def load_ch3_tables(data_dir, out_dir, *, seed: int = 0, quick: bool = False, n_
     for table in (trajectories, measures):
         table["subject"] = table["subject"].astype(str)
     return trajectories, measures, subjects
+
+
+# --------------------------------------------------------------------------- chapter 3: pools for power replicates
+
+REFERENCE_ARM = "reference"
+"""Arm label of the control subjects of a :func:`pipeline_pool` (the reference every KLD score is taken against)."""
+
+_STROKE_PER_COPY, _CONTROLS_PER_COPY = 16, N_THESIS_SUBJECTS - 16  # Table A1.1: 16 with stroke, 13 controls
+_POOL_TRAJECTORY_COLUMNS = ("subject", "group", "target", "trial", "set", "session", "joint", "t", "t_s", "value")
+_POOL_MEASURE_COLUMNS = ("subject", "group", "target", "trial", "movement_time_s")
+
+
+@dataclasses.dataclass
+class PipelinePool:
+    """Subjects written by the synthetic generator in arms and run through the chapter-3 batch.
+
+    Attributes
+    ----------
+    trajectories : pandas.DataFrame
+        The batch's tidy trajectories of the requested joints (:data:`stgmm_lib.stroke.BatchResult` layout) and
+        ``arm``.
+    measures : pandas.DataFrame
+        ``subject, group, target, trial, movement_time_s, arm``: one row per analysed trial.
+    subjects : pandas.DataFrame
+        ``subject, group, arm, mas_biceps, fma_arm56``: every subject written.
+    n_written, n_analysed : int
+        Trials written and trials the batch analysed (the rest it skipped, with the reasons of
+        :data:`stgmm_lib.stroke.SKIP_STAGES`).
+    """
+
+    trajectories: pd.DataFrame
+    measures: pd.DataFrame
+    subjects: pd.DataFrame
+    n_written: int
+    n_analysed: int
+
+
+def _pool_ids(n_per_arm: int, n_arms: int, n_reference: int) -> tuple[int, list[str], list[str]]:
+    """Cohort size (as a multiple of Table A1.1), the stroke ids in table order and the reference control ids."""
+    replicate = max(1, math.ceil(n_per_arm * n_arms / _STROKE_PER_COPY), math.ceil(n_reference / _CONTROLS_PER_COPY))
+    stroke = [f"S{i:02d}" for i in range(1, replicate * _STROKE_PER_COPY + 1)]
+    return replicate, stroke, [f"C{i:02d}" for i in range(1, n_reference + 1)]
+
+
+def _frame_arrays(prefix: str, frame: pd.DataFrame) -> dict[str, np.ndarray]:
+    return {f"{prefix}{c}": (frame[c].astype(str).to_numpy(str) if frame[c].dtype.kind not in "biuf"
+                             else frame[c].to_numpy()) for c in frame.columns}
+
+
+def _arrays_frame(prefix: str, arrays: dict) -> pd.DataFrame:
+    return pd.DataFrame({k[len(prefix):]: np.asarray(v) for k, v in arrays.items() if k.startswith(prefix)})
+
+
+def _write_and_process(seed: int, ids: list[str], replicate: int, parameters: GeneratorParameters | None,
+                       trials_per_target: int, n_sets: int, joints: tuple[str, ...], batch_options: dict) -> dict:
+    """Write one chunk of subjects into a temporary dataset, run the batch, keep the requested joints."""
+    with tempfile.TemporaryDirectory(prefix="stgmm_pool_") as tmp:
+        folder = write_cohort(Path(tmp) / "cohort", seed=seed, subjects=ids, replicate=replicate,
+                              parameters=parameters, trials_per_target=trials_per_target, n_sets=n_sets,
+                              calibration=False, n_xlsx=0, progress=False)
+        result = process_dataset(folder, n_jobs=1, progress=False, **batch_options)
+        subjects, trials = read_dataset_tables(folder)
+    traj = result.trajectories[result.trajectories["joint"].isin(joints)]
+    subj = subjects.rename(columns={"subject_id": "subject"})[["subject", "group", "mas_biceps", "fma_arm56"]]
+    return {**_frame_arrays("traj__", traj[list(_POOL_TRAJECTORY_COLUMNS)]),
+            **_frame_arrays("meas__", result.measures[list(_POOL_MEASURE_COLUMNS)]),
+            **_frame_arrays("subj__", subj.fillna("").astype(str)), "n_written": np.array(len(trials))}
+
+
+def _pool_chunk(path: Path | None, *args) -> tuple[dict, str]:
+    return cached_task(path, lambda: _write_and_process(*args))
+
+
+def pipeline_pool(
+    cache_dir: str | os.PathLike | None,
+    *,
+    arms: Mapping[str, GeneratorParameters | None],
+    n_per_arm: int,
+    n_reference: int,
+    seed: int = 0,
+    trials_per_target: int = 4,
+    n_sets: int = 1,
+    joints: Sequence[str] = ("EE",),
+    batch_options: dict | None = None,
+    chunk_size: int = 6,
+    n_jobs: int = 1,
+    progress: bool = True,
+) -> PipelinePool:
+    """Arms of synthetic subjects with stroke and a reference group of controls, through the chapter-3 batch.
+
+    One cohort of ``seed`` is drawn large enough (``replicate`` copies of Table A1.1, :mod:`data_synth.replicate`)
+    for ``n_per_arm`` subjects with stroke per arm and ``n_reference`` controls. The stroke ids are shuffled (seeded
+    by ``seed``: Table A1.1's own subjects are not in table order by chance) and arm ``k`` gets the ``k``-th block
+    of ``n_per_arm`` of them, so no two arms share a subject, and is written with its own
+    generator parameters (e.g. :func:`data_synth.effects.planted_effect`); a subject's random draws depend only on
+    the seed and the subject, so the arms differ only by their parameters and their subjects. The controls are
+    written with the shipped parameters. Subjects are written in chunks (G4 recordings, no calibration files and no
+    ``.xlsx`` files: the batch reads neither into the trajectories) into temporary folders and processed by
+    :func:`stgmm_lib.stroke.process_dataset`, in parallel; each chunk's trajectories are cached in ``cache_dir``
+    (``pool_<key>.npz``, keyed by the seed, the subjects, the parameters, the protocol, the batch options and the
+    source of the generator and of the batch).
+
+    Parameters
+    ----------
+    cache_dir : path-like or None
+        Folder of the cached chunks (None: no cache).
+    arms : mapping of str to GeneratorParameters or None
+        Arm label -> the parameters its subjects are written with (None: the shipped parameters).
+    n_per_arm : int
+        Subjects with stroke per arm.
+    n_reference : int
+        Controls (arm :data:`REFERENCE_ARM`).
+    seed : int
+        Seed of the cohort.
+    trials_per_target, n_sets : int
+        Protocol of every subject (thesis: 10 and 2).
+    joints : sequence of str
+        Joints whose trajectories are kept.
+    batch_options : dict, optional
+        Keyword arguments of :func:`stgmm_lib.stroke.process_dataset` (its defaults otherwise).
+    chunk_size : int
+        Subjects per parallel task.
+    n_jobs : int
+        joblib workers (-1: all cores; on a Dask cluster inside :func:`stgmm_lib.parallel.dask_cluster`).
+    progress : bool
+        Show a progress bar.
+
+    Returns
+    -------
+    PipelinePool
+    """
+    if REFERENCE_ARM in arms:
+        raise ValueError(f"{REFERENCE_ARM!r} is the controls' arm; give the arms of subjects with stroke other names")
+    if n_per_arm < 1 or n_reference < 2 or not arms:
+        raise ValueError("a pool needs at least one arm, one subject per arm and two reference controls")
+    options = dict(batch_options or {})
+    replicate, stroke_ids, control_ids = _pool_ids(n_per_arm, len(arms), n_reference)
+    stroke_ids = [str(s) for s in np.random.default_rng([int(seed), 9]).permutation(stroke_ids)]
+    blocks = [(REFERENCE_ARM, None, control_ids)]
+    blocks += [(arm, params, stroke_ids[k * n_per_arm:(k + 1) * n_per_arm]) for k, (arm, params) in
+               enumerate(arms.items())]
+    cache = Path(cache_dir) if cache_dir is not None else None
+    if cache is not None:
+        cache.mkdir(parents=True, exist_ok=True)
+    code = source_digest("data_synth", *_BATCH_CODE)
+    tasks = []
+    for arm, params, ids in blocks:
+        table = (params or GeneratorParameters.load()).table
+        for first in range(0, len(ids), chunk_size):
+            chunk = ids[first:first + chunk_size]
+            key = content_key(int(seed), chunk, int(replicate), table, int(trials_per_target), int(n_sets),
+                              sorted(joints), options, generator_fingerprint(), code)
+            args = (int(seed), chunk, replicate, params, int(trials_per_target), int(n_sets), tuple(joints), options)
+            tasks.append((arm, cache / f"pool_{key}.npz" if cache is not None else None, args))
+    from joblib import Parallel, delayed
+    from tqdm.auto import tqdm
+
+    results = Parallel(n_jobs=n_jobs, return_as="generator")(delayed(_pool_chunk)(path, *args)
+                                                                 for _, path, args in tasks)
+    traj, meas, subj, n_written = [], [], [], 0
+    for (arm, path, _), (arrays, status) in tqdm(zip(tasks, results, strict=True), total=len(tasks),
+                                                 desc="pipeline pool", disable=not progress, unit="chunk"):
+        if status == "computed" and path is not None:
+            write_entry(path, arrays)
+        traj.append(_arrays_frame("traj__", arrays).assign(arm=arm))
+        meas.append(_arrays_frame("meas__", arrays).assign(arm=arm))
+        subj.append(_arrays_frame("subj__", arrays).assign(arm=arm))
+        n_written += int(arrays["n_written"])
+    measures = pd.concat(meas, ignore_index=True)
+    return PipelinePool(pd.concat(traj, ignore_index=True), measures, pd.concat(subj, ignore_index=True),
+                        n_written, len(measures))
 
 
 # --------------------------------------------------------------------------- chapter 4

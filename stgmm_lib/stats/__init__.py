@@ -6,7 +6,9 @@
 * SPSS-style two-way and one-way ANOVA with type III sums of squares (:mod:`.anova`), estimated marginal means,
   Bonferroni comparisons and post hoc tests (:mod:`.comparisons`), descriptives (:mod:`.descriptives`), profile
   plots (:mod:`.profile_plot`) and SPSS's number formatting (:mod:`.spss_format`);
-* the ANOVA's assumptions: Levene's test of equal error variances and residuals per cell (:mod:`.assumptions`).
+* the ANOVA's assumptions: Levene's test of equal error variances and residuals per cell (:mod:`.assumptions`);
+* power and sample size by simulation on these models, with Monte Carlo standard errors (:mod:`.power`) and the
+  designs it simulates (:mod:`.power_designs`), power curves (:mod:`.power_plot`).
 """
 
 from __future__ import annotations
@@ -19,6 +21,22 @@ from .kenward_roger import KenwardRoger
 from .mixed import DDF_METHODS, LmmFit, SingularFitWarning, fit_lmm, holm_adjust, lmm_anova
 from .ordinal import MAS_GRADES, OrdinalFit, SeparationCheck, mas_to_numeric, ordinal_logit, separation_check
 from .ordinal_mixed import OrdinalMixedFit, ordinal_logit_mixed
+from .power import (
+    POWER_COLUMNS,
+    PowerResult,
+    level_check,
+    mc_se,
+    monotone_check,
+    power_summary,
+    replicate_power,
+    reps_for_se,
+    simulate_power,
+    smallest_n,
+    standardized_difference,
+    two_sample_power,
+)
+from .power_designs import LmmDesign, TwoSampleDesign, analyse_lmm, critical_slope, lmm_design
+from .power_plot import plot_power_curves
 from .profile_plot import profile_plot
 from .spss_format import SPSS_MAX_DIGITS, format_number, format_table, round_half_up, spss_decimals
 
@@ -55,6 +73,24 @@ __all__ = [
     "cell_descriptives",
     "group_descriptives",
     "profile_plot",
+    "POWER_COLUMNS",
+    "PowerResult",
+    "mc_se",
+    "reps_for_se",
+    "two_sample_power",
+    "standardized_difference",
+    "simulate_power",
+    "replicate_power",
+    "power_summary",
+    "level_check",
+    "monotone_check",
+    "smallest_n",
+    "LmmDesign",
+    "lmm_design",
+    "analyse_lmm",
+    "critical_slope",
+    "TwoSampleDesign",
+    "plot_power_curves",
     "SPSS_MAX_DIGITS",
     "spss_decimals",
     "round_half_up",
