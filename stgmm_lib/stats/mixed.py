@@ -480,6 +480,7 @@ class LmmFit:
     _deriv: _VarparDerivatives = field(repr=False)
     _codes: np.ndarray = field(repr=False)
     _kr: KenwardRoger | None = field(default=None, repr=False)
+    _type3: dict | None = field(default=None, repr=False)
 
     # ---- diagnostics
     @property
@@ -586,7 +587,9 @@ class LmmFit:
             ``ddf`` (the method), ``singular`` (bool) and ``warning`` (:attr:`singular_message`).
         """
         method = _ddf_method(ddf)
-        contrasts = _type3_contrasts(self._design, self._frame, self._x)
+        if self._type3 is None:  # the contrasts depend on the design only: built once per fit
+            self._type3 = _type3_contrasts(self._design, self._frame, self._x)
+        contrasts = self._type3
         rows = []
         for term in self._design.terms:
             num_df, den_df, f_value, p_value = self.contrast_test(contrasts[term.label], ddf=method)
