@@ -18,15 +18,18 @@ from stgmm_lib.stats import (
     LmmDesign,
     TwoSampleDesign,
     analyse_lmm,
+    compare_power,
     critical_slope,
     fit_lmm,
     level_check,
     lmm_design,
     mc_se,
     monotone_check,
+    paired_t_power,
     replicate_power,
     reps_for_se,
     simulate_power,
+    smallest_analytic_n,
     smallest_n,
     standardized_difference,
     two_sample_power,
@@ -81,10 +84,18 @@ def test_paired_runs_have_the_power_of_their_differences():
     assert design.difference_sd == pytest.approx(math.sqrt(0.2))
     result = simulate_power(design, [6], [0.5], n_reps=300, seed=1, block=300, progress=False)
     row = result.table.iloc[0]
-    ncp = 0.5 / (design.difference_sd / math.sqrt(6))
-    crit = stats.t.ppf(0.975, 5)
-    expected = stats.nct.sf(crit, 5, ncp) + stats.nct.cdf(-crit, 5, ncp)
+    from statsmodels.stats.power import TTestPower
+
+    expected = TTestPower().power(effect_size=0.5 / design.difference_sd, nobs=6, alpha=0.05)
+    assert paired_t_power(0.5, design.difference_sd, 6) == pytest.approx(expected, rel=1e-6)
     assert row["ddf"] == "paired t" and _within(row["power"], expected, row["se"])
+
+
+def test_smallest_analytic_n_finds_the_first_size_that_reaches_the_target():
+    power = lambda n: two_sample_power(0.5, 1.0, n)  # noqa: E731
+    n = smallest_analytic_n(power, 0.8)
+    assert power(n) >= 0.8 > power(n - 1) and n == 64  # the textbook 64 per group for d = 0.5
+    assert smallest_analytic_n(lambda n: 0.01, n_max=1000) is None
 
 
 def test_lmm_group_test_has_the_power_of_the_subject_means_t_test():
@@ -248,3 +259,16 @@ def test_pipeline_pool_writes_disjoint_arms_through_the_batch(tmp_path, monkeypa
     pd.testing.assert_frame_equal(again.trajectories, pool.trajectories)
     with pytest.raises(ValueError, match="reference"):
         pipeline_pool(tmp_path, **{**kwargs, "arms": {REFERENCE_ARM: None}})
+
+
+def test_compare_power_pools_the_two_rates():
+    first = pd.DataFrame({"effect": [1.0, 1.0], "n_per_group": [4, 8], "ddf": ["s", "s"], "power": [0.3, 1.0],
+                          "n_reps": [20, 20], "rejections": [6, 20]})
+    second = first.assign(power=[0.5, 1.0], n_reps=[100, 100], rejections=[50, 100])
+    for table in (first, second):
+        table["se"] = mc_se(table["power"], table["n_reps"])
+    out = compare_power(first, second, names=("pipeline", "model")).set_index("n_per_group")
+    pooled = 56 / 120
+    assert out.loc[4, "se_difference"] == pytest.approx(math.sqrt(pooled * (1 - pooled) * (1 / 20 + 1 / 100)))
+    assert out.loc[4, "z"] == pytest.approx(-0.2 / out.loc[4, "se_difference"])
+    assert out.loc[8, "z"] == 0.0 and out["agree"].all() and "power_pipeline" in out

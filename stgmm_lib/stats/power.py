@@ -35,8 +35,10 @@ from tqdm.auto import tqdm
 
 from stgmm_lib.cache import cached_task, content_key, source_digest, write_entry
 
-__all__ = ["POWER_COLUMNS", "PowerResult", "mc_se", "reps_for_se", "two_sample_power", "standardized_difference",
-           "simulate_power", "replicate_power", "power_summary", "level_check", "monotone_check", "smallest_n"]
+__all__ = ["POWER_COLUMNS", "PowerResult", "mc_se", "reps_for_se", "two_sample_power", "paired_t_power",
+           "smallest_analytic_n", "standardized_difference",
+           "simulate_power", "replicate_power", "power_summary", "level_check", "monotone_check", "smallest_n",
+           "compare_power"]
 
 POWER_COLUMNS = ["effect", "n_per_group", "ddf", "power", "se", "n_reps", "n_failed", "rejections", "singular",
                  "den_df"]
@@ -100,6 +102,45 @@ def two_sample_power(difference: float, sd: float, n: int, *, alpha: float = 0.0
     ncp = difference / (sd * math.sqrt(2.0 / n))
     crit = stats.t.ppf(1.0 - alpha / 2.0, df)
     return float(stats.nct.sf(crit, df, ncp) + stats.nct.cdf(-crit, df, ncp))
+
+
+def paired_t_power(difference: float, sd_difference: float, n: int, *, alpha: float = 0.05) -> float:
+    """Exact power of the two-sided paired t test with ``n`` pairs: noncentral t with ``n - 1`` df and noncentrality
+    ``difference / (sd_difference / sqrt(n))``.
+
+    Parameters
+    ----------
+    difference : float
+        Mean of the paired differences (response units).
+    sd_difference : float
+        SD of one paired difference.
+    n : int
+        Pairs (>= 2).
+    alpha : float
+        Level of the test.
+    """
+    if n < 2 or sd_difference <= 0:
+        raise ValueError(f"paired_t_power needs n >= 2 and sd_difference > 0, got n={n!r}, sd={sd_difference!r}")
+    df = n - 1
+    ncp = difference / (sd_difference / math.sqrt(n))
+    crit = stats.t.ppf(1.0 - alpha / 2.0, df)
+    return float(stats.nct.sf(crit, df, ncp) + stats.nct.cdf(-crit, df, ncp))
+
+
+def smallest_analytic_n(power: Callable[[int], float], target: float = 0.8, *, n_max: int = 1_000_000) -> int | None:
+    """The smallest n >= 2 with ``power(n) >= target`` for a power that grows with n (doubling, then bisection);
+    None if ``n_max`` falls short."""
+    lo, hi = 2, 2
+    while power(hi) < target:
+        if hi >= n_max:
+            return None
+        lo, hi = hi, min(2 * hi, n_max)
+    if hi == 2:
+        return 2
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (lo, mid) if power(mid) >= target else (mid, hi)
+    return hi
 
 
 def standardized_difference(mean_a, sd_a, n_a: int, mean_b, sd_b, n_b: int) -> float:
@@ -426,3 +467,39 @@ def smallest_n(table: pd.DataFrame, *, target: float = 0.8, by: Sequence[str] = 
                      "se": first["se"] if first is not None else np.nan,
                      "largest_n": last["n_per_group"], "power_at_largest": last["power"]})
     return pd.DataFrame(rows)
+
+
+def compare_power(first: pd.DataFrame, second: pd.DataFrame, *, on: Sequence[str] = ("effect", "n_per_group", "ddf"),
+                  names: tuple[str, str] = ("first", "second"), n_se: float = 2.0) -> pd.DataFrame:
+    """Two estimates of the same power side by side, with the two-proportion z statistic of their difference.
+
+    The standard error of the difference pools the two rates, ``sqrt(p (1 - p) (1/R_1 + 1/R_2))`` with
+    ``p = (X_1 + X_2) / (R_1 + R_2)``, so it is not 0 when both rates are 0 or 1.
+
+    Parameters
+    ----------
+    first, second : pandas.DataFrame
+        Power tables (:data:`POWER_COLUMNS`), e.g. stage 1 (pipeline) and stage 2 (model).
+    on : sequence of str
+        Columns that identify a cell in both.
+    names : (str, str)
+        Suffixes of the two tables' columns.
+    n_se : float
+        The estimates agree when ``|z| <= n_se``.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``on`` columns, ``power_<name>``, ``se_<name>``, ``n_reps_<name>`` for both, ``difference``, ``se_difference``,
+        ``z`` and ``agree``; only the cells present in both.
+    """
+    keep = [*on, "power", "se", "n_reps", "rejections"]
+    a, b = names
+    merged = first[keep].merge(second[keep], on=list(on), suffixes=(f"_{a}", f"_{b}"))
+    pooled = (merged[f"rejections_{a}"] + merged[f"rejections_{b}"]) / (merged[f"n_reps_{a}"] + merged[f"n_reps_{b}"])
+    se = np.sqrt(pooled * (1 - pooled) * (1 / merged[f"n_reps_{a}"] + 1 / merged[f"n_reps_{b}"]))
+    merged["difference"] = merged[f"power_{a}"] - merged[f"power_{b}"]
+    merged["se_difference"] = se
+    merged["z"] = np.where(se > 0, merged["difference"] / se.where(se > 0, 1.0), 0.0)
+    merged["agree"] = merged["z"].abs() <= n_se
+    return merged.drop(columns=[f"rejections_{a}", f"rejections_{b}"])

@@ -2,20 +2,24 @@
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Mapping
 
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+from matplotlib.ticker import MaxNLocator
 
 __all__ = ["plot_power_curves"]
 
 _STYLES = ("-", "--", ":", "-.")
+_MARKERS = ("s", "D", "^", "v")
 
 
 def plot_power_curves(table: pd.DataFrame, *, ax=None, target: float | None = 0.8, alpha: float | None = 0.05,
                       n_se: float = 2.0, labels: Mapping[float, str] | None = None, title: str = "",
-                      xlabel: str = "subjects per group", ylabel: str = "power (rejection rate)"):
+                      xlabel: str = "subjects per group", ylabel: str = "power (rejection rate)",
+                      points: bool = False):
     """Power against sample size: a curve per effect (colour) and test (line style), shaded ``+- n_se`` SE.
 
     Parameters
@@ -33,6 +37,9 @@ def plot_power_curves(table: pd.DataFrame, *, ax=None, target: float | None = 0.
     labels : mapping, optional
         Effect -> legend label (default ``effect <value>``).
     title, xlabel, ylabel : str
+    points : bool
+        Draw each estimate as a black marker with ``+- n_se`` SE error bars (one marker per effect) instead of
+        curves and bands: estimates from few replicates, shown over another table's curves.
 
     Returns
     -------
@@ -44,14 +51,18 @@ def plot_power_curves(table: pd.DataFrame, *, ax=None, target: float | None = 0.
     tests = list(dict.fromkeys(table["ddf"]))
     colours = plt.get_cmap("viridis")(np.linspace(0.0, 0.85, max(len(effects), 2)))
     for colour, effect in zip(colours, effects, strict=False):
-        for style, test in zip(_STYLES, tests, strict=False):
+        for style, test in zip(itertools.cycle(_STYLES), tests):
             rows = table[(table["effect"] == effect) & (table["ddf"] == test)].sort_values("n_per_group")
             if rows.empty:
                 continue
             n, power, se = (rows[c].to_numpy(float) for c in ("n_per_group", "power", "se"))
             name = (labels or {}).get(effect, f"effect {effect:g}")
-            ax.plot(n, power, style, marker="o", ms=3.5, color=colour,
-                    label=name if len(tests) == 1 else f"{name}, {test}")
+            label = name if len(tests) == 1 else f"{name}, {test}"
+            if points:
+                ax.errorbar(n, power, yerr=n_se * se, fmt=_MARKERS[effects.index(effect) % len(_MARKERS)],
+                            color="black", capsize=3, label=label)
+                continue
+            ax.plot(n, power, style, marker="o", ms=3.5, color=colour, label=label)
             ax.fill_between(n, np.clip(power - n_se * se, 0, 1), np.clip(power + n_se * se, 0, 1), color=colour,
                             alpha=0.15, linewidth=0)
     if target is not None:
@@ -59,6 +70,7 @@ def plot_power_curves(table: pd.DataFrame, *, ax=None, target: float | None = 0.
     if alpha is not None:
         ax.axhline(alpha, color="0.4", lw=0.8, ls=":")
     ax.set_ylim(-0.02, 1.02)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     if title:
