@@ -209,6 +209,8 @@ def test_reading_a_power_table():
     table["se"] = mc_se(table["power"], table["n_reps"])
     level = level_check(table).set_index("n_per_group")
     assert list(level["holds"]) == [True, False, True]
+    assert list(level["verdict"]) == ["keeps alpha", "liberal", "keeps alpha"]
+    assert level_check(table.assign(power=0.0))["verdict"].eq("conservative").all()
     assert level.loc[8, "upper"] == pytest.approx(0.05 + 3 * math.sqrt(0.05 * 0.95 / 100))
     drops = monotone_check(table)
     assert list(zip(drops["effect"], drops["n_small"], drops["n_large"])) == [(0.0, 16, 32), (1.0, 16, 32)]

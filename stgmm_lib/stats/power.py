@@ -407,26 +407,31 @@ def replicate_power(
 def level_check(table: pd.DataFrame, *, alpha: float = 0.05, n_se: float = 3.0) -> pd.DataFrame:
     """The rows of effect 0 with the band ``alpha +- n_se * se`` their rejection rate must lie in.
 
-    The standard error is that of a test at exactly ``alpha``, ``sqrt(alpha (1 - alpha) / R)``, so a rate of 0
-    at few replicates is judged too.
+    The standard error is that of a test at exactly ``alpha``, ``se_alpha = sqrt(alpha (1 - alpha) / R)``, so a
+    rate of 0 at few replicates is judged too.
 
     Returns
     -------
     pandas.DataFrame
-        The effect-0 rows with ``lower``, ``upper`` and ``holds`` (the rate lies in the band).
+        The effect-0 rows with ``lower``, ``upper``, ``holds`` (the rate lies in the band) and ``verdict``: "keeps
+        alpha" within ``2 se_alpha`` of alpha, else "conservative" (below) or "liberal" (above).
     """
     null = table[table["effect"] == 0].copy()
-    band = n_se * np.sqrt(alpha * (1.0 - alpha) / null["n_reps"].to_numpy(float))
-    null["lower"], null["upper"] = alpha - band, alpha + band
+    se_alpha = np.sqrt(alpha * (1.0 - alpha) / null["n_reps"].to_numpy(float))
+    null["lower"], null["upper"] = alpha - n_se * se_alpha, alpha + n_se * se_alpha
     null["holds"] = (null["power"] >= null["lower"]) & (null["power"] <= null["upper"])
+    offset = (null["power"].to_numpy(float) - alpha) / se_alpha
+    null["verdict"] = np.where(offset > 2, "liberal", np.where(offset < -2, "conservative", "keeps alpha"))
     return null
 
 
 def monotone_check(table: pd.DataFrame, *, n_se: float = 2.0, by: Sequence[str] = ("effect", "ddf")) -> pd.DataFrame:
-    """Pairs of neighbouring sample sizes where the power falls by more than ``n_se`` combined SEs.
+    """Pairs of neighbouring sample sizes where the power falls by more than ``n_se`` SEs of the difference.
 
     Within each group of ``by`` (rows sorted by ``n_per_group``), power at the larger n must not lie below power at
-    the smaller n by more than ``n_se * sqrt(se_1^2 + se_2^2)``.
+    the smaller n by more than ``n_se`` standard errors of the difference of the two rates, with the rates pooled
+    (``sqrt(p (1 - p) (1/R_1 + 1/R_2))``, ``p = (X_1 + X_2) / (R_1 + R_2)``: as ``sqrt(se_1^2 + se_2^2)`` under
+    equal power, and not 0 when both estimates are 0 or 1 from few replicates).
 
     Returns
     -------
@@ -438,7 +443,8 @@ def monotone_check(table: pd.DataFrame, *, n_se: float = 2.0, by: Sequence[str] 
     for keys, sub in table.groupby(list(by), sort=False):
         sub = sub.sort_values("n_per_group")
         for (_, a), (_, b) in zip(sub.iloc[:-1].iterrows(), sub.iloc[1:].iterrows(), strict=True):
-            allowed = n_se * math.hypot(a["se"], b["se"])
+            pooled = (a["power"] * a["n_reps"] + b["power"] * b["n_reps"]) / (a["n_reps"] + b["n_reps"])
+            allowed = n_se * math.sqrt(pooled * (1 - pooled) * (1 / a["n_reps"] + 1 / b["n_reps"]))
             if a["power"] - b["power"] > allowed:
                 rows.append({**dict(zip(by, keys if isinstance(keys, tuple) else (keys,), strict=True)),
                              "n_small": a["n_per_group"], "n_large": b["n_per_group"], "power_small": a["power"],
