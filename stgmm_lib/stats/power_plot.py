@@ -10,6 +10,8 @@ import numpy as np
 import pandas as pd
 from matplotlib.ticker import MaxNLocator
 
+from stgmm_lib.stats.mixed import DDF_METHODS
+
 __all__ = ["plot_power_curves"]
 
 _STYLES = ("-", "--", ":", "-.")
@@ -20,7 +22,8 @@ def plot_power_curves(table: pd.DataFrame, *, ax=None, target: float | None = 0.
                       n_se: float = 2.0, labels: Mapping[float, str] | None = None, title: str = "",
                       xlabel: str = "subjects per group", ylabel: str = "power (rejection rate)",
                       points: bool = False):
-    """Power against sample size: a curve per effect (colour) and test (line style), shaded ``+- n_se`` SE.
+    """Power against sample size: a curve per effect (colour) and test (line style, Satterthwaite first), shaded
+    ``+- n_se`` SE.
 
     Parameters
     ----------
@@ -48,7 +51,8 @@ def plot_power_curves(table: pd.DataFrame, *, ax=None, target: float | None = 0.
     if ax is None:
         _, ax = plt.subplots(figsize=(6.4, 4.2))
     effects = sorted(table["effect"].unique())
-    tests = list(dict.fromkeys(table["ddf"]))
+    order = {method: i for i, method in enumerate(DDF_METHODS)}  # Satterthwaite (the thesis's) solid
+    tests = sorted(dict.fromkeys(table["ddf"]), key=lambda t: (order.get(t, len(order)), str(t)))
     colours = plt.get_cmap("viridis")(np.linspace(0.0, 0.85, max(len(effects), 2)))
     for colour, effect in zip(colours, effects, strict=False):
         for style, test in zip(itertools.cycle(_STYLES), tests):
