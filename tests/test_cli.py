@@ -202,3 +202,13 @@ def test_synth_force_replaces_only_its_own_files(tmp_path):
     assert mine.read_text() == "kept" and "recordings/notes_of_the_lab.txt" in now
     assert not set(first) - {"recordings/notes_of_the_lab.txt"} & set(now)  # C01's files gone, C02's written
     assert len(now) == len(first) and not (data / "calibration" / "C01").exists() and (data / "calibration" / "C02").is_dir()
+
+
+def test_reproduce_runs_the_study_design_notebook_last():
+    """``stgmm reproduce`` (and ``dev.py reproduce``, the book and nbval, which all list ``notebooks/NN_*.ipynb``)
+    runs notebook 09 after the thesis's notebooks, so it plans from notebook 04's KLD scores in the same folder."""
+    from stgmm_lib.cli import default_notebook_dir, find_notebooks
+
+    names = [p.stem for p in find_notebooks(default_notebook_dir())]
+    assert names[-1] == "09_study_design" and names.index("04_stgmm_and_kld") < names.index("09_study_design")
+    assert [p.stem for p in find_notebooks(default_notebook_dir(), ["09"])] == ["09_study_design"]
