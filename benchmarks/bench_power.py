@@ -46,7 +46,7 @@ def _replicate_costs(design: LmmDesign, n: int, reps: int) -> tuple[float, float
 def _pool_cost() -> float:
     from data_synth.effects import planted_effect
     from data_synth.movements import GeneratorParameters
-    from stgmm_lib.stroke import run_kld_analysis
+    from stgmm_lib.stroke import DEFAULT_READING, prepare_points, run_kld_analysis
     from stgmm_lib.workflow import pipeline_pool
 
     params = GeneratorParameters.load()
@@ -54,8 +54,9 @@ def _pool_cost() -> float:
         t0 = time.process_time()
         pool = pipeline_pool(cache, arms={"a": None, "b": None, "planted": planted_effect(params, 1.0)}, n_per_arm=4,
                              n_reference=4, trials_per_target=4, chunk_size=4, n_jobs=1, progress=False)
-        run_kld_analysis(pool.trajectories, joints=["EE"], k_range=range(2, 7), mc_samples=0, n_jobs=1,
-                         progress=False)
+        reading = DEFAULT_READING.replace(k_range=tuple(range(2, 7)))
+        run_kld_analysis(prepare_points(pool.segments, reading), reading=reading, joints=["EE"], mc_samples=0,
+                         n_jobs=1, progress=False)
         return (time.process_time() - t0) / pool.subjects["subject"].nunique()
 
 

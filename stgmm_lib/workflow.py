@@ -444,7 +444,7 @@ REFERENCE_ARM = "reference"
 """Arm label of the control subjects of a :func:`pipeline_pool` (the reference every KLD score is taken against)."""
 
 _STROKE_PER_COPY, _CONTROLS_PER_COPY = 16, N_THESIS_SUBJECTS - 16  # Table A1.1: 16 with stroke, 13 controls
-_POOL_TRAJECTORY_COLUMNS = ("subject", "group", "target", "trial", "set", "session", "joint", "t", "t_s", "value")
+_POOL_SEGMENT_COLUMNS = ("subject", "group", "target", "trial", "set", "session", "joint", "time_s", "angle_deg")
 _POOL_MEASURE_COLUMNS = ("subject", "group", "target", "trial", "movement_time_s")
 
 
@@ -454,9 +454,9 @@ class PipelinePool:
 
     Attributes
     ----------
-    trajectories : pandas.DataFrame
-        The batch's tidy trajectories of the requested joints (:data:`stgmm_lib.stroke.BatchResult` layout) and
-        ``arm``.
+    segments : pandas.DataFrame
+        The batch's segmented movements (:attr:`stgmm_lib.stroke.BatchResult.segments` without the trunk
+        displacement; all three joints, as :func:`stgmm_lib.stroke.prepare_points` needs them) and ``arm``.
     measures : pandas.DataFrame
         ``subject, group, target, trial, movement_time_s, arm``: one row per analysed trial.
     subjects : pandas.DataFrame
@@ -466,7 +466,7 @@ class PipelinePool:
         :data:`stgmm_lib.stroke.SKIP_STAGES`).
     """
 
-    trajectories: pd.DataFrame
+    segments: pd.DataFrame
     measures: pd.DataFrame
     subjects: pd.DataFrame
     n_written: int
@@ -490,17 +490,16 @@ def _arrays_frame(prefix: str, arrays: dict) -> pd.DataFrame:
 
 
 def _write_and_process(seed: int, ids: list[str], replicate: int, parameters: GeneratorParameters | None,
-                       trials_per_target: int, n_sets: int, joints: tuple[str, ...], batch_options: dict) -> dict:
-    """Write one chunk of subjects into a temporary dataset, run the batch, keep the requested joints."""
+                       trials_per_target: int, n_sets: int, batch_options: dict) -> dict:
+    """Write one chunk of subjects into a temporary dataset, run the batch, keep its segments and measures."""
     with tempfile.TemporaryDirectory(prefix="stgmm_pool_") as tmp:
         folder = write_cohort(Path(tmp) / "cohort", seed=seed, subjects=ids, replicate=replicate,
                               parameters=parameters, trials_per_target=trials_per_target, n_sets=n_sets,
                               calibration=False, n_xlsx=0, progress=False)
         result = process_dataset(folder, n_jobs=1, progress=False, **batch_options)
         subjects, trials = read_dataset_tables(folder)
-    traj = result.trajectories[result.trajectories["joint"].isin(joints)]
     subj = subjects.rename(columns={"subject_id": "subject"})[["subject", "group", "mas_biceps", "fma_arm56"]]
-    return {**_frame_arrays("traj__", traj[list(_POOL_TRAJECTORY_COLUMNS)]),
+    return {**_frame_arrays("seg__", result.segments[list(_POOL_SEGMENT_COLUMNS)]),
             **_frame_arrays("meas__", result.measures[list(_POOL_MEASURE_COLUMNS)]),
             **_frame_arrays("subj__", subj.fillna("").astype(str)), "n_written": np.array(len(trials))}
 
@@ -518,7 +517,6 @@ def pipeline_pool(
     seed: int = 0,
     trials_per_target: int = 4,
     n_sets: int = 1,
-    joints: Sequence[str] = ("EE",),
     batch_options: dict | None = None,
     chunk_size: int = 6,
     n_jobs: int = 1,
@@ -533,8 +531,8 @@ def pipeline_pool(
     generator parameters (e.g. :func:`data_synth.effects.planted_effect`); a subject's random draws depend only on
     the seed and the subject, so the arms differ only by their parameters and their subjects. The controls are
     written with the shipped parameters. Subjects are written in chunks (G4 recordings, no calibration files and no
-    ``.xlsx`` files: the batch reads neither into the trajectories) into temporary folders and processed by
-    :func:`stgmm_lib.stroke.process_dataset`, in parallel; each chunk's trajectories are cached in ``cache_dir``
+    ``.xlsx`` files: the batch reads neither into the segments) into temporary folders and processed by
+    :func:`stgmm_lib.stroke.process_dataset`, in parallel; each chunk's segments and measures are cached in ``cache_dir``
     (``pool_<key>.npz``, keyed by the seed, the subjects, the parameters, the protocol, the batch options and the
     source of the generator and of the batch).
 
@@ -552,8 +550,6 @@ def pipeline_pool(
         Seed of the cohort.
     trials_per_target, n_sets : int
         Protocol of every subject (thesis: 10 and 2).
-    joints : sequence of str
-        Joints whose trajectories are kept.
     batch_options : dict, optional
         Keyword arguments of :func:`stgmm_lib.stroke.process_dataset` (its defaults otherwise).
     chunk_size : int
@@ -587,25 +583,25 @@ def pipeline_pool(
         for first in range(0, len(ids), chunk_size):
             chunk = ids[first:first + chunk_size]
             key = content_key(int(seed), chunk, int(replicate), table, int(trials_per_target), int(n_sets),
-                              sorted(joints), options, generator_fingerprint(), code)
-            args = (int(seed), chunk, replicate, params, int(trials_per_target), int(n_sets), tuple(joints), options)
+                              options, generator_fingerprint(), code, _POOL_SEGMENT_COLUMNS)
+            args = (int(seed), chunk, replicate, params, int(trials_per_target), int(n_sets), options)
             tasks.append((arm, cache / f"pool_{key}.npz" if cache is not None else None, args))
     from joblib import Parallel, delayed
     from tqdm.auto import tqdm
 
     results = Parallel(n_jobs=n_jobs, return_as="generator")(delayed(_pool_chunk)(path, *args)
                                                                  for _, path, args in tasks)
-    traj, meas, subj, n_written = [], [], [], 0
+    segs, meas, subj, n_written = [], [], [], 0
     for (arm, path, _), (arrays, status) in tqdm(zip(tasks, results, strict=True), total=len(tasks),
                                                  desc="pipeline pool", disable=not progress, unit="chunk"):
         if status == "computed" and path is not None:
             write_entry(path, arrays)
-        traj.append(_arrays_frame("traj__", arrays).assign(arm=arm))
+        segs.append(_arrays_frame("seg__", arrays).assign(arm=arm))
         meas.append(_arrays_frame("meas__", arrays).assign(arm=arm))
         subj.append(_arrays_frame("subj__", arrays).assign(arm=arm))
         n_written += int(arrays["n_written"])
     measures = pd.concat(meas, ignore_index=True)
-    return PipelinePool(pd.concat(traj, ignore_index=True), measures, pd.concat(subj, ignore_index=True),
+    return PipelinePool(pd.concat(segs, ignore_index=True), measures, pd.concat(subj, ignore_index=True),
                         n_written, len(measures))
 
 

@@ -211,6 +211,8 @@ def test_reading_a_power_table():
     assert list(level["holds"]) == [True, False, True]
     assert list(level["verdict"]) == ["keeps alpha", "liberal", "keeps alpha"]
     assert level_check(table.assign(power=0.0))["verdict"].eq("conservative").all()
+    empty = level_check(table.assign(n_reps=0, power=np.nan))  # no replicates: no band, no verdict of a level
+    assert not empty["holds"].any() and empty["verdict"].eq("no replicates").all()
     assert level.loc[8, "upper"] == pytest.approx(0.05 + 3 * math.sqrt(0.05 * 0.95 / 100))
     drops = monotone_check(table)
     assert list(zip(drops["effect"], drops["n_small"], drops["n_large"])) == [(0.0, 16, 32), (1.0, 16, 32)]
@@ -241,6 +243,7 @@ def test_planted_effect_moves_only_the_stroke_means():
 def test_pipeline_pool_writes_disjoint_arms_through_the_batch(tmp_path, monkeypatch):
     from stgmm_lib import workflow
     from stgmm_lib.workflow import REFERENCE_ARM, pipeline_pool
+    from stgmm_lib.stroke import prepare_points
 
     shipped = GeneratorParameters.load()
     arms = {"calibrated": None, "recovered": planted_effect(shipped, 1.0)}
@@ -251,14 +254,16 @@ def test_pipeline_pool_writes_disjoint_arms_through_the_batch(tmp_path, monkeypa
     assert by_arm[REFERENCE_ARM] == {"C01", "C02"} and not by_arm["calibrated"] & by_arm["recovered"]
     assert (pool.subjects.loc[pool.subjects["arm"] != REFERENCE_ARM, "group"] == "stroke").all()
     assert pool.n_written == 6 * 4 * 2 and 0 < pool.n_analysed <= pool.n_written
-    assert set(pool.trajectories["joint"]) == {"EE"} and set(pool.trajectories["arm"]) <= set(by_arm.index)
+    assert set(pool.segments["joint"]) == {"EE", "SA", "SE"} and set(pool.segments["arm"]) <= set(by_arm.index)
+    points = prepare_points(pool.segments)  # the segments are what a reading turns into the models' points
+    assert points.groupby(["subject", "target", "trial"]).ngroups == pool.n_analysed
     # the recovered arm moves as fast as the controls' parameters say (0.63-0.68 s), the calibrated one slower
     speed = pool.measures.groupby("arm")["movement_time_s"].median()
     assert speed["recovered"] < 0.9 < speed["calibrated"]
     assert len(list(tmp_path.glob("pool_*.npz"))) == 3
     monkeypatch.setattr(workflow, "_write_and_process", lambda *args: pytest.fail("rewrote a cached chunk"))
     again = pipeline_pool(tmp_path, **kwargs)
-    pd.testing.assert_frame_equal(again.trajectories, pool.trajectories)
+    pd.testing.assert_frame_equal(again.segments, pool.segments)
     with pytest.raises(ValueError, match="reference"):
         pipeline_pool(tmp_path, **{**kwargs, "arms": {REFERENCE_ARM: None}})
 
