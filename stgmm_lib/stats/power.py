@@ -414,14 +414,17 @@ def level_check(table: pd.DataFrame, *, alpha: float = 0.05, n_se: float = 3.0) 
     -------
     pandas.DataFrame
         The effect-0 rows with ``lower``, ``upper``, ``holds`` (the rate lies in the band) and ``verdict``: "keeps
-        alpha" within ``2 se_alpha`` of alpha, else "conservative" (below) or "liberal" (above).
+        alpha" within ``2 se_alpha`` of alpha, else "conservative" (below) or "liberal" (above); a cell without
+        replicates has no band, does not hold and is "no replicates".
     """
     null = table[table["effect"] == 0].copy()
-    se_alpha = np.sqrt(alpha * (1.0 - alpha) / null["n_reps"].to_numpy(float))
+    n_reps = null["n_reps"].to_numpy(float)
+    se_alpha = np.sqrt(alpha * (1.0 - alpha) / np.where(n_reps > 0, n_reps, np.nan))
     null["lower"], null["upper"] = alpha - n_se * se_alpha, alpha + n_se * se_alpha
     null["holds"] = (null["power"] >= null["lower"]) & (null["power"] <= null["upper"])
     offset = (null["power"].to_numpy(float) - alpha) / se_alpha
-    null["verdict"] = np.where(offset > 2, "liberal", np.where(offset < -2, "conservative", "keeps alpha"))
+    verdict = np.where(offset > 2, "liberal", np.where(offset < -2, "conservative", "keeps alpha"))
+    null["verdict"] = np.where(n_reps > 0, verdict, "no replicates")
     return null
 
 
