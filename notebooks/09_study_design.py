@@ -49,9 +49,10 @@
 # error); section 4 question 2 (Exercise 2: the balanced design as a t test on subject means); section 5 compares
 # stage 1 with stage 2; section 6 is chapter 4's question; section 7 collects `table_power` and the report paragraph.
 #
-# **Which run the stored outputs show**: the committed notebook was executed in quick mode (20 to 60 replicates per
-# cell, 4 sample sizes, a pool of 8 subjects per arm), as the line under the setup cell says; the parameter cell
-# shows the defaults of a full run. Quick-mode power estimates have standard errors of about 0.1: they show that
+# **Which run the stored outputs show**: the committed notebook was executed in quick mode (10 to 30 replicates per
+# cell, 4 sample sizes, effects 0 and the thesis's, a pool of 5 subjects per arm), as the line under the setup cell
+# says; the parameter cell shows the defaults of a full run. Quick-mode power estimates have standard errors of up
+# to 0.16: they show that
 # the machinery works, not the answers. The answers come from `stgmm reproduce --only 09` (full mode).
 
 # %% tags=["parameters"]
@@ -63,7 +64,7 @@ n_jobs = -1  # joblib workers of the replicates and of the pipeline pool (-1: al
 dask_address = None  # a Dask scheduler (tcp://host:8786) or local:N worker processes; None: joblib here
 alpha = 0.05  # level of every test
 target_power = 0.8
-pilot = "auto"  # auto, chapter 3 or pool: the data the stage-2 models are fitted to
+pilot = "auto"  # the data the stage-2 models are fitted to: auto (full mode: notebook 04's scores if present), chapter 3 or pool
 n_grid = (4, 8, 12, 16, 24, 32, 48)  # subjects per group of the stage-2 studies
 effect_fractions = (0.0, 0.5, 1.0)  # multiples of the thesis's standardised EE KLD group difference
 n_reps_null = 200  # replicates per cell at effect 0 (the level check)
@@ -76,13 +77,15 @@ stage1_n = (3, 4)  # subjects per arm of the stage-1 replicates
 stage1_effect = 1.0  # planted effect: share of the stroke-control gap of the generator means closed
 stage1_trials_per_target = 3  # trials written per target, one set
 stage1_k_max = 6  # K of the stage-1 ST-GMMs runs from 2 to this
-stage1_kld_options = {}  # further options of run_kld_analysis, e.g. the time axis; empty: the pipeline defaults
+stage1_reading = None  # how the pool's segments become model points: a name in stgmm_lib.stroke.READINGS (None: the default)
 stage1_batch_options = {}  # further options of process_dataset; empty: its defaults
 comparison_reps = 100  # stage-2 replicates per cell at the stage-1 sample sizes
+check_reps = 400  # replicates of the library checks of section 1 and Exercise 2
 
 # %%
 import functools
 import math
+import warnings
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -93,6 +96,7 @@ from stgmm_lib.notebook import setup_notebook
 from stgmm_lib.parallel import connect
 from stgmm_lib.stats import (
     LmmDesign,
+    SingularFitWarning,
     TwoSampleDesign,
     analyse_lmm,
     compare_power,
@@ -116,12 +120,14 @@ from stgmm_lib.stats import (
 
 ctx = setup_notebook("09_study_design", out_dir=out_dir, quick=quick, seed=seed, data_dir=data_dir)
 cluster = connect(dask_address)  # joblib's parallel steps go to the cluster from here on
+warnings.simplefilter("ignore", SingularFitWarning)  # small designs often fit a subject SD of 0: counted below
 if ctx.quick:  # a fast pass: fewer replicates, sizes and subjects (the power estimates are rough)
-    n_grid, mas_n_grid, runs_grid = (8, 12, 16, 24), (8, 16, 24, 32), (2, 5, 10, 20)
-    n_reps_null, n_reps, comparison_reps = 60, 20, 30
-    stage1_arm_size, stage1_reference, stage1_n, stage1_trials_per_target, stage1_k_max = 8, 4, (3, 4), 3, 4
+    n_grid, mas_n_grid, runs_grid, effect_fractions = (4, 8, 12, 16), (6, 8, 12, 16), (2, 5, 10, 20), (0.0, 1.0)
+    n_reps_null, n_reps, comparison_reps, check_reps = 30, 10, 10, 60
+    stage1_arm_size, stage1_reference, stage1_n, stage1_trials_per_target, stage1_k_max = 5, 2, (3, 5), 3, 4
 cache_dir = ctx.out_dir / "cache" / "power"
 grid = dict(seed=ctx.seed, alpha=alpha, n_jobs=n_jobs, cache_dir=cache_dir)
+serial = {**grid, "n_jobs": 1}  # t tests and ANOVAs take microseconds: workers would cost more than they save
 pd.set_option("display.width", 160)
 pd.set_option("display.max_columns", 20)
 
@@ -160,7 +166,8 @@ def t_test_power_by_simulation(difference, sd, n, n_reps, rng, alpha=0.05):
 
 
 teaching = TwoSampleDesign(baseline=0.0, sds=(1.0, 1.0))
-library = simulate_power(teaching, [5, 10, 20], [0.8], n_reps=400, progress=False, **grid).table.set_index("n_per_group")
+library = simulate_power(teaching, [5, 10, 20], [0.8], n_reps=check_reps, progress=False, **serial).table.set_index(
+    "n_per_group")
 check = []
 for n in (5, 10, 20):
     by_numpy, se_numpy = t_test_power_by_simulation(0.8, 1.0, n, 4000, np.random.default_rng([ctx.seed, n]), alpha)
@@ -169,18 +176,18 @@ for n in (5, 10, 20):
                   "library": library.loc[n, "power"], "library se": library.loc[n, "se"]})
     assert abs(by_numpy - exact) <= 3 * se_numpy, f"n = {n}: the numpy simulation misses the exact power"
     assert abs(library.loc[n, "power"] - exact) <= 3 * library.loc[n, "se"], f"n = {n}: the library misses it"
-    assert np.isclose(library.loc[n, "se"], mc_se(library.loc[n, "power"], 400))
+    assert np.isclose(library.loc[n, "se"], mc_se(library.loc[n, "power"], check_reps))
 
 # %%
 # NBVAL_CHECK_OUTPUT
 print(f"two-sample t test, difference 0.8 SD, alpha = {alpha}: exact power, the numpy simulation (4000 replicates) "
-      "and the library (400)")
+      f"and the library ({check_reps})")
 print(pd.DataFrame(check).round(4).to_string(index=False))
 print(f"replicates for SE 0.01 at power 0.5: {reps_for_se(0.01)}; at the level 0.05: {reps_for_se(0.01, 0.05)}")
 
 # %% [markdown]
-# Both simulations land within three of their SEs of the exact power; the numpy one, with ten times the
-# replicates, has an SE about three times smaller ($\sqrt{10}$).
+# Both simulations land within three of their SEs of the exact power; the numpy one, with more replicates (4000
+# against `check_reps`), has the smaller SE, by the square root of the ratio ($\sqrt{10}$ in a full run).
 #
 # Two more checks every power table gets:
 #
@@ -232,18 +239,21 @@ print(f"replicates for SE 0.01 at power 0.5: {reps_for_se(0.01)}; at the level 0
 #   carries honestly;
 # * **K = 2..`stage1_k_max`** instead of 2..30: with a few trials BIC chooses a small K anyway;
 # * **no Monte Carlo scores and no split-half floor** (`mc_samples = 0`);
-# * **the same reference controls for every replicate**: a stroke subject's score depends only on its own trials and
-#   the reference, so the pool is scored once and replicates are disjoint subsets of it (`replicate_power`). The
-#   replicates are independent given the reference, and their power is conditional on it.
+# * **the same reference controls for every replicate**: a stroke subject's score depends only on its own trials,
+#   the reference and the reading's scale, so the pool is scored once and replicates are disjoint subsets of it
+#   (`replicate_power`). The replicates are independent given the reference, and their power is conditional on it.
+#   (The default reading scales eq. 3.3 over the cohort: here one min and max per joint and target over the whole
+#   pool, the same fixed scale for every replicate.)
 #
-# The pipeline's own settings (time axis, scaling, resampling) are its defaults unless `stage1_kld_options` and
-# `stage1_batch_options` say otherwise, so stage 1 follows the pipeline when it changes.
+# The reading (time axis, scaling, resampling, notebook 04) is the pipeline's default unless `stage1_reading` names
+# another, with K = 2..`stage1_k_max`; the batch's options are its defaults unless `stage1_batch_options` says
+# otherwise. So stage 1 follows the pipeline when it changes.
 
 # %%
 from data_synth.cohort import load_subject_table
 from data_synth.effects import planted_effect
 from data_synth.movements import GeneratorParameters
-from stgmm_lib.stroke import run_kld_analysis
+from stgmm_lib.stroke import get_reading, prepare_points, run_kld_analysis
 from stgmm_lib.workflow import REFERENCE_ARM, pipeline_pool
 
 NULL_ARMS, EFFECT_ARMS = ("calibrated A", "calibrated B"), ("calibrated A", "planted")
@@ -252,9 +262,10 @@ pool = pipeline_pool(cache_dir, arms={"calibrated A": None, "calibrated B": None
                                       "planted": planted_effect(shipped, stage1_effect)},
                      n_per_arm=stage1_arm_size, n_reference=stage1_reference, seed=ctx.seed,
                      trials_per_target=stage1_trials_per_target, batch_options=stage1_batch_options, n_jobs=n_jobs)
-pool_run = run_kld_analysis(pool.trajectories, joints=["EE"], k_range=range(2, stage1_k_max + 1), mc_samples=0,
-                            random_state=ctx.seed, n_jobs=n_jobs, cache_dir=ctx.out_dir / "cache" / "power_models",
-                            **stage1_kld_options)
+pool_reading = get_reading(stage1_reading).replace(k_range=tuple(range(2, stage1_k_max + 1)))
+pool_run = run_kld_analysis(prepare_points(pool.segments, pool_reading), reading=pool_reading, joints=["EE"],
+                            mc_samples=0, random_state=ctx.seed, n_jobs=n_jobs,
+                            cache_dir=ctx.out_dir / "cache" / "power_models")
 pool_scores = (pool_run.scores[["subject", "group", "target", "kld"]]
                .merge(pool.subjects[["subject", "arm"]], on="subject"))
 pool_scores["log_kld"] = np.log1p(pool_scores["kld"])
@@ -276,11 +287,12 @@ missing_share = float(1 - len(stroke_cells) / (4 * stroke_cells["subject"].nuniq
 # The KLD of the subjects with stroke is skewed: a few scores lie far above the median, and the SD is of the order
 # of the mean. The mixed model assumes normal errors; stage 1 keeps the skew, stage 2 does not.
 #
-# **The pilot models (stage 2's source).** With `pilot = "auto"` the stage-2 models are fitted to the EE KLD scores
-# of notebook 04 (`out_dir/data/ch3_kld_scores.csv`, the whole cohort with the thesis's settings) when that file
-# exists, and to the pool (the reference controls and arm `calibrated A`) when it does not, as in a run of this
-# notebook alone. `pilot = "chapter 3"` insists on notebook 04's scores (an error names the missing file) and
-# `pilot = "pool"` always plans from the pool.
+# **The pilot models (stage 2's source).** With `pilot = "auto"` a full run fits the stage-2 models to the EE KLD
+# scores of notebook 04 (`out_dir/data/ch3_kld_scores.csv`, the whole cohort with the thesis's settings) when that
+# file exists, and to the pool (the reference controls and arm `calibrated A`) when it does not, as in a run of this
+# notebook alone. A quick run always plans from the pool: notebook 04's quick scores come from a reduced sweep and
+# are no pilot, and the quick run then shows the same numbers whatever ran before it. `pilot = "chapter 3"` insists
+# on notebook 04's scores (an error names the missing file) and `pilot = "pool"` always plans from the pool.
 
 # %%
 scores_file = ctx.data_out / "ch3_kld_scores.csv"
@@ -289,7 +301,7 @@ if pilot not in ("auto", "chapter 3", "pool"):
 if pilot == "chapter 3" and not scores_file.is_file():
     raise FileNotFoundError(f"{scores_file} not found: pilot = 'chapter 3' reads the KLD scores of notebook 04; run "
                             "notebook 04 with the same out_dir first, or use pilot = 'auto'")
-use_chapter3 = pilot == "chapter 3" or (pilot == "auto" and scores_file.is_file())
+use_chapter3 = pilot == "chapter 3" or (pilot == "auto" and not ctx.quick and scores_file.is_file())
 if use_chapter3:
     pilot_scores = pd.read_csv(scores_file).query("joint == 'EE'")[["subject", "group", "target", "kld"]]
     pilot_label = f"the EE KLD scores of notebook 04 ({scores_file.name})"
@@ -520,6 +532,7 @@ def balanced_group_power(difference, sigma_subject, sigma_residual, n_targets, n
 balanced = LmmDesign(targets=q1_design.targets, baseline=q1_design.baseline, profile=q1_design.profile,
                      sigma_subject=max(q1_design.sigma_subject, 0.5 * q1_design.sigma_residual),
                      sigma_residual=q1_design.sigma_residual)
+balanced = balanced.with_effect(balanced.sigma_total)  # effect 1 = one total SD of this design
 check_n, check_d = 8, 1.0
 exact = balanced_group_power(check_d * balanced.sigma_total, balanced.sigma_subject, balanced.sigma_residual, 4,
                              check_n, alpha)
@@ -527,9 +540,10 @@ sd_mean = math.sqrt(balanced.sigma_subject**2 + balanced.sigma_residual**2 / 4)
 assert np.isclose(exact, two_sample_power(check_d * balanced.sigma_total, sd_mean, check_n, alpha=alpha)), \
     "differs from two_sample_power on the subject means"
 assert np.isclose(balanced_group_power(0.0, 1.0, 1.0, 4, 10, alpha), alpha), "at difference 0 the power is alpha"
-simulated = simulate_power(balanced, [check_n], [check_d], n_reps=120, progress=False, **grid).table
+simulated = simulate_power(balanced, [check_n], [check_d], n_reps=check_reps, progress=False, **grid).table
+se_exact = math.sqrt(exact * (1.0 - exact) / check_reps)  # SE of a rate at the exact power (not 0 if all reject)
 for _, row in simulated.iterrows():
-    assert abs(row["power"] - exact) <= 3 * row["se"], f"{row['ddf']}: fit_lmm's simulated power differs"
+    assert abs(row["power"] - exact) <= 3 * se_exact, f"{row['ddf']}: fit_lmm's simulated power differs"
 print(f"balanced_group_power {exact:.3f} matches two_sample_power and fit_lmm's simulated power "
       f"({', '.join(f'{r.ddf} {r.power:.3f} ± {r.se:.3f}' for r in simulated.itertuples())})")
 
@@ -595,10 +609,11 @@ plt.show()
 # Small pools give stage 1 only a few replicates per size, so a disagreement has to be large to show. The stage-1
 # rows enter `table_power` beside the stage-2 ones.
 #
-# **Try it.** The pipeline's reading is a parameter: set `stage1_kld_options = {"time_column": "t"}` (normalised
-# time instead of the adapted duration) and run sections 2 and 5 again. The pool's recordings and batch come from
-# the cache; only the ST-GMMs are refitted. The planted effect is largely a change in movement time (1.7-1.8 s to
-# 0.6-0.7 s): compare the arms' median KLD and the power of stage 1 on the axis that leaves duration out.
+# **Try it.** The pipeline's reading is a parameter: set `stage1_reading = "previous"` (each subject's own adapted
+# duration in seconds as the time axis, where the default reading normalises time) and run sections 2 and 5 again.
+# The pool's recordings and batch come from the cache; only the ST-GMMs are refitted. The planted effect is largely
+# a change in movement time (1.7-1.8 s to 0.6-0.7 s): compare the arms' median KLD and the power of stage 1 on the
+# axis that keeps duration in.
 
 # %% [markdown]
 # ## 6. Chapter 4: runs per goal, independent rather than paired
@@ -627,7 +642,7 @@ for goal, row in goals.iterrows():
                                  correlation=correlation)
         effects = [0.0, effect] if goal == "A2" else [effect]  # the level does not depend on a goal's means
         result = simulate_power(design, runs_grid, effects, n_reps={0.0: n_reps_null, effect: n_reps},
-                                progress=False, **grid)
+                                progress=False, **serial)
         runs.append(result.table.assign(goal=goal, runs=kind))
 runs = pd.concat(runs, ignore_index=True)
 
@@ -694,7 +709,7 @@ columns = ["question", "stage", "response", "effect", "effect_unit", "n_per_grou
 power_table = power_table[columns]
 power_table.index = [f"{r.question} | {r.stage} | {r.response} | effect {r.effect:g} | n {r.n_per_group} | {r.ddf}"
                      for r in power_table.itertuples()]
-ctx.save_table(power_table, "table_power", data_source="synthetic",
+_ = ctx.save_table(power_table, "table_power", data_source="synthetic",
                caption="Power by simulation: rejection rate with its Monte Carlo SE per question, stage, effect, "
                        "sample size per group and test (stage 2 model-level, stage 1 full pipeline)")
 
@@ -747,7 +762,7 @@ note = "\n".join([
     "",
     "Reproduce: `stgmm reproduce --only 09` (full) or `--quick`; tables/table_power.csv, figures/figure_power*.png.",
 ])
-ctx.note(note)
+_ = ctx.note(note)
 print(note)
 
 # %% [markdown]
