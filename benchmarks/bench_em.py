@@ -22,10 +22,9 @@ of ``--repeats`` runs (the least disturbed one).
     and whether numpy and compiled select the same K, with the largest relative difference of their
     log-likelihoods over the K both fitted.
 (c) One EM iteration at N = 2000 and K = 5..30, numpy and compiled, from the sweep's first start of each K: a fit
-    of ``fixed + per point and component``, beside the issue's estimate of the floor (a fused compiled loop at
+    of ``fixed + per point and component``, beside an estimate of the floor (a fused compiled loop at
     60-100 us per iteration, at the sweep's typical N K of about 30 000 point-components). The numpy path's cost
     depends on the start: exponentials that come out subnormal (exponents between -745 and -708) are slow.
-(d) Where the time of a compiled sweep goes: seeding, Lloyd, EM (each kernel timed alone) and the rest (Python).
 """
 
 from __future__ import annotations
@@ -43,7 +42,7 @@ from sklearn.mixture import GaussianMixture
 
 from data_synth.toy_trials import reach_like_trials
 from stgmm_lib import em_full, fit_gmm, kmeans_init
-from stgmm_lib.compiled import em, kmeans_plusplus, lloyd, params_from_labels, seeding_uniforms
+from stgmm_lib.compiled import params_from_labels
 
 TOL = 1e-3
 """EM tolerance of every side (mean log-likelihood per sample)."""
@@ -147,31 +146,8 @@ def bench_iterations(repeats: int) -> None:
         at = fixed + slope * 30_000
         print(f"  {backend:>8}: {fixed * 1e6:6.1f} us fixed + {slope * 1e9:5.2f} ns per point and component; "
               f"{at * 1e6:6.1f} us at N K = 30 000")
-    print("  the issue's estimate: numpy 250 us + 26 ns per point and component (1030 us at N K = 30 000); "
+    print("  an estimate: numpy 250 us + 26 ns per point and component (1030 us at N K = 30 000); "
           "floor of a fused compiled loop 60-100 us")
-
-
-def bench_breakdown(repeats: int) -> None:
-    """Kernels of one compiled sweep (the K it fits) timed alone, against the whole sweep."""
-    X = reach_like_trials(n_trials=20, n_samples=100, random_state=0)
-    t_total, res = cpu(lambda: kit_sweep(X, "compiled"), repeats)
-    XT = np.ascontiguousarray((X - X.mean(axis=0)).T)
-    floor = np.asarray(res.floor, dtype=float)
-    parts = dict.fromkeys(("seeding", "Lloyd", "EM"), 0.0)
-    for k in (int(k) for k in res.scores.index):
-        for run in range(3):
-            seed = start_seed(k, run)
-            t, uniforms = cpu(lambda: seeding_uniforms(seed, k), repeats)
-            t2, (centers, _) = cpu(lambda: kmeans_plusplus(XT, k, uniforms), repeats)
-            parts["seeding"] += t + t2
-            t, labels = cpu(lambda: lloyd(XT, centers.copy(), 10 if run == 0 else 1), repeats)
-            parts["Lloyd"] += t
-            start = params_from_labels(XT, labels, k, 1e-6, floor, True)
-            t, _ = cpu(lambda: em(XT, *(a.copy() for a in start), TOL, 100, 1e-6, floor, True), repeats)
-            parts["EM"] += t
-    rest = t_total - sum(parts.values())
-    print(f"compiled sweep of data set 0 ({len(res.scores)} K fitted): {t_total * 1e3:.1f} ms = "
-          + ", ".join(f"{name} {t * 1e3:.1f} ms" for name, t in parts.items()) + f", Python {rest * 1e3:.1f} ms")
 
 
 def main() -> None:
@@ -192,8 +168,6 @@ def main() -> None:
         bench_sweeps(args.datasets, args.repeats)
         print("\n(c) one EM iteration, N = 2000 (CPU us)")
         bench_iterations(max(args.repeats, 5))
-        print("\n(d) where the compiled sweep's time goes")
-        bench_breakdown(args.repeats)
 
 
 if __name__ == "__main__":
