@@ -92,9 +92,9 @@ def test_kernel_matches_plain_reference_on_a_chain(trace):
     np.testing.assert_allclose(learner.weights, plain.w, rtol=0, atol=1e-12)
     np.testing.assert_allclose(learner.traces, plain.e, rtol=0, atol=1e-12)
     assert np.abs(plain.w).max() > 1.0 and np.count_nonzero(plain.e) > 4  # something was learned and is traced
-    stored = {(a, i) for a, i in zip(learner.trace_actions[: learner.n_traces[0]],
-                                     learner.trace_features[: learner.n_traces[0]], strict=True)}
-    assert stored == {tuple(p) for p in np.argwhere(plain.e != 0)}
+    stored = learner.trace_index[: learner.n_traces[0]]
+    assert len(set(stored.tolist())) == stored.size  # every pair once
+    assert {divmod(int(j), learner.weights.shape[1]) for j in stored} == {tuple(p) for p in np.argwhere(plain.e != 0)}
 
 
 def test_threshold_forgets_small_traces_only():

@@ -15,9 +15,11 @@ Erratum: eq. 2.11 as printed discounts with λ, and the text after eq. 2.12 call
 trace decay. Eq. 2.14 (and Sutton and Barto, whom the thesis follows) has them the other way round, which is what
 the kernel does: γ discounts, λ decays the traces (thesis 4.3.4: γ = 0.9, λ = 0.9, so the numbers are unaffected).
 
-Traces are kept sparse: the learner stores the list of (action, feature) pairs whose trace is not zero, applies
-eq. 2.12 to every one of them and forgets those that fall below ``trace_threshold`` (Sutton and Barto's advice; the
-threshold may be 0 to keep every trace).
+Traces are kept sparse: the learner stores the list of the (action, feature) pairs whose trace is not zero, as flat
+indices into the ``(n_actions, n_features)`` arrays, applies eq. 2.12 to every one of them and forgets those that
+fall below ``trace_threshold`` (Sutton and Barto's advice; the threshold may be 0 to keep every trace). A step costs
+time in proportion to the number of stored traces, not to the size of the feature space, and allocates nothing: the
+values of the allowed actions are compared in a buffer of the learner.
 
 Actions are chosen ε-greedily among the *allowed* actions (:func:`choose_action`). Every choice takes exactly two
 uniform random numbers from a :class:`Uniforms` stream, whatever it decides: ``u1 < ε`` means explore, and ``u2``
@@ -111,8 +113,9 @@ class Learner(NamedTuple):
         θ.
     traces : ndarray, shape (n_actions, n_features)
         Eligibility traces e.
-    trace_actions, trace_features : ndarray of int64, shape (n_actions * n_features,)
-        The pairs whose trace is not zero are ``(trace_actions[k], trace_features[k])`` for ``k < n_traces[0]``.
+    trace_index : ndarray of int64, shape (n_actions * n_features,)
+        The pairs whose trace is not zero: ``trace_index[k]`` for ``k < n_traces[0]`` is ``a * n_features + i``, the
+        position of ``(a, i)`` in ``weights.ravel()`` and ``traces.ravel()``.
     n_traces : ndarray of int64, shape (1,)
         Number of stored traces.
     features : ndarray of int64, shape (n_active,)
@@ -121,6 +124,8 @@ class Learner(NamedTuple):
         Current action ``A_t``.
     value : ndarray, shape (1,)
         ``Q(S_t, A_t)`` with the current weights.
+    action_values : ndarray, shape (n_actions,)
+        Work space of the greedy choice (the values of the allowed actions in the state at hand).
     alpha : float
         Step size of every active feature (with tile coding: α divided by the number of tilings).
     gamma, lam : float
@@ -133,12 +138,12 @@ class Learner(NamedTuple):
 
     weights: np.ndarray
     traces: np.ndarray
-    trace_actions: np.ndarray
-    trace_features: np.ndarray
+    trace_index: np.ndarray
     n_traces: np.ndarray
     features: np.ndarray
     action: np.ndarray
     value: np.ndarray
+    action_values: np.ndarray
     alpha: float
     gamma: float
     lam: float
@@ -276,10 +281,10 @@ def new_learner(
     size = shape[0] * shape[1]
     return Learner(
         weights=np.full(shape, float(initial_value) / int(n_active)), traces=np.zeros(shape),
-        trace_actions=np.zeros(size, dtype=np.int64), trace_features=np.zeros(size, dtype=np.int64),
-        n_traces=np.zeros(1, dtype=np.int64), features=np.zeros(int(n_active), dtype=np.int64),
-        action=np.zeros(1, dtype=np.int64), value=np.zeros(1), alpha=float(alpha), gamma=float(gamma),
-        lam=float(lam), replacing=trace == "replacing", trace_threshold=float(trace_threshold),
+        trace_index=np.zeros(size, dtype=np.int64), n_traces=np.zeros(1, dtype=np.int64),
+        features=np.zeros(int(n_active), dtype=np.int64), action=np.zeros(1, dtype=np.int64), value=np.zeros(1),
+        action_values=np.zeros(shape[0]), alpha=float(alpha), gamma=float(gamma), lam=float(lam),
+        replacing=trace == "replacing", trace_threshold=float(trace_threshold),
     )
 
 
@@ -332,10 +337,13 @@ def greedy_pick(learner: Learner, features: np.ndarray, allowed: np.ndarray, pic
     """The allowed action of largest value, ties broken by the uniform number ``pick``; returns ``(a, Q(s, a),
     number of tied actions)``."""
     n = allowed.size
-    values = np.empty(n)
+    values = learner.action_values
     for k in range(n):
         values[k] = action_value(learner, allowed[k], features)
-    top = values.max()
+    top = values[0]
+    for k in range(1, n):
+        if values[k] > top or math.isnan(values[k]):
+            top = values[k]
     n_tied = 0
     for k in range(n):
         if values[k] == top:
@@ -352,8 +360,9 @@ def greedy_pick(learner: Learner, features: np.ndarray, allowed: np.ndarray, pic
 @njit
 def clear_traces(learner: Learner) -> None:
     """Set every eligibility trace to 0 (start of an episode)."""
+    traces = learner.traces.ravel()
     for k in range(learner.n_traces[0]):
-        learner.traces[learner.trace_actions[k], learner.trace_features[k]] = 0.0
+        traces[learner.trace_index[k]] = 0.0
     learner.n_traces[0] = 0
 
 
@@ -363,38 +372,42 @@ def learn(learner: Learner, action: int, features: np.ndarray, delta: float) -> 
 
     Returns ``Q_{t+1}(S_t, A_t) - Q_t(S_t, A_t)``, the change this update made to the pair's value.
     """
-    traces, acts, feats = learner.traces, learner.trace_actions, learner.trace_features
+    weights, traces, index = learner.weights.ravel(), learner.traces.ravel(), learner.trace_index
     # e_t = γ λ e_{t-1} + ...   (eqs. 2.12, 2.14): decay every stored trace; forget those below the threshold
     decay = learner.gamma * learner.lam
     n = learner.n_traces[0]
     k = 0
     while k < n:
-        e = traces[acts[k], feats[k]] * decay
+        j = index[k]
+        e = traces[j] * decay
         if e < learner.trace_threshold or e == 0.0:
-            traces[acts[k], feats[k]] = 0.0
+            traces[j] = 0.0
             n -= 1
-            acts[k], feats[k] = acts[n], feats[n]
+            index[k] = index[n]
         else:
-            traces[acts[k], feats[k]] = e
+            traces[j] = e
             k += 1
     # ... + ∇_θ Q(S_t, A_t): 1 on the active features of A_t; accumulating adds it (eq. 2.12), replacing sets 1
+    row = action * learner.weights.shape[1]
     for i in features:
-        if traces[action, i] == 0.0:
-            acts[n], feats[n] = action, i
+        j = row + i
+        if traces[j] == 0.0:
+            index[n] = j
             n += 1
-            traces[action, i] = 1.0
+            traces[j] = 1.0
         elif learner.replacing:
-            traces[action, i] = 1.0
+            traces[j] = 1.0
         else:
-            traces[action, i] += 1.0
+            traces[j] += 1.0
     learner.n_traces[0] = n
     # θ_{t+1} = θ_t + α δ_t e_t   (eq. 2.13)
     alpha_delta = learner.alpha * delta
     for k in range(n):
-        learner.weights[acts[k], feats[k]] += alpha_delta * traces[acts[k], feats[k]]
+        j = index[k]
+        weights[j] += alpha_delta * traces[j]
     change = 0.0
     for i in features:
-        change += alpha_delta * traces[action, i]
+        change += alpha_delta * traces[row + i]
     return change
 
 
