@@ -6,7 +6,7 @@
 * :func:`expansion_order` — the Dynamic_AS selector ``mu_i = 1 - MoC(J_i)``: joints outside the initial action
   space enter highest ``mu_i`` (lowest MoC) first.
 * :class:`PlateauDetector` — Dynamic_AS's "the accumulated reward has not changed by more than ±C over a window
-  of trials" test.
+  of trials" test (:func:`plateau_reached`, compiled, which the compiled procedure calls too).
 * :class:`AdaptiveEpsilon` — the adaptive ε-greedy of eqs. 4.1–4.2.
 """
 
@@ -16,9 +16,11 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
+from .jit import njit
 from .kernel import EPSILON_PER_TRIAL, EpsilonRule, epsilon_information, next_epsilon
 
-__all__ = ["JointActions", "expansion_order", "PlateauDetector", "AdaptiveEpsilon", "N_JOINTS", "EPSILON_FLOOR"]
+__all__ = ["JointActions", "expansion_order", "PlateauDetector", "AdaptiveEpsilon", "N_JOINTS", "EPSILON_FLOOR",
+           "plateau_reached", "numpy_mean"]
 
 N_JOINTS = 6
 EPSILON_FLOOR = 1e-9
@@ -137,10 +139,86 @@ class PlateauDetector:
             return False
         if any(self._reached[-self.window :]):
             return False
-        recent = np.asarray(self._history[-self.window :])
-        half = self.window // 2
-        change = recent[half:].mean() - recent[:half].mean()
-        return bool(abs(change) <= self.band)
+        return bool(plateau_reached(np.asarray(self._history[-self.window :]), self.band))
+
+
+@njit
+def plateau_reached(recent: np.ndarray, band: float) -> bool:
+    """Whether the mean of the second half of ``recent`` (accumulated rewards, mm) is within ``±band`` of the mean of
+    its first half (the halves split at ``len // 2``; means computed as numpy computes them)."""
+    half = recent.size // 2
+    change = numpy_mean(recent[half:]) - numpy_mean(recent[:half])
+    return abs(change) <= band
+
+
+@njit
+def numpy_mean(values: np.ndarray) -> float:
+    """``values.mean()`` to the last bit: numpy's pairwise summation of a contiguous array, divided by its size."""
+    return _pairwise_sum(values, 0, values.size) / values.size
+
+
+@njit
+def _pairwise_sum(values: np.ndarray, start: int, n: int) -> float:
+    """numpy's ``pairwise_sum`` of ``values[start:start + n]``: blocks of at most 128 values (:func:`_block_sum`), a
+    longer run split into halves at a multiple of 8 and their sums added. The halving is unrolled with a stack of
+    frames (numba cannot keep recursive functions in its cache), which only a run longer than 128 values needs."""
+    if n <= _BLOCK:
+        return _block_sum(values, start, n)
+    depth = 64  # every split at least halves the run
+    starts, sizes = np.empty(depth, dtype=np.int64), np.empty(depth, dtype=np.int64)
+    stages, lefts = np.zeros(depth, dtype=np.int64), np.empty(depth)
+    top, starts[0], sizes[0], returned = 0, start, n, 0.0
+    while top >= 0:
+        size = sizes[top]
+        if size <= _BLOCK:
+            returned = _block_sum(values, starts[top], size)
+            top -= 1
+            continue
+        half = size // 2
+        half -= half % 8
+        if stages[top] == 0:  # sum the first half
+            stages[top] = 1
+            top += 1
+            starts[top], sizes[top], stages[top] = starts[top - 1], half, 0
+        elif stages[top] == 1:  # then the second
+            lefts[top], stages[top] = returned, 2
+            top += 1
+            starts[top], sizes[top], stages[top] = starts[top - 1] + half, size - half, 0
+        else:
+            returned = lefts[top] + returned
+            top -= 1
+    return returned
+
+
+_BLOCK = 128
+"""numpy's ``PW_BLOCKSIZE``."""
+
+
+@njit
+def _block_sum(values: np.ndarray, start: int, n: int) -> float:
+    """numpy's sum of at most 128 values: in order below 8, else eight interleaved partial sums combined pairwise,
+    then the values left over."""
+    if n < 8:
+        total = 0.0
+        for i in range(start, start + n):
+            total += values[i]
+        return total
+    r0, r1, r2, r3 = values[start], values[start + 1], values[start + 2], values[start + 3]
+    r4, r5, r6, r7 = values[start + 4], values[start + 5], values[start + 6], values[start + 7]
+    whole = n - n % 8
+    for i in range(start + 8, start + whole, 8):
+        r0 += values[i]
+        r1 += values[i + 1]
+        r2 += values[i + 2]
+        r3 += values[i + 3]
+        r4 += values[i + 4]
+        r5 += values[i + 5]
+        r6 += values[i + 6]
+        r7 += values[i + 7]
+    total = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    for i in range(start + whole, start + n):
+        total += values[i]
+    return total
 
 
 class AdaptiveEpsilon:

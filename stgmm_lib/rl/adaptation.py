@@ -45,6 +45,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -52,9 +53,11 @@ from stgmm_lib.robot.trajectory import minimum_jerk
 
 from . import kernel
 from .action_space import N_JOINTS, AdaptiveEpsilon, JointActions, PlateauDetector, expansion_order
+from .adaptation_loops import Curves, LoopEnd, dynamic_as_loop, new_curves, static_as_loop
 from .jit import notice_if_plain
-from .lattice import DHChain, Lattice, TrialOutcome, greedy_rollout, lattice_fits_key, learning_trial
+from .lattice import DHChain, Lattice, TrialBuffers, lattice_fits_key, trial_buffers
 from .settings import THESIS_PARAMETERS, start_return
+from .streams import GeneratorStream, new_stream
 from .tile_coding import TileCoder
 
 __all__ = [
@@ -249,97 +252,53 @@ class AdaptationResult:
     events: list[tuple[int, str]] = field(default_factory=list)
 
 
-class _Learner:
-    """Shared trial loop of both algorithms: one compiled call per trial and one per greedy check.
+class _Run(NamedTuple):
+    """Everything one learning procedure works in, made before its compiled loop runs."""
 
-    The random numbers of the learning trials (exploration, ties, the joints Static_AS adds) come from ``stream``,
-    in order; those of the greedy checks (ties) from ``greedy_stream``, which may be the same stream.
+    learner: kernel.Learner
+    grid: kernel.TileGrid
+    lattice: Lattice
+    buffers: TrialBuffers
+    active: np.ndarray
+    curves: Curves
+    stream: GeneratorStream
+    greedy_stream: GeneratorStream
+
+
+def _prepare(task: AdaptationTask, initial_joints: Iterable[int], max_trials: int, *, alpha: float, lam: float,
+             gamma: float, trace: str, initial_value: float,
+             random_state: int | np.random.SeedSequence | np.random.Generator | None,
+             greedy_random_state: int | np.random.SeedSequence | np.random.Generator | None) -> _Run:
+    """The learner (every action value at ``initial_value``), the buffers and the streams of one procedure.
+
+    The random numbers of the learning trials (exploration, ties, the joints Static_AS adds) come from
+    ``random_state``'s stream, in order; those of the greedy checks (ties) from ``greedy_random_state``'s, or from the
+    same stream when it is None.
     """
+    notice_if_plain()
+    active = np.zeros(N_JOINTS, dtype=np.bool_)
+    active[_check_initial(initial_joints)] = True
+    coder = task.coder()
+    learner = kernel.new_learner(JointActions.n_actions, coder.n_features, task.n_tilings, alpha=alpha / task.n_tilings,
+                                 gamma=gamma, lam=lam, trace=trace, initial_value=initial_value)
+    stream = new_stream(random_state, 2 * (task.max_steps + 1))
+    greedy_stream = stream if greedy_random_state is None else new_stream(greedy_random_state, 2 * task.max_steps)
+    return _Run(learner, coder.grid(), task.lattice(), trial_buffers(task.n_tilings, task.max_steps), active,
+                new_curves(max_trials), stream, greedy_stream)
 
-    def __init__(self, task: AdaptationTask, initial_joints: Iterable[int], *, alpha: float, lam: float,
-                 gamma: float, trace: str, stream: kernel.RandomStream, greedy_stream: kernel.RandomStream,
-                 initial_value: float) -> None:
-        notice_if_plain()
-        self.task = task
-        self.active = _check_initial(initial_joints)
-        self.allowed = JointActions.allowed(self.active)
-        self.events: list[tuple[int, str]] = []
-        coder = task.coder()
-        self.grid = coder.grid()
-        self.lattice = task.lattice()
-        self.initial_value = float(initial_value)
-        self.state = kernel.new_learner(JointActions.n_actions, coder.n_features, task.n_tilings,
-                                        alpha=alpha / task.n_tilings, gamma=gamma, lam=lam, trace=trace,
-                                        initial_value=self.initial_value)
-        self.stream = stream
-        self.greedy_stream = greedy_stream
-        self.returns: list[float] = []
-        self.steps: list[int] = []
-        self.end_errors: list[float] = []
-        self.epsilons: list[float] = []
-        self.n_active: list[int] = []
-        self.streak = 0
-        self.solved = False
-        self._k = np.zeros(N_JOINTS, dtype=np.int64)
-        self.greedy_offset = np.zeros(N_JOINTS)
-        self.greedy_error = float("nan")
 
-    def add_joint(self, joint: int, trial: int, description: str, *, inherit: bool = False) -> None:
-        """Add a 0-based joint to the action space after ``trial``, recording ``description`` as an event.
-
-        With ``inherit`` the new joint's two actions start from what was learned: each of their weights is the
-        largest weight of the actions allowed so far on that feature, so that in every state their value is at
-        least the state's greedy value (otherwise they keep the initial value).
-        """
-        if inherit:
-            learned = self.state.weights[self.allowed].max(axis=0)
-            self.state.weights[JointActions.allowed([joint])] = learned
-        self.active = sorted(self.active + [int(joint)])
-        self.allowed = JointActions.allowed(self.active)
-        self.events.append((trial, description))
-
-    def forget(self) -> None:
-        """Discard everything learned: every action value back to the initial value, traces cleared."""
-        self.state.weights.fill(self.initial_value / self.task.n_tilings)
-        kernel.clear_traces(self.state)
-        self.streak = 0
-
-    def trial(self, epsilon: float, rule: kernel.EpsilonRule) -> TrialOutcome:
-        """Run one learning trial with ε = ``epsilon`` (then updated by ``rule``) and record it."""
-        uniforms = self.stream.reserve(2 * (self.task.max_steps + 1))
-        outcome = learning_trial(self.state, self.grid, self.lattice, self.allowed, epsilon, rule, uniforms)
-        self.returns.append(outcome.accumulated_reward)
-        self.steps.append(outcome.steps)
-        self.end_errors.append(outcome.end_error_mm)
-        self.epsilons.append(outcome.epsilon)
-        self.n_active.append(len(self.active))
-        return outcome
-
-    def greedy(self) -> bool:
-        """Roll the greedy policy out from the unadapted trajectory (no learning); True if it reaches the goal."""
-        uniforms = self.greedy_stream.reserve(2 * self.task.max_steps)
-        reached, distance = greedy_rollout(self.state, self.grid, self.lattice, self.allowed, uniforms, self._k)
-        self.greedy_offset, self.greedy_error = self._k * self.lattice.step_rad, float(distance)
-        return bool(reached)
-
-    def converged(self) -> bool:
-        """Convergence test after a trial: the greedy policy has reached the goal after ``stable_trials`` trials in
-        a row (``self.solved`` tells whether it reached it after this one)."""
-        self.solved = self.greedy()
-        self.streak = self.streak + 1 if self.solved else 0
-        return self.streak >= self.task.stable_trials
-
-    def result(self, algorithm: str, converged: bool) -> AdaptationResult:
-        """The procedure's outcome; when not converged, the greedy policy is rolled out once more first."""
-        if not converged:
-            self.greedy()
-        return AdaptationResult(
-            goal=self.task.name, algorithm=algorithm, trials=len(self.returns), converged=converged,
-            final_error_mm=self.greedy_error, active_joints=tuple(self.active), offset_rad=self.greedy_offset,
-            returns=np.asarray(self.returns), steps=np.asarray(self.steps, dtype=np.int64),
-            end_errors=np.asarray(self.end_errors), epsilons=np.asarray(self.epsilons),
-            n_active=np.asarray(self.n_active, dtype=np.int64), events=list(self.events),
-        )
+def _result(run: _Run, end: LoopEnd, algorithm: str, goal: str, describe: str) -> AdaptationResult:
+    """The procedure's outcome from its loop: ``describe`` words an added joint (``{joint}``: e.g. "J2")."""
+    n, curves = int(end.trials), run.curves
+    events = [(int(curves.event_trials[i]), describe.format(joint=f"J{int(curves.event_joints[i]) + 1}"))
+              for i in range(int(curves.n_events[0]))]
+    return AdaptationResult(
+        goal=goal, algorithm=algorithm, trials=n, converged=bool(end.converged),
+        final_error_mm=float(end.final_error_mm), active_joints=tuple(int(j) for j in np.flatnonzero(run.active)),
+        offset_rad=run.buffers.greedy_k * run.lattice.step_rad, returns=curves.returns[:n].copy(),
+        steps=curves.steps[:n].copy(), end_errors=curves.end_errors[:n].copy(), epsilons=curves.epsilons[:n].copy(),
+        n_active=curves.n_active[:n].copy(), events=events,
+    )
 
 
 def _check_initial(initial_joints: Iterable[int]) -> list[int]:
@@ -347,15 +306,6 @@ def _check_initial(initial_joints: Iterable[int]) -> list[int]:
     if not joints or any(j < 0 or j >= N_JOINTS for j in joints):
         raise ValueError(f"initial_joints must be a non-empty set of 0-based joints (J1 = 0), got {initial_joints}")
     return joints
-
-
-def _streams(random_state: int | np.random.SeedSequence | np.random.Generator | None,
-             greedy_random_state: int | np.random.SeedSequence | np.random.Generator | None,
-             ) -> tuple[kernel.RandomStream, kernel.RandomStream]:
-    """The stream of the learning trials and the stream of the greedy checks (the same one when no seed of its own
-    is given)."""
-    stream = kernel.RandomStream(random_state)
-    return stream, stream if greedy_random_state is None else kernel.RandomStream(greedy_random_state)
 
 
 def _initial_value(task: AdaptationTask, initial_value: float | None, gamma: float) -> float:
@@ -409,23 +359,13 @@ def run_static_as(
     """
     if int(abort_after) < 1 or int(max_trials) < 1:
         raise ValueError(f"abort_after and max_trials must be >= 1, got {abort_after} and {max_trials}")
-    stream, greedy_stream = _streams(random_state, greedy_random_state)
-    learner = _Learner(task, initial_joints, alpha=alpha, lam=lam, gamma=gamma, trace=trace, stream=stream,
-                       greedy_stream=greedy_stream, initial_value=_initial_value(task, initial_value, gamma))
-    rule = kernel.fixed_epsilon()
-    in_phase = 0
-    for trial in range(1, int(max_trials) + 1):
-        learner.trial(epsilon, rule)
-        if learner.converged():
-            return learner.result("Static_AS", True)
-        in_phase += 1
-        remaining = [j for j in range(N_JOINTS) if j not in learner.active]
-        if in_phase >= abort_after and remaining:
-            added = remaining[min(int(stream.uniform() * len(remaining)), len(remaining) - 1)]
-            learner.add_joint(added, trial, f"abort and restart with J{added + 1} added")
-            learner.forget()
-            in_phase = 0
-    return learner.result("Static_AS", False)
+    q0 = _initial_value(task, initial_value, gamma)
+    run = _prepare(task, initial_joints, int(max_trials), alpha=alpha, lam=lam, gamma=gamma, trace=trace,
+                   initial_value=q0, random_state=random_state, greedy_random_state=greedy_random_state)
+    end = static_as_loop(run.learner, run.grid, run.lattice, run.buffers, run.active, float(epsilon), int(abort_after),
+                         int(max_trials), int(task.stable_trials), q0 / task.n_tilings, run.stream, run.greedy_stream,
+                         run.curves)
+    return _result(run, end, "Static_AS", task.name, "abort and restart with {joint} added")
 
 
 EPSILON_TIMINGS = {"per_step": kernel.EPSILON_PER_STEP, "per_trial": kernel.EPSILON_PER_TRIAL}
@@ -516,26 +456,32 @@ def run_dynamic_as(
         raise ValueError(f"epsilon_timing must be one of {tuple(EPSILON_TIMINGS)}, got {epsilon_timing!r}")
     if added_joint_value not in ADDED_JOINT_VALUES:
         raise ValueError(f"added_joint_value must be one of {ADDED_JOINT_VALUES}, got {added_joint_value!r}")
-    stream, greedy_stream = _streams(random_state, greedy_random_state)
-    learner = _Learner(task, initial_joints, alpha=alpha, lam=lam, gamma=gamma, trace=trace, stream=stream,
-                       greedy_stream=greedy_stream, initial_value=_initial_value(task, initial_value, gamma))
-    queue = _entrance_queue(moc, learner.active, order)
+    run = _prepare(task, initial_joints, int(max_trials), alpha=alpha, lam=lam, gamma=gamma, trace=trace,
+                   initial_value=_initial_value(task, initial_value, gamma), random_state=random_state,
+                   greedy_random_state=greedy_random_state)
+    initial = [int(j) for j in np.flatnonzero(run.active)]
+    queue = _entrance_queue(moc, initial, order)
     unit = task.start_distance_mm if value_unit_mm is None else float(value_unit_mm)
-    adaptive = AdaptiveEpsilon(moc, learner.active, epsilon0=epsilon0, delta=delta, value_unit=unit,
+    adaptive = AdaptiveEpsilon(moc, initial, epsilon0=epsilon0, delta=delta, value_unit=unit,
                                floor_share=epsilon_floor_share)
     plateau = PlateauDetector(window=window, band=band)
-    kind = EPSILON_TIMINGS[epsilon_timing]
-    for trial in range(1, int(max_trials) + 1):
-        outcome = learner.trial(adaptive.value, adaptive.rule(kind))
-        adaptive.value = outcome.epsilon
-        if learner.converged():
-            return learner.result("Dynamic_AS", True)
-        if plateau.update(outcome.accumulated_reward, outcome.reached or learner.solved) and queue:
-            added = queue.pop(0)
-            learner.add_joint(added, trial, f"J{added + 1} added", inherit=added_joint_value == "learned")
-            adaptive.set_active(learner.active)
-            plateau.reset()
-    return learner.result("Dynamic_AS", False)
+    end = dynamic_as_loop(run.learner, run.grid, run.lattice, run.buffers, run.active, adaptive.value,
+                          _epsilon_rules(adaptive, initial, queue), EPSILON_TIMINGS[epsilon_timing],
+                          np.asarray(queue, dtype=np.int64), added_joint_value == "learned", plateau.window,
+                          plateau.band, int(max_trials), int(task.stable_trials), run.stream, run.greedy_stream,
+                          run.curves)
+    return _result(run, end, "Dynamic_AS", task.name, "{joint} added")
+
+
+def _epsilon_rules(adaptive: AdaptiveEpsilon, initial: list[int], queue: list[int]) -> np.ndarray:
+    """Eq. 4.1's ``delta, summed MoC, value unit, floor`` after 0, 1, ... joints of ``queue`` were added, (n + 1, 4)."""
+    rows = []
+    for added in range(len(queue) + 1):
+        adaptive.set_active(initial + queue[:added])
+        rule = adaptive.rule()
+        rows.append((rule.delta, rule.summed_moc, rule.value_unit, rule.floor))
+    adaptive.set_active(initial)
+    return np.array(rows, dtype=float).reshape(len(queue) + 1, 4)
 
 
 def _entrance_queue(moc: Sequence[float], active: Sequence[int], order: Sequence[int] | None) -> list[int]:

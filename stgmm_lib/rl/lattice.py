@@ -4,8 +4,10 @@ The learner changes the end posture of the generalized trajectory by whole steps
 offsets live on a lattice ``dq = k * step`` (``k``: 6 integers). A lattice point is a state; its observation is the
 flange position ``s = fk(q_end + dq)`` (mm), tile coded, and its reward ``-||s* - s||``. Everything a trial does
 per step — the move, the forward kinematics of the Denavit-Hartenberg chain, the tile features and the SARSA(λ)
-update of :mod:`~stgmm_lib.rl.kernel` — runs in one compiled call per trial (:func:`learning_trial`), and the greedy
-check after it in another (:func:`greedy_rollout`). See ``environment_docs/rl_adaptation_task.md`` for the task.
+update of :mod:`~stgmm_lib.rl.kernel` — runs compiled: :func:`learning_trial` is one trial, :func:`greedy_rollout`
+the greedy check after it, and :mod:`~stgmm_lib.rl.adaptation_loops` runs a whole learning procedure of them in one
+call. The ``*_with`` variants work in the arrays of a :class:`TrialBuffers` and allocate nothing. See
+``environment_docs/rl_adaptation_task.md`` for the task.
 """
 
 from __future__ import annotations
@@ -19,9 +21,9 @@ from . import kernel
 from .jit import njit
 from .kernel import EPSILON_PER_STEP, EPSILON_PER_TRIAL, EpsilonRule, Learner, TileGrid, Uniforms
 
-__all__ = ["DHChain", "Lattice", "rv2f_chain", "flange_position", "observe", "move", "learning_trial",
-           "lattice_key", "lattice_fits_key",
-           "greedy_rollout", "TrialOutcome"]
+__all__ = ["DHChain", "Lattice", "TrialBuffers", "TrialOutcome", "rv2f_chain", "flange_position", "observe", "move",
+           "observe_with", "trial_buffers", "learning_trial", "learning_trial_with", "greedy_rollout", "greedy_rollout_with",
+           "lattice_key", "lattice_fits_key"]
 
 
 class DHChain(NamedTuple):
@@ -139,32 +141,83 @@ class TrialOutcome(NamedTuple):
     epsilon: float
 
 
+class TrialBuffers(NamedTuple):
+    """The arrays a trial and a greedy check work in (:func:`trial_buffers`), so that their steps allocate nothing.
+
+    Attributes
+    ----------
+    k : ndarray of int64, shape (6,)
+        Lattice point of the learning trial.
+    greedy_k : ndarray of int64, shape (6,)
+        Lattice point of the greedy rollout (where it ended, after the rollout).
+    start_features, features : ndarray of int64, shape (n_tilings,)
+        Active features of the start state and of the current state.
+    q : ndarray, shape (6,)
+        Joint angles of the current end posture, radians.
+    position : ndarray, shape (3,)
+        Its flange position, mm.
+    visited : ndarray of int64, shape (max_steps + 1,)
+        Keys of the lattice points a greedy rollout visited.
+    """
+
+    k: np.ndarray
+    greedy_k: np.ndarray
+    start_features: np.ndarray
+    features: np.ndarray
+    q: np.ndarray
+    position: np.ndarray
+    visited: np.ndarray
+
+
+def trial_buffers(n_tilings: int, max_steps: int) -> TrialBuffers:
+    """Buffers for trials of at most ``max_steps`` actions over ``n_tilings`` tilings."""
+    return TrialBuffers(np.zeros(6, dtype=np.int64), np.zeros(6, dtype=np.int64), np.zeros(n_tilings, dtype=np.int64),
+                        np.zeros(n_tilings, dtype=np.int64), np.zeros(6), np.zeros(3),
+                        np.zeros(max_steps + 1, dtype=np.int64))
+
+
+@njit
+def _dh_row(x: float, y: float, z: float, ct: float, st: float, ca: float, sa: float, a: float, d: float
+            ) -> tuple[float, float, float, float]:
+    """One row ``(x, y, z)`` of ``R_{0,j-1}`` through joint j: the row's share of the translation of ``T_{j-1,j}``,
+    ``R (a cos θ, a sin θ, d)``, and the row of ``R Rz(θ) Rx(α)``, whose columns are (cθ, sθ, 0),
+    (-sθ cα, cθ cα, sα), (sθ sα, -cθ sα, cα)."""
+    return (x * a * ct + y * a * st + z * d, x * ct + y * st, -x * st * ca + y * ct * ca + z * sa,
+            x * st * sa - y * ct * sa + z * ca)
+
+
 @njit
 def flange_position(chain: DHChain, q: np.ndarray, out: np.ndarray) -> None:
     """Flange position (mm) of posture ``q`` (radians): the translation of ``T_01 T_12 ... T_56``, into ``out``."""
-    rotation = np.eye(3)  # R_0j, the rotation of frame j in the base frame
-    out[:] = 0.0  # p_0j, the origin of frame j
+    # R_0j, the rotation of frame j in the base frame, row by row; p_0j, the origin of frame j
+    x0, y0, z0, x1, y1, z1, x2, y2, z2 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+    p0 = p1 = p2 = 0.0
     for j in range(6):
         theta = chain.joint_sign[j] * q[j] + chain.joint_offset_rad[j]
         ct, st = math.cos(theta), math.sin(theta)
         ca, sa, a, d = chain.cos_alpha[j], chain.sin_alpha[j], chain.a_mm[j], chain.d_mm[j]
-        for r in range(3):
-            x, y, z = rotation[r, 0], rotation[r, 1], rotation[r, 2]
-            # p <- p + R (a cos θ, a sin θ, d), the translation of T_{j-1,j}
-            out[r] += x * a * ct + y * a * st + z * d
-            # R <- R Rz(θ) Rx(α), whose columns are (cθ, sθ, 0), (-sθ cα, cθ cα, sα), (sθ sα, -cθ sα, cα)
-            rotation[r, 0] = x * ct + y * st
-            rotation[r, 1] = -x * st * ca + y * ct * ca + z * sa
-            rotation[r, 2] = x * st * sa - y * ct * sa + z * ca
+        dp, x0, y0, z0 = _dh_row(x0, y0, z0, ct, st, ca, sa, a, d)
+        p0 += dp
+        dp, x1, y1, z1 = _dh_row(x1, y1, z1, ct, st, ca, sa, a, d)
+        p1 += dp
+        dp, x2, y2, z2 = _dh_row(x2, y2, z2, ct, st, ca, sa, a, d)
+        p2 += dp
+    out[0], out[1], out[2] = p0, p1, p2
 
 
 @njit
 def observe(lattice: Lattice, grid: TileGrid, k: np.ndarray, features: np.ndarray) -> float:
     """Features of lattice point ``k`` (into ``features``) and its distance from the goal, mm."""
-    q = np.empty(6)
+    return observe_with(lattice, grid, k, features, np.empty(6), np.empty(3))
+
+
+@njit
+def observe_with(lattice: Lattice, grid: TileGrid, k: np.ndarray, features: np.ndarray, q: np.ndarray,
+                 position: np.ndarray) -> float:
+    """:func:`observe` in the buffers ``q`` (6,) and ``position`` (3,): they hold the end posture and its flange
+    position afterwards."""
     for j in range(6):
         q[j] = lattice.q_end[j] + k[j] * lattice.step_rad[j]
-    position = np.empty(3)
     flange_position(lattice.chain, q, position)
     kernel.active_tiles(grid, position, features)
     squared = 0.0
@@ -191,10 +244,19 @@ def learning_trial(learner: Learner, grid: TileGrid, lattice: Lattice, allowed: 
     With ``rule.kind == EPSILON_PER_STEP`` ε follows eq. 4.1 after every update, with ``EPSILON_PER_TRIAL`` once at
     the end, from the change the trial made to ``Q(s_0, a_0)``.
     """
-    k = np.zeros(6, dtype=np.int64)
-    start_features = np.empty(grid.n_tilings, dtype=np.int64)
-    features = np.empty(grid.n_tilings, dtype=np.int64)
-    observe(lattice, grid, k, start_features)
+    buffers = TrialBuffers(np.zeros(6, dtype=np.int64), np.zeros(6, dtype=np.int64),
+                           np.empty(grid.n_tilings, dtype=np.int64), np.empty(grid.n_tilings, dtype=np.int64),
+                           np.empty(6), np.empty(3), np.empty(1, dtype=np.int64))
+    return learning_trial_with(learner, grid, lattice, allowed, epsilon, rule, uniforms, buffers)
+
+
+@njit
+def learning_trial_with(learner: Learner, grid: TileGrid, lattice: Lattice, allowed: np.ndarray, epsilon: float,
+                        rule: EpsilonRule, uniforms: Uniforms, buffers: TrialBuffers) -> TrialOutcome:
+    """:func:`learning_trial` in ``buffers`` (``k``, ``start_features``, ``features``, ``q``, ``position``)."""
+    k, start_features, features = buffers.k, buffers.start_features, buffers.features
+    k[:] = 0
+    observe_with(lattice, grid, k, start_features, buffers.q, buffers.position)
     first_action = kernel.start(learner, start_features, allowed, epsilon, uniforms)
     first_value = learner.value[0]
     action = first_action
@@ -202,7 +264,7 @@ def learning_trial(learner: Learner, grid: TileGrid, lattice: Lattice, allowed: 
     while steps < lattice.max_steps and not reached:
         move(lattice, k, action)
         steps += 1
-        distance = observe(lattice, grid, k, features)
+        distance = observe_with(lattice, grid, k, features, buffers.q, buffers.position)
         reward = -distance  # R_{t+1} = -||s* - s_{t+1}||
         accumulated += reward
         reached = distance <= lattice.tolerance_mm
@@ -238,11 +300,20 @@ def greedy_rollout(learner: Learner, grid: TileGrid, lattice: Lattice, allowed: 
     would not reach the goal within ``lattice.max_steps`` actions either) and skips the random numbers of the steps
     it leaves out, so that the stream is read as if it had gone on (two numbers per action).
     """
+    buffers = TrialBuffers(np.empty(6, dtype=np.int64), k, np.empty(grid.n_tilings, dtype=np.int64),
+                           np.empty(grid.n_tilings, dtype=np.int64), np.empty(6), np.empty(3),
+                           np.empty(lattice.max_steps + 1, dtype=np.int64))
+    return greedy_rollout_with(learner, grid, lattice, allowed, uniforms, buffers)
+
+
+@njit
+def greedy_rollout_with(learner: Learner, grid: TileGrid, lattice: Lattice, allowed: np.ndarray, uniforms: Uniforms,
+                        buffers: TrialBuffers) -> tuple[bool, float]:
+    """:func:`greedy_rollout` in ``buffers`` (``greedy_k``, ``features``, ``q``, ``position``, ``visited``)."""
+    k, features, visited = buffers.greedy_k, buffers.features, buffers.visited
     k[:] = 0
-    features = np.empty(grid.n_tilings, dtype=np.int64)
-    distance = observe(lattice, grid, k, features)
+    distance = observe_with(lattice, grid, k, features, buffers.q, buffers.position)
     reached = distance <= lattice.tolerance_mm
-    visited = np.empty(lattice.max_steps + 1, dtype=np.int64)
     visited[0] = lattice_key(lattice, k)
     deterministic = True
     for step in range(lattice.max_steps):
@@ -252,7 +323,7 @@ def greedy_rollout(learner: Learner, grid: TileGrid, lattice: Lattice, allowed: 
         action, _, n_tied = kernel.greedy_pick(learner, features, allowed, kernel.draw(uniforms))
         deterministic = deterministic and n_tied == 1
         move(lattice, k, action)
-        distance = observe(lattice, grid, k, features)
+        distance = observe_with(lattice, grid, k, features, buffers.q, buffers.position)
         reached = distance <= lattice.tolerance_mm
         key = lattice_key(lattice, k)
         if lattice.track_cycles and deterministic and not reached and _seen(visited, step + 1, key):
