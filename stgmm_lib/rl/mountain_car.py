@@ -8,11 +8,13 @@ Dynamics, with action ``A in {0, 1, 2}`` (full reverse, zero, full forward throt
 Reward -1 per step; the episode ends when ``position' >= 0.5``. Episodes start at a position uniform in
 [-0.6, -0.4] with zero velocity. The learner is SARSA(λ) with 8 tilings of 8 x 8 tiles over (position in [-1.2, 0.5], velocity),
 γ = 1, ε = 0 (the zero initial weights are optimistic and drive exploration), as in Sutton and Barto's Figure 12.10.
-Every episode runs in one call of the compiled kernel (:mod:`stgmm_lib.rl.kernel`), the dynamics included.
+All episodes of a run go through one call of a compiled loop around the kernel (:mod:`stgmm_lib.rl.kernel`), the
+dynamics included; a step allocates nothing.
 
 Random numbers: run ``i`` of a seed splits the ``i``-th child of ``SeedSequence(seed)`` into one generator for the
-start positions and one :class:`~stgmm_lib.rl.kernel.RandomStream` for the learner (two numbers per action choice;
-with ε = 0 only the tie-breaking among equal values uses them).
+start positions and one stream for the learner, read in the order of a :class:`~stgmm_lib.rl.kernel.RandomStream`
+(:mod:`~stgmm_lib.rl.streams`; two numbers per action choice; with ε = 0 only the tie-breaking among equal values
+uses them).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from joblib import Parallel, delayed
 from . import kernel
 from .jit import njit, notice_if_plain
 from .kernel import TRACE_KINDS, Learner, TileGrid, Uniforms
+from .streams import GeneratorStream, new_stream, reserve
 from .tile_coding import TileCoder
 
 __all__ = ["MountainCar", "mountain_car_curve", "mountain_car_sweep", "POSITION_RANGE", "VELOCITY_RANGE"]
@@ -52,10 +55,21 @@ def mountain_car_step(position: float, velocity: float, action: int) -> tuple[fl
 
 
 @njit
-def _episode(learner: Learner, grid: TileGrid, position: float, max_steps: int, uniforms: Uniforms) -> int:
-    """One episode from ``(position, 0)`` with ε = 0 and reward -1 per step; returns its number of steps."""
-    state = np.array([position, 0.0])
+def _episodes(learner: Learner, grid: TileGrid, starts: np.ndarray, max_steps: int, stream: GeneratorStream,
+              steps: np.ndarray) -> None:
+    """Episodes from ``(starts[e], 0)`` with ε = 0 and reward -1 per step; their numbers of steps into ``steps``."""
+    state = np.zeros(2)
     features = np.empty(grid.n_tilings, dtype=np.int64)
+    for episode in range(starts.size):
+        steps[episode] = _episode(learner, grid, starts[episode], max_steps, reserve(stream, 2 * (max_steps + 1)),
+                                  state, features)
+
+
+@njit
+def _episode(learner: Learner, grid: TileGrid, position: float, max_steps: int, uniforms: Uniforms,
+             state: np.ndarray, features: np.ndarray) -> int:
+    """One episode from ``(position, 0)`` (in the buffers ``state`` (2,) and ``features``); returns its steps."""
+    state[0], state[1] = position, 0.0
     kernel.active_tiles(grid, state, features)
     action = kernel.start(learner, features, _ACTIONS, 0.0, uniforms)
     for n_steps in range(1, max_steps + 1):
@@ -103,12 +117,9 @@ def _one_run(n_episodes: int, alpha: float, lam: float, trace: str, seed: np.ran
                       n_tiles=8, n_tilings=8)
     learner = kernel.new_learner(MountainCar.n_actions, coder.n_features, coder.n_tilings,
                                  alpha=alpha / coder.n_tilings, gamma=1.0, lam=lam, trace=trace)
-    grid = coder.grid()
-    stream = kernel.RandomStream(agent_seed)
+    starts = np.array([env.reset()[0] for _ in range(n_episodes)])
     steps = np.zeros(n_episodes, dtype=np.int64)
-    for episode in range(n_episodes):
-        position, _ = env.reset()
-        steps[episode] = _episode(learner, grid, position, max_steps, stream.reserve(2 * (max_steps + 1)))
+    _episodes(learner, coder.grid(), starts, max_steps, new_stream(agent_seed, 2 * (max_steps + 1)), steps)
     return steps
 
 
