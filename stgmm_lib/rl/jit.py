@@ -83,20 +83,25 @@ def kernel_cache_dir() -> Path | None:
     return _CACHE_DIR
 
 
-def njit(function: _F) -> _F:
+def njit(function: _F | None = None, *, inline: bool = False) -> _F | Callable[[_F], _F]:
     """Compile ``function`` with numba (nopython mode, machine code cached in :func:`kernel_cache_dir`), or return it.
 
-    The cache folder is handed to numba only while the function is registered, so the kit does not change where
-    other numba users' functions are cached.
+    With ``inline`` (used as ``@njit(inline=True)``) numba inlines the function into every compiled caller
+    (``inline="always"``): the small functions of one SARSA step then cost no call, and no reference counting of the
+    arrays they are passed. The cache folder is handed to numba only while the function is registered, so the kit
+    does not change where other numba users' functions are cached.
     """
+    if function is None:
+        return lambda f: njit(f, inline=inline)
     if not JIT_ENABLED:
         return function
+    options = {"inline": "always"} if inline else {}
     if _CACHE_DIR is None:
-        return numba.njit(cache=False)(function)
+        return numba.njit(cache=False, **options)(function)
     previous = numba.config.CACHE_DIR
     numba.config.CACHE_DIR = str(_CACHE_DIR)
     try:
-        return numba.njit(cache=True)(function)
+        return numba.njit(cache=True, **options)(function)
     finally:
         numba.config.CACHE_DIR = previous
 

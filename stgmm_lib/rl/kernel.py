@@ -288,7 +288,7 @@ def new_learner(
     )
 
 
-@njit
+@njit(inline=True)
 def active_tiles(grid: TileGrid, state: np.ndarray, out: np.ndarray) -> None:
     """Write the active feature of every tiling (one tile per tiling) of ``state`` into ``out`` (n_tilings,)."""
     for t in range(grid.n_tilings):
@@ -299,7 +299,7 @@ def active_tiles(grid: TileGrid, state: np.ndarray, out: np.ndarray) -> None:
         out[t] = index
 
 
-@njit
+@njit(inline=True)
 def draw(uniforms: Uniforms) -> float:
     """The next uniform number of the stream."""
     k = uniforms.position[0]
@@ -309,16 +309,16 @@ def draw(uniforms: Uniforms) -> float:
     return uniforms.values[k]
 
 
-@njit
+@njit(inline=True)
 def action_value(learner: Learner, action: int, features: np.ndarray) -> float:
     """``Q(s, a) = sum_{i in F(s)} θ[a, i]`` (linear function approximation over binary features)."""
     q = 0.0
-    for i in features:
-        q += learner.weights[action, i]
+    for t in range(features.size):
+        q += learner.weights[action, features[t]]
     return q
 
 
-@njit
+@njit(inline=True)
 def choose_action(learner: Learner, features: np.ndarray, allowed: np.ndarray, epsilon: float,
                   uniforms: Uniforms) -> tuple[int, float]:
     """ε-greedy choice among ``allowed`` in the state with active ``features``; returns ``(a, Q(s, a))``."""
@@ -332,29 +332,34 @@ def choose_action(learner: Learner, features: np.ndarray, allowed: np.ndarray, e
     return action, value
 
 
-@njit
+@njit(inline=True)
 def greedy_pick(learner: Learner, features: np.ndarray, allowed: np.ndarray, pick: float) -> tuple[int, float, int]:
     """The allowed action of largest value, ties broken by the uniform number ``pick``; returns ``(a, Q(s, a),
-    number of tied actions)``."""
+    number of tied actions)``.
+
+    The values are computed once, into ``learner.action_values``, with the largest and its ties counted on the way;
+    a NaN value (which only a diverged learner has) is the largest, tied with nothing, and then the first allowed
+    action is returned.
+    """
     n = allowed.size
     values = learner.action_values
+    top, n_tied = -math.inf, 0
     for k in range(n):
-        values[k] = action_value(learner, allowed[k], features)
-    top = values[0]
-    for k in range(1, n):
-        if values[k] > top or math.isnan(values[k]):
-            top = values[k]
-    n_tied = 0
-    for k in range(n):
-        if values[k] == top:
+        value = action_value(learner, allowed[k], features)
+        values[k] = value
+        if value > top:
+            top, n_tied = value, 1
+        elif value == top:
             n_tied += 1
+        elif math.isnan(value):
+            return allowed[0], values[0], 0
     chosen = min(int(pick * n_tied), n_tied - 1)  # ties broken at random
     for k in range(n):
         if values[k] == top:
             if chosen == 0:
                 return allowed[k], top, n_tied
             chosen -= 1
-    return allowed[0], values[0], n_tied  # not reached unless a value is NaN
+    return allowed[0], values[0], n_tied  # not reached
 
 
 @njit
@@ -366,21 +371,29 @@ def clear_traces(learner: Learner) -> None:
     learner.n_traces[0] = 0
 
 
-@njit
+@njit(inline=True)
 def learn(learner: Learner, action: int, features: np.ndarray, delta: float) -> float:
     """Traces and weights after the TD error ``delta`` of the pair (state with ``features``, ``action``).
 
     Returns ``Q_{t+1}(S_t, A_t) - Q_t(S_t, A_t)``, the change this update made to the pair's value.
     """
-    weights, traces, index = learner.weights.ravel(), learner.traces.ravel(), learner.trace_index
+    return _learn(learner.weights.ravel(), learner.traces.ravel(), learner.trace_index, learner.n_traces,
+                  learner.gamma * learner.lam, learner.trace_threshold, learner.replacing, learner.alpha,
+                  action * learner.weights.shape[1], features, delta)
+
+
+@njit
+def _learn(weights: np.ndarray, traces: np.ndarray, index: np.ndarray, n_traces: np.ndarray, decay: float,
+           threshold: float, replacing: bool, alpha: float, row: int, features: np.ndarray, delta: float) -> float:
+    """:func:`learn` on the flat ``weights`` and ``traces`` (``row``: the flat position of the action's first
+    feature; ``decay``: γ λ), so that its loops read plain arrays."""
     # e_t = γ λ e_{t-1} + ...   (eqs. 2.12, 2.14): decay every stored trace; forget those below the threshold
-    decay = learner.gamma * learner.lam
-    n = learner.n_traces[0]
+    n = n_traces[0]
     k = 0
     while k < n:
         j = index[k]
         e = traces[j] * decay
-        if e < learner.trace_threshold or e == 0.0:
+        if e < threshold or e == 0.0:
             traces[j] = 0.0
             n -= 1
             index[k] = index[n]
@@ -388,30 +401,29 @@ def learn(learner: Learner, action: int, features: np.ndarray, delta: float) -> 
             traces[j] = e
             k += 1
     # ... + ∇_θ Q(S_t, A_t): 1 on the active features of A_t; accumulating adds it (eq. 2.12), replacing sets 1
-    row = action * learner.weights.shape[1]
-    for i in features:
-        j = row + i
+    for t in range(features.size):
+        j = row + features[t]
         if traces[j] == 0.0:
             index[n] = j
             n += 1
             traces[j] = 1.0
-        elif learner.replacing:
+        elif replacing:
             traces[j] = 1.0
         else:
             traces[j] += 1.0
-    learner.n_traces[0] = n
+    n_traces[0] = n
     # θ_{t+1} = θ_t + α δ_t e_t   (eq. 2.13)
-    alpha_delta = learner.alpha * delta
+    alpha_delta = alpha * delta
     for k in range(n):
         j = index[k]
         weights[j] += alpha_delta * traces[j]
     change = 0.0
-    for i in features:
-        change += alpha_delta * traces[row + i]
+    for t in range(features.size):
+        change += alpha_delta * traces[row + features[t]]
     return change
 
 
-@njit
+@njit(inline=True)
 def start(learner: Learner, features: np.ndarray, allowed: np.ndarray, epsilon: float, uniforms: Uniforms) -> int:
     """Begin an episode in the state with active ``features``: clear the traces and choose ``A_0``."""
     clear_traces(learner)
@@ -422,7 +434,7 @@ def start(learner: Learner, features: np.ndarray, allowed: np.ndarray, epsilon: 
     return action
 
 
-@njit
+@njit(inline=True)
 def step(learner: Learner, reward: float, next_features: np.ndarray, allowed: np.ndarray, epsilon: float,
          uniforms: Uniforms) -> tuple[int, float]:
     """One SARSA(λ) step into a non-terminal state; returns ``A_{t+1}`` and the value change of ``(S_t, A_t)``."""
@@ -436,7 +448,7 @@ def step(learner: Learner, reward: float, next_features: np.ndarray, allowed: np
     return next_action, change
 
 
-@njit
+@njit(inline=True)
 def end(learner: Learner, reward: float) -> float:
     """The step into a terminal state (``δ_t = R_{t+1} - Q(S_t, A_t)``); returns the value change of the pair."""
     return learn(learner, learner.action[0], learner.features, reward - learner.value[0])
