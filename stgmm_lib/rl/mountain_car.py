@@ -61,24 +61,27 @@ def _episodes(learner: Learner, grid: TileGrid, starts: np.ndarray, max_steps: i
     state = np.zeros(2)
     features = np.empty(grid.n_tilings, dtype=np.int64)
     for episode in range(starts.size):
-        steps[episode] = _episode(learner, grid, starts[episode], max_steps, reserve(stream, 2 * (max_steps + 1)),
-                                  state, features)
+        steps[episode] = _episode(learner, grid, starts[episode], max_steps, stream, state, features)
 
 
 @njit
-def _episode(learner: Learner, grid: TileGrid, position: float, max_steps: int, uniforms: Uniforms,
+def _episode(learner: Learner, grid: TileGrid, position: float, max_steps: int, stream: GeneratorStream,
              state: np.ndarray, features: np.ndarray) -> int:
-    """One episode from ``(position, 0)`` (in the buffers ``state`` (2,) and ``features``); returns its steps."""
+    """One episode from ``(position, 0)`` (in the buffers ``state`` (2,) and ``features``); returns its steps.
+
+    The two random numbers of every action choice are reserved just before it, so that the stream draws from its
+    generator only what the episode reads (and at most one block more).
+    """
     state[0], state[1] = position, 0.0
     kernel.active_tiles(grid, state, features)
-    action = kernel.start(learner, features, _ACTIONS, 0.0, uniforms)
+    action = kernel.start(learner, features, _ACTIONS, 0.0, reserve(stream, 2))
     for n_steps in range(1, max_steps + 1):
         state[0], state[1] = mountain_car_step(state[0], state[1], action)
         if state[0] >= GOAL_POSITION:
             kernel.end(learner, -1.0)
             return n_steps
         kernel.active_tiles(grid, state, features)
-        action, _ = kernel.step(learner, -1.0, features, _ACTIONS, 0.0, uniforms)
+        action, _ = kernel.step(learner, -1.0, features, _ACTIONS, 0.0, reserve(stream, 2))
     return max_steps
 
 
@@ -119,7 +122,7 @@ def _one_run(n_episodes: int, alpha: float, lam: float, trace: str, seed: np.ran
                                  alpha=alpha / coder.n_tilings, gamma=1.0, lam=lam, trace=trace)
     starts = np.array([env.reset()[0] for _ in range(n_episodes)])
     steps = np.zeros(n_episodes, dtype=np.int64)
-    _episodes(learner, coder.grid(), starts, max_steps, new_stream(agent_seed, 2 * (max_steps + 1)), steps)
+    _episodes(learner, coder.grid(), starts, max_steps, new_stream(agent_seed, 2), steps)
     return steps
 
 
