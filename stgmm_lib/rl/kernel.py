@@ -424,11 +424,18 @@ def _learn(weights: np.ndarray, traces: np.ndarray, index: np.ndarray, n_traces:
 
 
 @njit(inline=True)
+def _copy(source: np.ndarray, out: np.ndarray) -> None:
+    """``out[:] = source`` for two int64 arrays of one size, as a plain loop."""
+    for k in range(out.size):
+        out[k] = source[k]
+
+
+@njit(inline=True)
 def start(learner: Learner, features: np.ndarray, allowed: np.ndarray, epsilon: float, uniforms: Uniforms) -> int:
     """Begin an episode in the state with active ``features``: clear the traces and choose ``A_0``."""
     clear_traces(learner)
     action, value = choose_action(learner, features, allowed, epsilon, uniforms)
-    learner.features[:] = features
+    _copy(features, learner.features)
     learner.action[0] = action
     learner.value[0] = value
     return action
@@ -442,7 +449,7 @@ def step(learner: Learner, reward: float, next_features: np.ndarray, allowed: np
     # δ_t = R_{t+1} + γ Q(S_{t+1}, A_{t+1}) - Q(S_t, A_t)   (eq. 2.14)
     delta = reward + learner.gamma * next_value - learner.value[0]
     change = learn(learner, learner.action[0], learner.features, delta)
-    learner.features[:] = next_features
+    _copy(next_features, learner.features)
     learner.action[0] = next_action
     learner.value[0] = action_value(learner, next_action, next_features)  # with θ_{t+1}
     return next_action, change
