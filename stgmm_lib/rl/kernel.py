@@ -15,9 +15,11 @@ Erratum: eq. 2.11 as printed discounts with λ, and the text after eq. 2.12 call
 trace decay. Eq. 2.14 (and Sutton and Barto, whom the thesis follows) has them the other way round, which is what
 the kernel does: γ discounts, λ decays the traces (thesis 4.3.4: γ = 0.9, λ = 0.9, so the numbers are unaffected).
 
-Traces are kept sparse: the learner stores the list of (action, feature) pairs whose trace is not zero, applies
-eq. 2.12 to every one of them and forgets those that fall below ``trace_threshold`` (Sutton and Barto's advice; the
-threshold may be 0 to keep every trace).
+Traces are kept sparse: the learner stores the list of the (action, feature) pairs whose trace is not zero, as flat
+indices into the ``(n_actions, n_features)`` arrays, applies eq. 2.12 to every one of them and forgets those that
+fall below ``trace_threshold`` (Sutton and Barto's advice; the threshold may be 0 to keep every trace). A step costs
+time in proportion to the number of stored traces, not to the size of the feature space, and allocates nothing: the
+values of the allowed actions are compared in a buffer of the learner.
 
 Actions are chosen ε-greedily among the *allowed* actions (:func:`choose_action`). Every choice takes exactly two
 uniform random numbers from a :class:`Uniforms` stream, whatever it decides: ``u1 < ε`` means explore, and ``u2``
@@ -111,8 +113,9 @@ class Learner(NamedTuple):
         θ.
     traces : ndarray, shape (n_actions, n_features)
         Eligibility traces e.
-    trace_actions, trace_features : ndarray of int64, shape (n_actions * n_features,)
-        The pairs whose trace is not zero are ``(trace_actions[k], trace_features[k])`` for ``k < n_traces[0]``.
+    trace_index : ndarray of int64, shape (n_actions * n_features,)
+        The pairs whose trace is not zero: ``trace_index[k]`` for ``k < n_traces[0]`` is ``a * n_features + i``, the
+        position of ``(a, i)`` in ``weights.ravel()`` and ``traces.ravel()``.
     n_traces : ndarray of int64, shape (1,)
         Number of stored traces.
     features : ndarray of int64, shape (n_active,)
@@ -121,6 +124,8 @@ class Learner(NamedTuple):
         Current action ``A_t``.
     value : ndarray, shape (1,)
         ``Q(S_t, A_t)`` with the current weights.
+    action_values : ndarray, shape (n_actions,)
+        Work space of the greedy choice (the values of the allowed actions in the state at hand).
     alpha : float
         Step size of every active feature (with tile coding: α divided by the number of tilings).
     gamma, lam : float
@@ -133,12 +138,12 @@ class Learner(NamedTuple):
 
     weights: np.ndarray
     traces: np.ndarray
-    trace_actions: np.ndarray
-    trace_features: np.ndarray
+    trace_index: np.ndarray
     n_traces: np.ndarray
     features: np.ndarray
     action: np.ndarray
     value: np.ndarray
+    action_values: np.ndarray
     alpha: float
     gamma: float
     lam: float
@@ -276,14 +281,14 @@ def new_learner(
     size = shape[0] * shape[1]
     return Learner(
         weights=np.full(shape, float(initial_value) / int(n_active)), traces=np.zeros(shape),
-        trace_actions=np.zeros(size, dtype=np.int64), trace_features=np.zeros(size, dtype=np.int64),
-        n_traces=np.zeros(1, dtype=np.int64), features=np.zeros(int(n_active), dtype=np.int64),
-        action=np.zeros(1, dtype=np.int64), value=np.zeros(1), alpha=float(alpha), gamma=float(gamma),
-        lam=float(lam), replacing=trace == "replacing", trace_threshold=float(trace_threshold),
+        trace_index=np.zeros(size, dtype=np.int64), n_traces=np.zeros(1, dtype=np.int64),
+        features=np.zeros(int(n_active), dtype=np.int64), action=np.zeros(1, dtype=np.int64), value=np.zeros(1),
+        action_values=np.zeros(shape[0]), alpha=float(alpha), gamma=float(gamma), lam=float(lam),
+        replacing=trace == "replacing", trace_threshold=float(trace_threshold),
     )
 
 
-@njit
+@njit(inline=True)
 def active_tiles(grid: TileGrid, state: np.ndarray, out: np.ndarray) -> None:
     """Write the active feature of every tiling (one tile per tiling) of ``state`` into ``out`` (n_tilings,)."""
     for t in range(grid.n_tilings):
@@ -294,7 +299,7 @@ def active_tiles(grid: TileGrid, state: np.ndarray, out: np.ndarray) -> None:
         out[t] = index
 
 
-@njit
+@njit(inline=True)
 def draw(uniforms: Uniforms) -> float:
     """The next uniform number of the stream."""
     k = uniforms.position[0]
@@ -304,16 +309,16 @@ def draw(uniforms: Uniforms) -> float:
     return uniforms.values[k]
 
 
-@njit
+@njit(inline=True)
 def action_value(learner: Learner, action: int, features: np.ndarray) -> float:
     """``Q(s, a) = sum_{i in F(s)} θ[a, i]`` (linear function approximation over binary features)."""
     q = 0.0
-    for i in features:
-        q += learner.weights[action, i]
+    for t in range(features.size):
+        q += learner.weights[action, features[t]]
     return q
 
 
-@njit
+@njit(inline=True)
 def choose_action(learner: Learner, features: np.ndarray, allowed: np.ndarray, epsilon: float,
                   uniforms: Uniforms) -> tuple[int, float]:
     """ε-greedy choice among ``allowed`` in the state with active ``features``; returns ``(a, Q(s, a))``."""
@@ -327,89 +332,116 @@ def choose_action(learner: Learner, features: np.ndarray, allowed: np.ndarray, e
     return action, value
 
 
-@njit
+@njit(inline=True)
 def greedy_pick(learner: Learner, features: np.ndarray, allowed: np.ndarray, pick: float) -> tuple[int, float, int]:
     """The allowed action of largest value, ties broken by the uniform number ``pick``; returns ``(a, Q(s, a),
-    number of tied actions)``."""
+    number of tied actions)``.
+
+    The values are computed once, into ``learner.action_values``, with the largest and its ties counted on the way;
+    a NaN value (which only a diverged learner has) is the largest, tied with nothing, and then the first allowed
+    action is returned.
+    """
     n = allowed.size
-    values = np.empty(n)
+    values = learner.action_values
+    top, n_tied = -math.inf, 0
     for k in range(n):
-        values[k] = action_value(learner, allowed[k], features)
-    top = values.max()
-    n_tied = 0
-    for k in range(n):
-        if values[k] == top:
+        value = action_value(learner, allowed[k], features)
+        values[k] = value
+        if value > top:
+            top, n_tied = value, 1
+        elif value == top:
             n_tied += 1
+        elif math.isnan(value):
+            return allowed[0], values[0], 0
     chosen = min(int(pick * n_tied), n_tied - 1)  # ties broken at random
     for k in range(n):
         if values[k] == top:
             if chosen == 0:
                 return allowed[k], top, n_tied
             chosen -= 1
-    return allowed[0], values[0], n_tied  # not reached unless a value is NaN
+    return allowed[0], values[0], n_tied  # not reached
 
 
 @njit
 def clear_traces(learner: Learner) -> None:
     """Set every eligibility trace to 0 (start of an episode)."""
+    traces = learner.traces.ravel()
     for k in range(learner.n_traces[0]):
-        learner.traces[learner.trace_actions[k], learner.trace_features[k]] = 0.0
+        traces[learner.trace_index[k]] = 0.0
     learner.n_traces[0] = 0
 
 
-@njit
+@njit(inline=True)
 def learn(learner: Learner, action: int, features: np.ndarray, delta: float) -> float:
     """Traces and weights after the TD error ``delta`` of the pair (state with ``features``, ``action``).
 
     Returns ``Q_{t+1}(S_t, A_t) - Q_t(S_t, A_t)``, the change this update made to the pair's value.
     """
-    traces, acts, feats = learner.traces, learner.trace_actions, learner.trace_features
-    # e_t = γ λ e_{t-1} + ...   (eqs. 2.12, 2.14): decay every stored trace; forget those below the threshold
-    decay = learner.gamma * learner.lam
-    n = learner.n_traces[0]
-    k = 0
-    while k < n:
-        e = traces[acts[k], feats[k]] * decay
-        if e < learner.trace_threshold or e == 0.0:
-            traces[acts[k], feats[k]] = 0.0
-            n -= 1
-            acts[k], feats[k] = acts[n], feats[n]
-        else:
-            traces[acts[k], feats[k]] = e
-            k += 1
-    # ... + ∇_θ Q(S_t, A_t): 1 on the active features of A_t; accumulating adds it (eq. 2.12), replacing sets 1
-    for i in features:
-        if traces[action, i] == 0.0:
-            acts[n], feats[n] = action, i
-            n += 1
-            traces[action, i] = 1.0
-        elif learner.replacing:
-            traces[action, i] = 1.0
-        else:
-            traces[action, i] += 1.0
-    learner.n_traces[0] = n
-    # θ_{t+1} = θ_t + α δ_t e_t   (eq. 2.13)
-    alpha_delta = learner.alpha * delta
-    for k in range(n):
-        learner.weights[acts[k], feats[k]] += alpha_delta * traces[acts[k], feats[k]]
-    change = 0.0
-    for i in features:
-        change += alpha_delta * traces[action, i]
-    return change
+    return _learn(learner.weights.ravel(), learner.traces.ravel(), learner.trace_index, learner.n_traces,
+                  learner.gamma * learner.lam, learner.trace_threshold, learner.replacing, learner.alpha,
+                  action * learner.weights.shape[1], features, delta)
 
 
 @njit
+def _learn(weights: np.ndarray, traces: np.ndarray, index: np.ndarray, n_traces: np.ndarray, decay: float,
+           threshold: float, replacing: bool, alpha: float, row: int, features: np.ndarray, delta: float) -> float:
+    """:func:`learn` on the flat ``weights`` and ``traces`` (``row``: the flat position of the action's first
+    feature; ``decay``: γ λ), so that its loops read plain arrays."""
+    # e_t = γ λ e_{t-1} + ...   (eqs. 2.12, 2.14): decay every stored trace; forget those below the threshold
+    n = n_traces[0]
+    k = 0
+    while k < n:
+        j = index[k]
+        e = traces[j] * decay
+        if e < threshold or e == 0.0:
+            traces[j] = 0.0
+            n -= 1
+            index[k] = index[n]
+        else:
+            traces[j] = e
+            k += 1
+    # ... + ∇_θ Q(S_t, A_t): 1 on the active features of A_t; accumulating adds it (eq. 2.12), replacing sets 1
+    for t in range(features.size):
+        j = row + features[t]
+        if traces[j] == 0.0:
+            index[n] = j
+            n += 1
+            traces[j] = 1.0
+        elif replacing:
+            traces[j] = 1.0
+        else:
+            traces[j] += 1.0
+    n_traces[0] = n
+    # θ_{t+1} = θ_t + α δ_t e_t   (eq. 2.13)
+    alpha_delta = alpha * delta
+    for k in range(n):
+        j = index[k]
+        weights[j] += alpha_delta * traces[j]
+    change = 0.0
+    for t in range(features.size):
+        change += alpha_delta * traces[row + features[t]]
+    return change
+
+
+@njit(inline=True)
+def _copy(source: np.ndarray, out: np.ndarray) -> None:
+    """``out[:] = source`` for two int64 arrays of one size, as a plain loop."""
+    for k in range(out.size):
+        out[k] = source[k]
+
+
+@njit(inline=True)
 def start(learner: Learner, features: np.ndarray, allowed: np.ndarray, epsilon: float, uniforms: Uniforms) -> int:
     """Begin an episode in the state with active ``features``: clear the traces and choose ``A_0``."""
     clear_traces(learner)
     action, value = choose_action(learner, features, allowed, epsilon, uniforms)
-    learner.features[:] = features
+    _copy(features, learner.features)
     learner.action[0] = action
     learner.value[0] = value
     return action
 
 
-@njit
+@njit(inline=True)
 def step(learner: Learner, reward: float, next_features: np.ndarray, allowed: np.ndarray, epsilon: float,
          uniforms: Uniforms) -> tuple[int, float]:
     """One SARSA(λ) step into a non-terminal state; returns ``A_{t+1}`` and the value change of ``(S_t, A_t)``."""
@@ -417,13 +449,13 @@ def step(learner: Learner, reward: float, next_features: np.ndarray, allowed: np
     # δ_t = R_{t+1} + γ Q(S_{t+1}, A_{t+1}) - Q(S_t, A_t)   (eq. 2.14)
     delta = reward + learner.gamma * next_value - learner.value[0]
     change = learn(learner, learner.action[0], learner.features, delta)
-    learner.features[:] = next_features
+    _copy(next_features, learner.features)
     learner.action[0] = next_action
     learner.value[0] = action_value(learner, next_action, next_features)  # with θ_{t+1}
     return next_action, change
 
 
-@njit
+@njit(inline=True)
 def end(learner: Learner, reward: float) -> float:
     """The step into a terminal state (``δ_t = R_{t+1} - Q(S_t, A_t)``); returns the value change of the pair."""
     return learn(learner, learner.action[0], learner.features, reward - learner.value[0])
