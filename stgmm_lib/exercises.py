@@ -11,12 +11,15 @@ An exercise is three kinds of cells, each carrying nbgrader's cell metadata (sch
 :func:`student_notebook` does what nbgrader's ``generate_assignment`` does to such a notebook without needing a
 course folder and a grade database: every solution region becomes ``raise NotImplementedError()``, hidden tests
 (``### BEGIN HIDDEN TESTS`` / ``### END HIDDEN TESTS``) are removed, outputs are cleared, and locked cells are
-made read-only in Jupyter. :func:`write_student_version` writes the student notebooks of a course into a folder
-and refuses to overwrite anything it did not write itself.
+made read-only in Jupyter. :func:`write_student_version` writes the student notebooks of a course into a folder,
+readable by everyone (mode 0644, as a shared course folder needs), and refuses to overwrite anything it did not
+write itself; the checkpoints Jupyter makes of a notebook it opened do not count as long as they hold the notebook as
+it was written.
 """
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import hashlib
 import json
@@ -43,6 +46,8 @@ __all__ = [
     "student_notebook",
     "write_student_version",
     "MANIFEST",
+    "CHECKPOINTS",
+    "FILE_MODE",
 ]
 
 BEGIN_SOLUTION, END_SOLUTION = "### BEGIN SOLUTION", "### END SOLUTION"
@@ -53,6 +58,10 @@ TEXT_STUB = "YOUR ANSWER HERE"
 """Text that replaces a markdown solution cell."""
 MANIFEST = ".stgmm-student.json"
 """File in a student folder listing the notebooks written there and their SHA-256."""
+CHECKPOINTS = ".ipynb_checkpoints"
+"""Folder in which Jupyter keeps the checkpoint ``<name>-checkpoint.ipynb`` of every notebook it opened."""
+FILE_MODE = 0o644
+"""Mode of the files written into a student folder: others on a shared course folder can read them."""
 
 _GRADE_ID = re.compile(r"^[A-Za-z0-9_\-]+$")
 _FLAGS = ("grade", "solution", "locked", "task")
@@ -227,7 +236,8 @@ def student_notebook(nb: nbformat.NotebookNode, *, name: str = "notebook") -> nb
     Solution regions of code cells become ``# YOUR CODE HERE`` / ``raise NotImplementedError()`` at the
     indentation of their ``### BEGIN SOLUTION`` line; markdown solution cells become ``YOUR ANSWER HERE``;
     hidden tests are removed; every output is cleared; locked cells get ``editable: false`` and every nbgrader
-    cell ``deletable: false``. The input is not modified.
+    cell ``deletable: false``. The notebook's jupytext pairing is dropped, so that saving the handout in JupyterLab
+    does not write a script beside it. The input is not modified.
 
     Raises
     ------
@@ -236,6 +246,7 @@ def student_notebook(nb: nbformat.NotebookNode, *, name: str = "notebook") -> nb
     """
     exercise_cells(nb, name=name)
     student = copy.deepcopy(nb)
+    student.metadata.pop("jupytext", None)
     for index, cell in enumerate(student.cells):
         if cell.cell_type == "code":
             cell.outputs, cell.execution_count = [], None
@@ -258,15 +269,36 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def _check_target(out_dir: Path) -> dict[str, str]:
-    """Files a previous student output recorded in ``out_dir``; refuse a folder holding anything else."""
+def _checkpoint_of(relative: str) -> str | None:
+    """The notebook a Jupyter checkpoint file belongs to (``.ipynb_checkpoints/x-checkpoint.ipynb`` -> ``x.ipynb``)."""
+    parts = relative.split("/")
+    if len(parts) == 2 and parts[0] == CHECKPOINTS and parts[1].endswith("-checkpoint.ipynb"):
+        return parts[1][: -len("-checkpoint.ipynb")] + ".ipynb"
+    return None
+
+
+def _same_notebook(path: Path, sha256: str, written: Path) -> bool:
+    """Whether ``path`` holds the notebook as written: the same bytes, or the same cells and outputs re-saved."""
+    if _sha256(path) == sha256:
+        return True
+    try:
+        mine, theirs = nbformat.read(path, as_version=4), nbformat.read(written, as_version=4)
+    except Exception:  # a checkpoint that is no notebook is not the kit's
+        return False
+    return [(c.cell_type, c.source, c.get("outputs")) for c in mine.cells] == [
+        (c.cell_type, c.source, c.get("outputs")) for c in theirs.cells]
+
+
+def _check_target(out_dir: Path) -> tuple[dict[str, str], list[Path]]:
+    """Files a previous student output recorded in ``out_dir`` and the checkpoints of its unedited notebooks;
+    refuse a folder holding anything else."""
     if not out_dir.exists():
-        return {}
+        return {}, []
     if not out_dir.is_dir():
         raise ValueError(f"{out_dir} exists and is not a folder")
     present = sorted(p.relative_to(out_dir).as_posix() for p in out_dir.rglob("*") if p.is_file())
     if not present:
-        return {}
+        return {}, []
     manifest = out_dir / MANIFEST
     if not manifest.exists():
         raise ValueError(f"{out_dir} is not empty and is not a student folder written by the kit (no {MANIFEST}); "
@@ -276,13 +308,15 @@ def _check_target(out_dir: Path) -> dict[str, str]:
     except (ValueError, KeyError, TypeError) as err:
         raise ValueError(
             f"{manifest}: not a valid student manifest ({err}); refusing to write into {out_dir}") from None
-    foreign = [p for p in present if p != MANIFEST and p not in recorded]
     changed = [p for p in present if p in recorded and _sha256(out_dir / p) != recorded[p]]
+    checkpoints = [p for p in present if _checkpoint_of(p) in recorded and _checkpoint_of(p) not in changed
+                   and _same_notebook(out_dir / p, recorded[_checkpoint_of(p)], out_dir / _checkpoint_of(p))]
+    foreign = [p for p in present if p != MANIFEST and p not in recorded and p not in checkpoints]
     if foreign or changed:
         parts = ([f"files the kit did not write: {', '.join(foreign)}"] if foreign else []) + (
             [f"notebooks changed since they were written: {', '.join(changed)}"] if changed else [])
         raise ValueError(f"{out_dir} holds {'; '.join(parts)}; refusing to overwrite them, choose another folder")
-    return dict(recorded)
+    return dict(recorded), [out_dir / p for p in checkpoints]
 
 
 def _write_atomic(path: Path, text: str) -> None:
@@ -290,6 +324,7 @@ def _write_atomic(path: Path, text: str) -> None:
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as handle:
             handle.write(text)
+        os.chmod(tmp, FILE_MODE)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -305,12 +340,14 @@ def write_student_version(notebooks: Sequence[str | os.PathLike], out_dir: str |
         Solution notebooks (``.ipynb``).
     out_dir : path-like
         Target folder: new, empty, or a previous student output whose notebooks are unchanged since they were
-        written (recorded with their SHA-256 in ``.stgmm-student.json``).
+        written (recorded with their SHA-256 in ``.stgmm-student.json``). Jupyter's checkpoints of such notebooks
+        (``.ipynb_checkpoints/``) are allowed while they hold the notebook as written; those of the notebooks
+        written again are removed with them, so that none restores an older handout.
 
     Returns
     -------
     list of pathlib.Path
-        The student notebooks written.
+        The student notebooks written, mode 0644.
 
     Raises
     ------
@@ -319,17 +356,24 @@ def write_student_version(notebooks: Sequence[str | os.PathLike], out_dir: str |
         overwritten), or a notebook breaks the exercise format; nothing is written then.
     """
     out = Path(out_dir).expanduser().resolve()
-    recorded = _check_target(out)
+    recorded, checkpoints = _check_target(out)
     converted = {}
     for path in map(Path, notebooks):
         nb = nbformat.read(path, as_version=4)
         converted[path.name] = nbformat.writes(student_notebook(nb, name=path.name)) + "\n"
-    out.mkdir(parents=True, exist_ok=True)
+    if not out.exists():
+        out.mkdir(parents=True)
+        out.chmod(0o755)
     written = []
     for filename, text in converted.items():
         target = out / filename
         _write_atomic(target, text)
         recorded[filename] = _sha256(target)
         written.append(target)
+    for checkpoint in checkpoints:
+        if _checkpoint_of(checkpoint.relative_to(out).as_posix()) in converted:
+            checkpoint.unlink()
+    with contextlib.suppress(OSError):  # only an empty folder goes
+        (out / CHECKPOINTS).rmdir()
     _write_atomic(out / MANIFEST, json.dumps({"files": dict(sorted(recorded.items()))}, indent=2) + "\n")
     return written

@@ -11,6 +11,7 @@ from nbclient import NotebookClient
 
 from stgmm_lib.cli import main
 from stgmm_lib.exercises import (
+    CHECKPOINTS,
     MANIFEST,
     ExerciseFormatError,
     exercise_cells,
@@ -117,6 +118,28 @@ def test_write_student_version_refuses_foreign_or_edited_files(tmp_path):
     with pytest.raises(ValueError, match="not a student folder written by the kit"):
         write_student_version([src], other)
     assert sorted(p.name for p in other.iterdir()) == ["notes.txt"]
+
+
+def test_handout_is_readable_by_others_and_unedited_checkpoints_do_not_block_a_rewrite(tmp_path):
+    src = tmp_path / "01_demo.ipynb"
+    nbformat.write(_exercise_notebook(), src)
+    out = tmp_path / "student"
+    (written,) = write_student_version([src], out)
+    assert written.stat().st_mode & 0o777 == 0o644 and (out / MANIFEST).stat().st_mode & 0o777 == 0o644
+    checkpoints = out / CHECKPOINTS
+    checkpoints.mkdir()
+    opened = checkpoints / "01_demo-checkpoint.ipynb"
+    nbformat.write(nbformat.read(written, as_version=4), opened)  # what JupyterLab saves on opening it
+    write_student_version([src], out)
+    assert not checkpoints.exists(), "the checkpoint of the rewritten handout goes with it"
+
+    checkpoints.mkdir()
+    edited = nbformat.read(written, as_version=4)
+    edited.cells[2].source = "def double(x):\n    return 2 * x"
+    nbformat.write(edited, opened)  # a checkpoint of work in progress
+    with pytest.raises(ValueError, match="did not write: .ipynb_checkpoints/01_demo-checkpoint.ipynb"):
+        write_student_version([src], out)
+    assert opened.exists()
 
 
 def test_broken_notebook_writes_nothing(tmp_path):
