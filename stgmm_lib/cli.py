@@ -8,7 +8,8 @@ Usage::
                 [--force]
     stgmm report --out DIR
     stgmm student --out DIR [--only NN ...]
-    stgmm book [--out DIR] [--results DIR] [--only NN ...] [--stored]
+    stgmm check NN [DIR] [--full] [--out OUT]
+    stgmm book [--out DIR] [--results DIR] [--only NN ...] [--stored] [--student]
     stgmm notebooks --out DIR [--only NN ...]
 
 ``reproduce``, ``student`` and ``book`` run the kit's own notebooks (packaged with it, or ``notebooks/`` of a
@@ -532,6 +533,21 @@ def student(args: argparse.Namespace) -> int:
     return 0
 
 
+def check(args: argparse.Namespace) -> int:
+    """Run a handout's notebook and print the score of its autograder cells; returns 0 for full points."""
+    from .grading import check_handout
+
+    folder = Path(args.folder).expanduser().resolve()
+    if not folder.is_dir():
+        raise ValueError(f"{folder} is not a folder: give the handout folder, e.g. one 'stgmm student --out' wrote")
+    (book,) = find_notebooks(folder, [args.number])
+    mode = "full" if args.full else "quick"
+    print(f"running {book.name} in {mode} mode to grade it (the notebook file is not changed)", flush=True)
+    result = check_handout(book, quick=not args.full, out_dir=args.out)
+    print(result.report())
+    return 0 if result.score == result.points and not result.failed_cells else 1
+
+
 def notebooks(args: argparse.Namespace) -> int:
     """Copy the notebooks and their percent sources into a working folder; returns the exit code."""
     written, unchanged = copy_notebooks(args.out, only=args.only, notebook_dir=_notebook_dir(args.notebooks))
@@ -648,6 +664,14 @@ def build_parser() -> argparse.ArgumentParser:
     stu.add_argument("--only", nargs="+", metavar="NN", help="only these notebook numbers")
     stu.add_argument("--notebooks", default=None, metavar="DIR", help=NOTEBOOKS_HELP)
     stu.set_defaults(func=student)
+
+    chk = sub.add_parser("check", help="run a handout's notebook and print the score of its exercises, as nbgrader would")
+    chk.add_argument("number", metavar="NN", help="notebook number, e.g. 01")
+    chk.add_argument("folder", nargs="?", default="handout", metavar="DIR",
+                     help="the handout folder (default: handout)")
+    chk.add_argument("--full", action="store_true", help="run in full mode (default: quick, as autograding does)")
+    chk.add_argument("--out", default=None, help="keep the notebook's outputs in this folder (default: a scratch one)")
+    chk.set_defaults(func=check)
 
     bk = sub.add_parser("book", help="build a static HTML book of the executed notebooks")
     bk.add_argument("--out", default="results/book", help="site folder (default: results/book)")
