@@ -3,14 +3,18 @@
 
     python3 dev.py reproduce [--quick] [stgmm reproduce options]   run every notebook, write results/
     python3 dev.py test [pytest options]                            run the unit tests and the notebook checks
-    python3 dev.py lab                                              open JupyterLab on notebooks/
+    python3 dev.py lab [DIR] [Jupyter options]                      open JupyterLab on DIR (default notebooks/, the
+                                                                    solutions); students open their handout folder
     python3 dev.py bench                                            run the benchmarks in benchmarks/
     python3 dev.py notebook notebooks/NN_name.py ...                build NN_name.ipynb from its script, with
                                                                     quick-mode outputs stored for nbval
     python3 dev.py student --out DIR [--only NN ...]                write the student notebooks (no solutions)
+    python3 dev.py check NN [DIR]                                   run notebook NN of the handout DIR (default
+                                                                    handout/) in quick mode and print its score
     python3 dev.py book [--out DIR] [--only NN ...] [--stored]      build the HTML book in results/book/ from the
-                                                                    executed notebooks of results/ (quick runs
-                                                                    where there are none)
+                        [--student]                                 executed notebooks of results/ (the outputs
+                                                                    stored in the notebooks where there are none);
+                                                                    --student: the handout's book, no solutions
     python3 dev.py lock [uv pip compile options]                    refresh requirements/lock.txt to the newest
                                                                     versions the bounds in pyproject.toml allow
     python3 dev.py --newest COMMAND ...                             run COMMAND in .venv-newest/, the newest
@@ -96,8 +100,48 @@ def cmd_test(extra: list[str]) -> int:
     return run([str(ENV.python), "-m", "pytest", *paths, "--nbval-lax", "-p", "no:cacheprovider", *extra])
 
 
+ROOT_HINT = ("JupyterLab refuses to run as root. Run it as an ordinary user, or, in a container where root is the "
+             "only user, pass --allow-root: python3 dev.py lab {folder} --allow-root")
+
+
+def lab_command(extra: list[str]) -> list[str]:
+    """``jupyter lab DIR [options]``: DIR is the first argument unless that is an option (default ``notebooks/``);
+    the options go to Jupyter as they are (``--port 8899``, ``--no-browser``, ``--ServerApp.token=...``).
+
+    Raises
+    ------
+    SystemExit
+        If DIR is not a folder, or this process runs as root without ``--allow-root`` (with the way round it).
+    """
+    folders = extra[:1] if extra and not extra[0].startswith("-") else []
+    folder = Path(folders[0]).expanduser().resolve() if folders else ROOT / "notebooks"
+    options = extra[len(folders):]
+    if not folder.is_dir():
+        raise SystemExit(f"dev.py lab: {folder} is not a folder (write a handout with "
+                         "'python3 dev.py student --out handout', then 'python3 dev.py lab handout')")
+    if hasattr(os, "geteuid") and os.geteuid() == 0 and "--allow-root" not in options:
+        raise SystemExit("dev.py lab: " + ROOT_HINT.format(folder=folders[0] if folders else "notebooks"))
+    return [str(ENV.bin / "jupyter"), "lab", str(folder), *options]
+
+
 def cmd_lab(extra: list[str]) -> int:
-    return run([str(ENV.bin / "jupyter"), "lab", str(ROOT / "notebooks"), *extra])
+    return run(lab_command(extra))
+
+
+def cmd_check(extra: list[str]) -> int:
+    """``stgmm check NN DIR [options]``: DIR (default ``handout/`` beside this file) as an absolute path."""
+    args, positional, rest = list(extra), [], iter(range(len(extra)))
+    for i in rest:
+        if args[i] == "--out" and i + 1 < len(args):
+            args[i + 1] = str(Path(args[i + 1]).expanduser().resolve())
+            next(rest, None)  # the option's value
+        elif not args[i].startswith("-"):
+            positional.append(i)
+    if len(positional) == 1:
+        args.insert(positional[0] + 1, str(ROOT / "handout"))
+    elif len(positional) >= 2:
+        args[positional[1]] = str(Path(args[positional[1]]).expanduser().resolve())
+    return run([str(ENV.bin / "stgmm"), "check", *args])
 
 
 def cmd_bench(extra: list[str]) -> int:
@@ -162,6 +206,7 @@ COMMANDS = {
     "bench": cmd_bench,
     "notebook": cmd_notebook,
     "student": cmd_student,
+    "check": cmd_check,
     "book": cmd_book,
     "lock": cmd_lock,
 }
