@@ -163,7 +163,7 @@ def cmd_notebook(paths: list[str]) -> int:
         "src, dst, cwd = sys.argv[1:4]\n"
         "nb = jupytext.read(src)\n"
         "nb.metadata['kernelspec'] = {'name': 'python3', 'display_name': 'Python 3', 'language': 'python'}\n"
-        "nb.metadata.pop('jupytext', None)\n"
+        "nb.metadata['jupytext'] = {'formats': 'ipynb,py:percent'}  # paired: JupyterLab opens one notebook\n"
         "NotebookClient(nb, timeout=1800, kernel_name='python3', resources={'metadata': {'path': cwd}}).execute()\n"
         "for cell in nb.cells:\n"
         "    cell.metadata.pop('execution', None)\n"
