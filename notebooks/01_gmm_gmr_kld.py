@@ -1,6 +1,7 @@
 # ---
 # jupyter:
 #   jupytext:
+#     formats: ipynb,py:percent
 #     text_representation:
 #       extension: .py
 #       format_name: percent
@@ -11,7 +12,7 @@
 # ---
 
 # %% [markdown]
-# # 01 · Gaussian mixtures, regression and divergences (thesis section 2.2)
+# # 01 - Gaussian mixtures, regression and divergences (thesis section 2.2)
 #
 # The thesis models a movement as a **spatio-temporal Gaussian mixture model** (ST-GMM): every sample of every
 # repetition is a point (normalised time, scaled joint angle), and a mixture of K bivariate Gaussians describes
@@ -356,8 +357,19 @@ print(f"per-component variance, printed (+) / correct (-): median {np.median(rat
 # (time first, angle second) it returns the conditional mean $\hat\xi_s(t)$ at the times `t` (an array, same
 # shape as `t`) and the conditional variance $\hat\Sigma_s$ (a number), both from eq. 2.5 as corrected above.
 # Use plain numpy. The cell after yours checks your function against the library's `conditional_components` and
-# `regress` on every component of the model fitted above, and checks that conditioning never increases the
-# variance (the printed plus sign would).
+# `regress` on every component of the model fitted above, after checking, in this order, the shape of the mean,
+# that conditioning never increases the variance (the printed plus sign would), the slope of the mean in time and
+# its value at $t = \mu_t$; each failed check says what to look at.
+#
+# <details><summary>Hint</summary>
+#
+# Time is entry 0 and the angle entry 1, so $\Sigma_t$ is `cov[0, 0]`, $\Sigma_{st}$ is `cov[1, 0]` and $\Sigma_s$
+# is `cov[1, 1]`. In one dimension the matrix products are products of numbers: the gain
+# $\Sigma_{st}\Sigma_t^{-1}$ is one division, the mean is a straight line in `t` (numpy applies
+# `mean[1] + gain * (t - mean[0])` to the whole array), and the variance is $\Sigma_s$ minus the gain times
+# $\Sigma_{ts}$. Return the variance as a `float`.
+#
+# </details>
 
 # %% nbgrader={"grade": false, "grade_id": "ex01_gmr_component", "locked": false, "schema_version": 3, "solution": true, "task": false}
 def component_conditional(mean, cov, t):
@@ -370,17 +382,31 @@ def component_conditional(mean, cov, t):
     return cond_mean, cond_var
 
 
-# %% nbgrader={"grade": true, "grade_id": "ex01_gmr_component_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false}
-_, lib_cond_cov, _ = conditional_components(fit.gmm)
-for i in range(fit.gmm.n_components):
-    mean_i, cov_i = fit.gmm.means[i], fit.gmm.covariances[i]
-    my_mean, my_var = component_conditional(mean_i, cov_i, t_grid)
-    lib_mean, _ = regress(GMM([1.0], [mean_i], [cov_i]), t_grid)
-    assert np.shape(my_mean) == t_grid.shape, f"component {i}: the mean must have the shape of t"
-    assert np.allclose(my_mean, lib_mean[:, 0]), f"component {i}: conditional mean differs from the library"
-    assert np.isclose(my_var, lib_cond_cov[i, 0, 0]), f"component {i}: conditional variance differs from the library"
-    assert 0 < my_var <= cov_i[1, 1], f"component {i}: conditioning must not increase the variance"
-print(f"component_conditional matches the library on all {fit.gmm.n_components} components")
+# %% nbgrader={"grade": true, "grade_id": "ex01_gmr_component_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false} tags=["raises-exception"]
+from stgmm_lib.grading import exercise_check
+
+with exercise_check("Exercise 1"):
+    _, lib_cond_cov, _ = conditional_components(fit.gmm)
+    for i in range(fit.gmm.n_components):
+        mean_i, cov_i = fit.gmm.means[i], fit.gmm.covariances[i]
+        my_mean, my_var = component_conditional(mean_i, cov_i, t_grid)
+        assert np.shape(my_mean) == t_grid.shape, (
+            f"component {i}: the mean has shape {np.shape(my_mean)}, t has {t_grid.shape}: compute it from the array t")
+        assert 0 < my_var <= cov_i[1, 1], (
+            f"component {i}: variance {my_var:.3g}, but the angle's own variance is {cov_i[1, 1]:.3g}, and conditioning "
+            "must not increase it: look at the sign in Σ_s − Σ_st Σ_t⁻¹ Σ_ts (the thesis prints +)")
+        slope, gain = np.polyfit(t_grid, my_mean, 1)[0], cov_i[1, 0] / cov_i[0, 0]
+        assert np.isclose(slope, gain), (
+            f"component {i}: your mean changes by {slope:.3g} per unit of time, eq. 2.5 by Σ_st / Σ_t = {gain:.3g}: look "
+            "at what multiplies (t − μ_t) (the thesis prints (Σ_st)⁻¹)")
+        at_centre = component_conditional(mean_i, cov_i, np.array([mean_i[0]]))[0][0]
+        assert np.isclose(at_centre, mean_i[1]), (
+            f"component {i}: at t = μ_t the conditional mean must be μ_s = {mean_i[1]:.3g}, yours is {at_centre:.3g}: "
+            "look at the offset, μ_s, and at which entry of the mean is time")
+        lib_mean, _ = regress(GMM([1.0], [mean_i], [cov_i]), t_grid)
+        assert np.allclose(my_mean, lib_mean[:, 0]), f"component {i}: the conditional mean differs from the library's regress"
+        assert np.isclose(my_var, lib_cond_cov[i, 0, 0]), f"component {i}: the variance differs from conditional_components"
+    print(f"component_conditional matches the library on all {fit.gmm.n_components} components")
 
 # %%
 _ = ctx.note(
@@ -535,8 +561,19 @@ for a, b in [("control 1", "control 2"), ("control 1", "stroke-like")]:
 #
 # Write `symmetric_gaussian_kl(mean_f, cov_f, mean_g, cov_g)`, the symmetric divergence of eq. 2.10 (the average of
 # the two directions), in nats. For single Gaussians the variational approximation is exact, so the cell after
-# yours compares your function with the library's `symmetric_kl` of two one-component mixtures (pairs of
-# components of the control 1 model), and with a one-dimensional case you can work out by hand.
+# yours checks first that $D(f, f) = 0$, then a one-dimensional case you can work out by hand, then compares your
+# function with the library's `symmetric_kl` of two one-component mixtures (pairs of components of the control 1
+# model).
+#
+# <details><summary>Hint</summary>
+#
+# Write the one-way divergence $D_{KL}(f\,\|\,g)$ first, as a small function inside yours, with
+# `np.linalg.inv`, `np.trace` and `np.linalg.slogdet` (its second value is $\ln|\Sigma|$); $D$ is the length of
+# the mean. Then return the average of `one_way(f, g)` and `one_way(g, f)`. For $f = \mathcal N(0, 1)$ and
+# $g = \mathcal N(1, 4)$ the two directions are $(\tfrac14 + \tfrac14 - 1 + \ln 4)/2 \approx 0.443$ and
+# $(4 + 1 - 1 - \ln 4)/2 \approx 1.307$.
+#
+# </details>
 
 # %% nbgrader={"grade": false, "grade_id": "ex01_symmetric_kl", "locked": false, "schema_version": 3, "solution": true, "task": false}
 def symmetric_gaussian_kl(mean_f, cov_f, mean_g, cov_g):
@@ -552,16 +589,30 @@ def symmetric_gaussian_kl(mean_f, cov_f, mean_g, cov_g):
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "ex01_symmetric_kl_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false}
-g1 = models["control 1"]
-for i, j in [(0, 1), (0, g1.n_components - 1), (1, g1.n_components // 2)]:
-    f_i = GMM([1.0], [g1.means[i]], [g1.covariances[i]])
-    g_j = GMM([1.0], [g1.means[j]], [g1.covariances[j]])
-    mine = symmetric_gaussian_kl(g1.means[i], g1.covariances[i], g1.means[j], g1.covariances[j])
-    assert np.isclose(mine, symmetric_kl(f_i, g_j)), f"components {i} and {j}: differs from the library"
-    assert np.isclose(mine, symmetric_gaussian_kl(g1.means[j], g1.covariances[j], g1.means[i], g1.covariances[i])), "not symmetric"
-assert abs(symmetric_gaussian_kl(g1.means[0], g1.covariances[0], g1.means[0], g1.covariances[0])) < 1e-9, "D(f, f) must be 0"
-# 1-D: N(0, 1) and N(1, 4): D(f||g) = (1/4 + 1/4 - 1 + ln 4) / 2, D(g||f) = (4 + 1 - 1 - ln 4) / 2
-by_hand = 0.5 * ((0.25 + 0.25 - 1 + np.log(4)) / 2 + (4 + 1 - 1 - np.log(4)) / 2)
-assert np.isclose(symmetric_gaussian_kl(np.zeros(1), np.eye(1), np.ones(1), 4 * np.eye(1)), by_hand)
-print("symmetric_gaussian_kl matches the library and the case worked out by hand")
+# %% nbgrader={"grade": true, "grade_id": "ex01_symmetric_kl_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false} tags=["raises-exception"]
+from stgmm_lib.grading import exercise_check
+
+with exercise_check("Exercise 2"):
+    g1 = models["control 1"]
+    same = symmetric_gaussian_kl(g1.means[0], g1.covariances[0], g1.means[0], g1.covariances[0])
+    assert abs(same) < 1e-9, (
+        f"D(f, f) = {same:.3g}, it must be 0: with f = g the trace term is D, the mean term 0 and the log ratio 0; "
+        "check each of the three")
+    # 1-D: N(0, 1) and N(1, 4): D(f||g) = (1/4 + 1/4 - 1 + ln 4) / 2, D(g||f) = (4 + 1 - 1 - ln 4) / 2
+    one_way = (0.25 + 0.25 - 1 + np.log(4)) / 2, (4 + 1 - 1 - np.log(4)) / 2
+    mine_1d = symmetric_gaussian_kl(np.zeros(1), np.eye(1), np.ones(1), 4 * np.eye(1))
+    assert not np.isclose(mine_1d, one_way[0]) and not np.isclose(mine_1d, one_way[1]), (
+        f"N(0, 1) against N(1, 4): {mine_1d:.4f} is one direction only; eq. 2.10 averages D(f||g) and D(g||f)")
+    assert np.isclose(mine_1d, np.mean(one_way)), (
+        f"N(0, 1) against N(1, 4): {mine_1d:.4f} instead of {np.mean(one_way):.4f} (by hand in the comment above): "
+        "check that the trace uses the inverse of the second covariance and the log ratio |Σ_g| / |Σ_f|")
+    for i, j in [(0, 1), (0, g1.n_components - 1), (1, g1.n_components // 2)]:
+        f_i = GMM([1.0], [g1.means[i]], [g1.covariances[i]])
+        g_j = GMM([1.0], [g1.means[j]], [g1.covariances[j]])
+        mine = symmetric_gaussian_kl(g1.means[i], g1.covariances[i], g1.means[j], g1.covariances[j])
+        swapped = symmetric_gaussian_kl(g1.means[j], g1.covariances[j], g1.means[i], g1.covariances[i])
+        assert np.isclose(mine, swapped), f"components {i} and {j}: {mine:.4g} one way, {swapped:.4g} the other"
+        assert np.isclose(mine, symmetric_kl(f_i, g_j)), (
+            f"components {i} and {j} of control 1: {mine:.4g}, the library's symmetric_kl {symmetric_kl(f_i, g_j):.4g}; "
+            "in two dimensions check the mean term (μ_g − μ_f)ᵀ Σ_g⁻¹ (μ_g − μ_f)")
+    print("symmetric_gaussian_kl matches the library and the case worked out by hand")
