@@ -1,6 +1,7 @@
 # ---
 # jupyter:
 #   jupytext:
+#     formats: ipynb,py:percent
 #     text_representation:
 #       extension: .py
 #       format_name: percent
@@ -221,9 +222,18 @@ if synthetic:
 # * `S` and the set number, then `T` and the trial number, both positive integers without leading zeros;
 # * the session type `PRE`, `POST` or `FU`, and nothing after it.
 #
-# One regular expression does it (`re.fullmatch`, groups for the five fields). The cell after yours compares your
-# function with the library's `parse_g4_name` on every file name of this dataset (valid, repairable and
-# unrepairable ones) and on five names made by hand.
+# One regular expression does it (`re.fullmatch`, groups for the five fields). The cell after yours checks five names
+# made by hand (each invalid one breaks one rule, and the failure names it), then compares your function with the
+# library's `parse_g4_name` on every file name of this dataset (valid, repairable and unrepairable ones).
+#
+# <details><summary>Hint</summary>
+#
+# Build the pattern from left to right, one group per field: `g4_`, then `(CA|IL|IN)`, then `([A-Z]{2}[a-z])`, then
+# `S` and a number that does not start with 0 (`[1-9]\d*`), the same after `T`, and `(PRE|POST|FU)`.
+# `re.fullmatch` returns None when anything is left over at either end; `match.groups()` gives the five strings,
+# of which two become `int`.
+#
+# </details>
 
 # %% nbgrader={"grade": false, "grade_id": "ex02_file_name", "locked": false, "schema_version": 3, "solution": true, "task": false}
 def parse_name(stem):
@@ -237,7 +247,10 @@ def parse_name(stem):
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "ex02_file_name_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false}
+# %% nbgrader={"grade": true, "grade_id": "ex02_file_name_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false} tags=["raises-exception"]
+from stgmm_lib.grading import exercise_check
+
+
 def library_fields(stem):
     try:
         return tuple(parse_g4_name(stem))
@@ -245,14 +258,23 @@ def library_fields(stem):
         return None
 
 
-stems = list(plan["old"].str.replace(r"\.(csv|xlsx)$", "", regex=True, case=False))
-by_hand = ["g4_ILKOvS2T40POST", "g4_ILKOvS1T01PRE", "g4_XXKOvS1T1PRE", "g4_ILKOVS1T1PRE", "g4_ILKOvS1T1FUx"]
-for stem in stems + by_hand:
-    expected = library_fields(stem)
-    assert parse_name(stem) == expected, f"{stem}: expected {expected}, got {parse_name(stem)}"
-assert parse_name("g4_ILKOvS2T40POST") == ("IL", "KOv", 2, 40, "POST"), "set and trial must be ints"
-n_valid = sum(library_fields(stem) is not None for stem in stems)
-print(f"parse_name agrees with parse_g4_name on all {len(stems)} file names ({n_valid} valid) and 5 made by hand")
+with exercise_check("Exercise 1"):
+    valid = parse_name("g4_ILKOvS2T40POST")
+    assert valid == ("IL", "KOv", 2, 40, "POST"), (
+        f"g4_ILKOvS2T40POST is valid and gives ('IL', 'KOv', 2, 40, 'POST'), yours {valid!r}: check the order of the "
+        "groups and that set and trial are converted with int()")
+    by_hand = {"g4_ILKOvS1T01PRE": "a trial number with a leading zero", "g4_XXKOvS1T1PRE": "XX, not a country code",
+               "g4_ILKOVS1T1PRE": "a capital letter for the surname", "g4_ILKOvS1T1FUx": "text after the session type"}
+    for stem, what in by_hand.items():
+        assert parse_name(stem) is None, f"{stem} has {what} and must give None, yours gives {parse_name(stem)!r}"
+    stems = list(plan["old"].str.replace(r"\.(csv|xlsx)$", "", regex=True, case=False))
+    for stem in stems:
+        expected = library_fields(stem)
+        assert parse_name(stem) == expected, (
+            f"{stem} (a file name of the dataset): the library gives {expected}, yours {parse_name(stem)!r}; compare it "
+            "with the five rules of the prompt one by one")
+    n_valid = sum(library_fields(stem) is not None for stem in stems)
+    print(f"parse_name agrees with parse_g4_name on all {len(stems)} file names ({n_valid} valid) and 5 made by hand")
 
 # %% [markdown]
 # ## 3. Exclusions
@@ -551,9 +573,17 @@ print("mean movement time (s):", durations.groupby("group")["movement_time_s"].m
 # Write `tangential_speed(positions, fs)`. It takes the positions of one sensor, an array of shape (N, 3) in cm
 # sampled at `fs` Hz, and returns its speed $v_k$ (shape (N,), cm/s) as defined above: central differences inside
 # the recording, one-sided differences at the first and the last sample (`np.gradient` does both), and the
-# Euclidean norm of the velocity. The cell after yours compares it with the library's `reach_speeds` (M2 and M3
-# after the 6-Hz low-pass) on the four example trials of the figure below, and checks a straight line travelled
-# at 50 cm/s.
+# Euclidean norm of the velocity. The cell after yours checks a straight line travelled at 50 cm/s first, then
+# compares your speed with the library's `reach_speeds` (M2 and M3 after the 6-Hz low-pass) on the four example
+# trials of the figure below.
+#
+# <details><summary>Hint</summary>
+#
+# `np.gradient(positions, 1 / fs, axis=0)` differentiates every coordinate over the samples (central differences
+# inside, one-sided at the ends) and gives the velocity, shape (N, 3), in cm/s; `np.linalg.norm(..., axis=1)` turns
+# it into one speed per sample.
+#
+# </details>
 
 # %% nbgrader={"grade": false, "grade_id": "ex02_speed", "locked": false, "schema_version": 3, "solution": true, "task": false}
 def tangential_speed(positions, fs):
@@ -564,18 +594,30 @@ def tangential_speed(positions, fs):
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "ex02_speed_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false}
-for _, row in examples.iterrows():
-    example = example_recording(row["file"])
-    filtered = lowpass(example.positions[:, 1:3], fs)
-    library_speeds = reach_speeds(example)
-    for j, sensor in enumerate(("M2", "M3")):
-        mine = tangential_speed(filtered[:, j], fs)
-        assert np.shape(mine) == (len(example.time),), f"{sensor}: the speed must have one value per sample"
-        assert np.allclose(mine, library_speeds[:, j]), f"{row['file']} {sensor}: differs from reach_speeds"
-line = np.outer(np.arange(240) / fs, [30.0, 40.0, 0.0])  # 2 s at (30, 40, 0) cm/s
-assert np.allclose(tangential_speed(line, fs), 50.0), "a straight line at 50 cm/s must give 50 cm/s everywhere"
-print(f"tangential_speed matches reach_speeds on {len(examples)} trials and the straight line")
+# %% nbgrader={"grade": true, "grade_id": "ex02_speed_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false} tags=["raises-exception"]
+from stgmm_lib.grading import exercise_check
+
+with exercise_check("Exercise 2"):
+    line = np.outer(np.arange(240) / fs, [30.0, 40.0, 0.0])  # 2 s at (30, 40, 0) cm/s
+    line_speed = tangential_speed(line, fs)
+    assert np.shape(line_speed) == (240,), (
+        f"240 positions give {np.shape(line_speed)} values: take the norm over the three coordinates (axis=1)")
+    assert np.allclose(line_speed, 50.0), (
+        f"a straight line at (30, 40, 0) cm/s must give 50 cm/s everywhere, yours from {line_speed.min():.3g} to "
+        f"{line_speed.max():.3g}: check the time step (1/fs s), the axis of the differences (0, over the samples) and "
+        "that the speed is the Euclidean norm, not an average of the components")
+    for _, row in examples.iterrows():
+        example = example_recording(row["file"])
+        filtered = lowpass(example.positions[:, 1:3], fs)
+        library_speeds = reach_speeds(example)
+        for j, sensor in enumerate(("M2", "M3")):
+            mine = tangential_speed(filtered[:, j], fs)
+            worst = int(np.argmax(np.abs(mine - library_speeds[:, j])))
+            assert np.allclose(mine, library_speeds[:, j]), (
+                f"{row['file']} {sensor}: differs from reach_speeds most at sample {worst} of {len(mine)} "
+                f"({mine[worst]:.2f} against {library_speeds[worst, j]:.2f} cm/s); at the first and the last sample "
+                "the differences are one-sided")
+    print(f"tangential_speed matches reach_speeds on {len(examples)} trials and the straight line")
 
 # %% [markdown]
 # ### The library on the example trials
