@@ -1,6 +1,7 @@
 # ---
 # jupyter:
 #   jupytext:
+#     formats: ipynb,py:percent
 #     text_representation:
 #       extension: .py
 #       format_name: percent
@@ -287,8 +288,17 @@ print(f"changed orientations: EE moves by up to {np.abs(ee_mine - ee_ref).max():
 # (N, 3, 3) whose columns are the sensor axes in global coordinates (eq. 3.2), and returns the shoulder abduction
 # $\theta_\mathrm{SA} = \operatorname{atan2}(d_y, d_z)$ of a right arm in degrees, shape (N,), with
 # $d = -R_{M5}^\top X_{M3}$ as above. Use numpy only (`np.einsum` or a loop over the samples). The cell after yours
-# compares your function with the library's `joint_angles` on the control's and the stroke trial, and checks two
-# postures you can work out by hand: the arm hanging (0 deg) and the arm raised sideways to the horizontal (90 deg).
+# checks two postures you can work out by hand first, the arm hanging (0 deg) and the arm raised sideways to the
+# horizontal (90 deg), then compares your function with the library's `joint_angles` on the control's and the
+# stroke trial.
+#
+# <details><summary>Hint</summary>
+#
+# $X_{M3}$ is the first column of each upper-arm rotation, `R_upper_arm[:, :, 0]`, shape (N, 3). Multiplying by
+# $R_{M5}^\top$ sample by sample is `np.einsum("nji,nj->ni", R_sternum, x)` (the index order `ji` is the
+# transpose). Then $d_y$ and $d_z$ are columns 1 and 2 of $d$; `np.degrees(np.arctan2(d_y, d_z))`.
+#
+# </details>
 
 # %% nbgrader={"grade": false, "grade_id": "ex03_shoulder_abduction", "locked": false, "schema_version": 3, "solution": true, "task": false}
 def shoulder_abduction(R_sternum, R_upper_arm):
@@ -299,18 +309,29 @@ def shoulder_abduction(R_sternum, R_upper_arm):
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "ex03_shoulder_abduction_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false}
-for label, rec in (("control", control_rec), ("stroke", stroke_rec)):
-    R_all = rotation_zyx(rec.orientations[..., 0], rec.orientations[..., 1], rec.orientations[..., 2])
-    mine = shoulder_abduction(R_all[:, 4], R_all[:, 2])
-    assert np.shape(mine) == (len(rec.time),), f"{label}: one angle per sample expected"
-    assert np.allclose(mine, joint_angles(rec, side="R")["shoulder_abduction"]), f"{label}: differs from joint_angles"
-trunk = np.diag([1.0, 1.0, 1.0])[None]  # M5 axes = global axes: X forward, Y right, Z down
-hanging = np.array([[[0.0, 0, 1], [0, 1, 0], [-1, 0, 0]]])  # X_M3 points up (-Z): the arm hangs
-sideways = np.array([[[0.0, 1, 0], [-1, 0, 0], [0, 0, 1]]])  # X_M3 points to the left (-Y): arm raised to the right
-assert np.allclose(shoulder_abduction(trunk, hanging), 0.0), "the hanging arm must give 0 deg"
-assert np.allclose(shoulder_abduction(trunk, sideways), 90.0), "the arm raised sideways must give 90 deg"
-print("shoulder_abduction matches joint_angles on 2 trials and the two postures worked out by hand")
+# %% nbgrader={"grade": true, "grade_id": "ex03_shoulder_abduction_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false} tags=["raises-exception"]
+from stgmm_lib.grading import exercise_check
+
+with exercise_check("Exercise 1"):
+    trunk = np.diag([1.0, 1.0, 1.0])[None]  # M5 axes = global axes: X forward, Y right, Z down
+    hanging = np.array([[[0.0, 0, 1], [0, 1, 0], [-1, 0, 0]]])  # X_M3 points up (-Z): the arm hangs
+    sideways = np.array([[[0.0, 1, 0], [-1, 0, 0], [0, 0, 1]]])  # X_M3 points to the left (-Y): arm raised to the right
+    angle = shoulder_abduction(trunk, hanging)
+    assert np.shape(angle) == (1,), f"one posture gives {np.shape(angle)} values: return one angle per sample, shape (N,)"
+    assert np.allclose(angle, 0.0), (
+        f"the hanging arm must give 0 deg, yours {angle[0]:.1f}: d = -R_M5ᵀ X_M3 is the first column of R_M3 (the "
+        "sensor's X axis), turned into sternum coordinates and negated")
+    angle = shoulder_abduction(trunk, sideways)
+    assert np.allclose(angle, 90.0), (
+        f"the arm raised sideways must give 90 deg, yours {angle[0]:.1f}: check atan2(d_y, d_z) (y first) and degrees")
+    for label, rec in (("control", control_rec), ("stroke", stroke_rec)):
+        R_all = rotation_zyx(rec.orientations[..., 0], rec.orientations[..., 1], rec.orientations[..., 2])
+        mine = shoulder_abduction(R_all[:, 4], R_all[:, 2])
+        assert np.shape(mine) == (len(rec.time),), f"{label}: {len(rec.time)} samples give {np.shape(mine)} angles"
+        assert np.allclose(mine, joint_angles(rec, side="R")["shoulder_abduction"]), (
+            f"{label} trial: differs from joint_angles; the two postures pass, so look at the transpose: with N "
+            "samples R_M5ᵀ must be taken per sample (einsum 'nji,nj->ni')")
+    print("shoulder_abduction matches joint_angles on 2 trials and the two postures worked out by hand")
 
 # %% [markdown]
 # ### The library on the cohort, against the ground truth
@@ -591,8 +612,16 @@ if cal_dir is not None:
 # posture (rotations (N, 3, 3), positions (N, 3) cm; dropped samples are NaN). It returns the total error of
 # eq. A3.4 as corrected above for that posture, in cm: compute the centre from the child, $p_c + R_c c$, and from the
 # parent, $p_p + R_p l$, at every frame, average each over the frames (ignoring NaN, `np.nanmean`), then return the
-# distance between the two averages. The cell after yours compares it with the library's `static_posture_errors`
-# for every joint and posture of `calibration_subject`, and checks a case you can work out by hand.
+# distance between the two averages. The cell after yours checks a case you can work out by hand first, then compares
+# your function with the library's `static_posture_errors` for every joint and posture of `calibration_subject`.
+#
+# <details><summary>Hint</summary>
+#
+# `np.einsum("nij,j->ni", R_child, c)` rotates `c` by every frame's rotation (shape (N, 3)); add `p_child` and take
+# `np.nanmean(..., axis=0)` for the posture's centre from the child. The same with the parent and `l`, then
+# `np.linalg.norm` of the difference. Return a `float`.
+#
+# </details>
 
 # %% nbgrader={"grade": false, "grade_id": "ex03_centre_agreement", "locked": false, "schema_version": 3, "solution": true, "task": false}
 def centre_disagreement(c, l, R_parent, p_parent, R_child, p_child):
@@ -604,19 +633,27 @@ def centre_disagreement(c, l, R_parent, p_parent, R_child, p_child):
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "ex03_centre_agreement_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false}
-library_totals = posture_errors.set_index(["posture", "joint"])["total"] if cal_dir is not None else {}
-for (posture, joint), pose in posture_poses.items():
-    mine = centre_disagreement(results[joint].c, results[joint].l, *pose)
-    expected = library_totals[(posture, joint)]
-    assert np.isclose(mine, expected), f"{posture}, {joint}: {mine:.4f} cm, the library gives {expected:.4f} cm"
-turned = np.array([[[0.0, -1, 0], [1, 0, 0], [0, 0, 1]]])  # 90 deg about Z
-# child at (10, 0, 0) turned by 90 deg, c = (1, 0, 0) -> centre (10, 1, 0); parent at 0 unturned, l = (10, 1, 3)
-by_hand = centre_disagreement(np.array([1.0, 0, 0]), np.array([10.0, 1, 3]), np.eye(3)[None], np.zeros((1, 3)),
-                              turned, np.array([[10.0, 0, 0]]))
-assert np.isclose(by_hand, 3.0), f"the case by hand gives 3 cm, got {by_hand}"
-print(f"centre_disagreement matches static_posture_errors on {len(posture_poses)} postures and joints, "
-      "and the case by hand")
+# %% nbgrader={"grade": true, "grade_id": "ex03_centre_agreement_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false} tags=["raises-exception"]
+from stgmm_lib.grading import exercise_check
+
+with exercise_check("Exercise 2"):
+    turned = np.array([[[0.0, -1, 0], [1, 0, 0], [0, 0, 1]]])  # 90 deg about Z
+    # child at (10, 0, 0) turned by 90 deg, c = (1, 0, 0) -> centre (10, 1, 0); parent at 0 unturned, l = (10, 1, 3)
+    by_hand = centre_disagreement(np.array([1.0, 0, 0]), np.array([10.0, 1, 3]), np.eye(3)[None], np.zeros((1, 3)),
+                                  turned, np.array([[10.0, 0, 0]]))
+    assert np.ndim(by_hand) == 0, f"the error of one posture is one number (cm), yours has shape {np.shape(by_hand)}"
+    assert np.isclose(by_hand, 3.0), (
+        f"the case by hand gives 3 cm, yours {float(by_hand):.4g}: rotate c by the child's rotation (R_c c) and l by "
+        "the parent's before adding the sensor positions (the thesis's printed eq. A3.4 does not rotate them)")
+    library_totals = posture_errors.set_index(["posture", "joint"])["total"] if cal_dir is not None else {}
+    for (posture, joint), pose in posture_poses.items():
+        mine = centre_disagreement(results[joint].c, results[joint].l, *pose)
+        expected = library_totals[(posture, joint)]
+        assert np.isclose(mine, expected), (
+            f"{posture}, {joint}: {mine:.4f} cm, the library gives {expected:.4f} cm; with several frames and "
+            "dropped samples average each centre over the frames with np.nanmean first, then take the distance")
+    print(f"centre_disagreement matches static_posture_errors on {len(posture_poses)} postures and joints, "
+          "and the case by hand")
 
 # %% [markdown]
 # Across all subjects with calibration files (errors against the true centres, cm):
@@ -713,8 +750,16 @@ print(f"resampled first and last value: {resampled[0]:.3f}, {resampled[-1]:.3f} 
 # Write `grnn(t, x, t_new, sigma)`: the estimate $\hat x(t')$ above at every time of `t_new` (shape (M,)) from the
 # samples `t`, `x` (shape (N,), the same unit of time as `t_new` and `sigma`). Build the (M, N) matrix of weights
 # with numpy broadcasting, normalise each row to sum to one, and return the weighted means (shape (M,)). The cell
-# after yours compares it with the library's `grnn_resample` on the scaled trial above, with the default and with a
-# wider kernel, and checks that a constant signal stays constant.
+# after yours checks that a constant signal stays constant first, then compares your function with the library's
+# `grnn_resample` on the scaled trial above, with the default and with a wider kernel.
+#
+# <details><summary>Hint</summary>
+#
+# `t_new[:, None] - t[None, :]` is the (M, N) matrix of time differences; the weights are the kernel of it, a row
+# divided by its sum (`keepdims=True`) makes the row sum to one, and a matrix product with `x` gives the M
+# weighted means.
+#
+# </details>
 
 # %% nbgrader={"grade": false, "grade_id": "ex03_grnn", "locked": false, "schema_version": 3, "solution": true, "task": false}
 def grnn(t, x, t_new, sigma):
@@ -725,15 +770,24 @@ def grnn(t, x, t_new, sigma):
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "ex03_grnn_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false}
-t_unit = t / t[-1]
-spacing = np.median(np.diff(t_unit))
-for factor in (1.0, 5.0):
-    mine = grnn(t_unit, scaled, grid, factor * spacing)
-    assert np.shape(mine) == grid.shape, "one estimate per time of t_new expected"
-    assert np.allclose(mine, grnn_resample(t_unit, scaled, grid, sigma=factor * spacing)), f"sigma = {factor} spacings"
-assert np.allclose(grnn(t_unit, np.full(len(t_unit), 0.3), grid, spacing), 0.3), "a constant must stay constant"
-print("grnn matches grnn_resample on the example trial for two kernel widths")
+# %% nbgrader={"grade": true, "grade_id": "ex03_grnn_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false} tags=["raises-exception"]
+from stgmm_lib.grading import exercise_check
+
+with exercise_check("Exercise 3"):
+    t_unit = t / t[-1]
+    spacing = np.median(np.diff(t_unit))
+    constant = grnn(t_unit, np.full(len(t_unit), 0.3), grid, spacing)
+    assert np.shape(constant) == grid.shape, (
+        f"{len(grid)} times in t_new give {np.shape(constant)} estimates: one weighted mean per row of the (M, N) weights")
+    assert np.allclose(constant, 0.3), (
+        f"a constant 0.3 must stay 0.3, yours from {np.min(constant):.3g} to {np.max(constant):.3g}: normalise every "
+        "row of the weights to sum to one")
+    for factor in (1.0, 5.0):
+        mine = grnn(t_unit, scaled, grid, factor * spacing)
+        assert np.allclose(mine, grnn_resample(t_unit, scaled, grid, sigma=factor * spacing)), (
+            f"sigma = {factor:g} sample spacings: differs from grnn_resample; check the kernel "
+            "exp(-(t' - t_i)² / (2 sigma²)), with t_new along the rows and t along the columns")
+    print("grnn matches grnn_resample on the example trial for two kernel widths")
 
 # %% [markdown]
 # ### Every trial
