@@ -1,6 +1,7 @@
 # ---
 # jupyter:
 #   jupytext:
+#     formats: ipynb,py:percent
 #     text_representation:
 #       extension: .py
 #       format_name: percent
@@ -404,6 +405,13 @@ plt.show()
 # stretched by the same factor (the KL divergence is invariant under an invertible map of both), and prints how
 # many nats a control's model scores against its own copy made as slow as the median subject with stroke
 # (`duration_ratio` of section 1).
+#
+# <details><summary>Hint</summary>
+#
+# With `A = np.diag([factor, 1.0])`, the means (shape (K, 2), one per row) become `gmm.means @ A` and the
+# covariances `A @ gmm.covariances @ A` (matmul broadcasts over the K matrices; A is symmetric, so $A^\top = A$).
+#
+# </details>
 
 # %% nbgrader={"grade": false, "grade_id": "ex04_stretch_time", "locked": false, "schema_version": 3, "solution": true, "task": false}
 def stretch_time(gmm, factor):
@@ -416,21 +424,27 @@ def stretch_time(gmm, factor):
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "ex04_stretch_time_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false}
+# %% nbgrader={"grade": true, "grade_id": "ex04_stretch_time_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false} tags=["raises-exception"]
 from stgmm_lib import symmetric_kl
+from stgmm_lib.grading import exercise_check
 
-reference, other = cell_models[controls[0]], cell_models[controls[1]]
-slow = stretch_time(reference, duration_ratio)
-assert slow.n_components == reference.n_components, "the number of components must not change"
-points = reference.sample(500, random_state=ctx.seed)
-assert np.allclose(slow.pdf(points * [duration_ratio, 1.0]), reference.pdf(points) / duration_ratio), (
-    "the density does not follow the change of variables p_c(c t, s) = p(t, s) / c")
-assert np.isclose(symmetric_kl(stretch_time(reference, duration_ratio), stretch_time(other, duration_ratio)),
-                  symmetric_kl(reference, other), rtol=1e-6), "stretching both mixtures must not change their divergence"
-assert symmetric_kl(stretch_time(reference, 1.0), reference) < 1e-9, "factor 1 must give the same mixture"
-print(f"control {controls[0]}'s model against its own copy {duration_ratio:.2f} times slower: "
-      f"{symmetric_kl(reference, slow):.1f} nats (the stroke group's median score here: "
-      f"{by_hand.groupby('group')['kld'].median().get('stroke', float('nan')):.1f} nats)")
+with exercise_check("Exercise 1"):
+    reference, other = cell_models[controls[0]], cell_models[controls[1]]
+    slow = stretch_time(reference, duration_ratio)
+    assert slow.n_components == reference.n_components, (
+        f"{slow.n_components} components instead of {reference.n_components}: map every component, keep the weights")
+    assert symmetric_kl(stretch_time(reference, 1.0), reference) < 1e-9, (
+        "factor 1 must give the same mixture: look at the map A = diag(c, 1) (time is column 0)")
+    points = reference.sample(500, random_state=ctx.seed)
+    assert np.allclose(slow.pdf(points * [duration_ratio, 1.0]), reference.pdf(points) / duration_ratio), (
+        "the density does not follow the change of variables p_c(c t, s) = p(t, s) / c: the means become A μ and "
+        "the covariances A Σ Aᵀ (both sides, so Σ_t grows by c²)")
+    assert np.isclose(symmetric_kl(stretch_time(reference, duration_ratio), stretch_time(other, duration_ratio)),
+                      symmetric_kl(reference, other), rtol=1e-6), (
+        "stretching both mixtures by the same factor must not change their divergence")
+    print(f"control {controls[0]}'s model against its own copy {duration_ratio:.2f} times slower: "
+          f"{symmetric_kl(reference, slow):.1f} nats (the stroke group's median score here: "
+          f"{by_hand.groupby('group')['kld'].median().get('stroke', float('nan')):.1f} nats)")
 
 # %% [markdown]
 # What the number says: on the seconds axis a reach identical to a control's, only as slow as the median subject
@@ -666,7 +680,15 @@ print(pd.crosstab(sides["group"], sides["side"]).to_string())
 # Write `matched_bound_kl(p, q)`, in nats. You may use the library's `gaussian_kl_matrix(p, q)` (the matrix
 # $D(f_a\|g_b)$, shape $(K_p, K_q)$) or `gaussian_kl_pairs` of section 2. The cell after yours compares your function
 # with `kl(p, q, method="matched_bound")` on the small mixtures of section 2 and on every score pair of section 2's
-# cell, and checks the case of two single Gaussians, where the matched bound is the exact divergence.
+# cell, after the case of two single Gaussians, where the matched bound is the exact divergence.
+#
+# <details><summary>Hint</summary>
+#
+# Subtract `np.log(q.weights)` from every row of the (K_p, K_q) matrix and take `np.argmin(..., axis=1)`: that is
+# $m(a)$ for every $a$ at once. Pick $D(f_a\|g_{m(a)})$ with `pair_kl[np.arange(K_p), match]`, add
+# $\ln\pi_a - \ln\omega_{m(a)}$, and weight the sum by $\pi_a$.
+#
+# </details>
 
 # %% nbgrader={"grade": false, "grade_id": "ex04_matched_bound", "locked": false, "schema_version": 3, "solution": true, "task": false}
 from stgmm_lib import gaussian_kl_matrix
@@ -682,19 +704,26 @@ def matched_bound_kl(p, q):
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "ex04_matched_bound_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false}
+# %% nbgrader={"grade": true, "grade_id": "ex04_matched_bound_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false} tags=["raises-exception"]
 from stgmm_lib import gaussian_kl
+from stgmm_lib.grading import exercise_check
 
-for name, (p, q) in checks.items():
-    assert np.isclose(matched_bound_kl(p, q), kl(p, q, method="matched_bound"), rtol=1e-9, atol=1e-12), name
-for row in by_hand.itertuples():
-    p, q = cell_models[row.subject], cell_models[row.neighbour]
-    assert np.isclose(matched_bound_kl(p, q), kl(p, q, method="matched_bound"), rtol=1e-9, atol=1e-12), row.subject
-single_f = GMM([1.0], small_p.means[:1], small_p.covariances[:1])
-single_g = GMM([1.0], small_q.means[1:2], small_q.covariances[1:2])
-exact = gaussian_kl(single_f.means[0], single_f.covariances[0], single_g.means[0], single_g.covariances[0])
-assert np.isclose(matched_bound_kl(single_f, single_g), exact), "for single Gaussians the matched bound is exact"
-print(f"matched_bound_kl matches the library on {len(checks) + len(by_hand)} pairs and the single-Gaussian case")
+with exercise_check("Exercise 2"):
+    single_f = GMM([1.0], small_p.means[:1], small_p.covariances[:1])
+    single_g = GMM([1.0], small_q.means[1:2], small_q.covariances[1:2])
+    exact = gaussian_kl(single_f.means[0], single_f.covariances[0], single_g.means[0], single_g.covariances[0])
+    assert np.isclose(matched_bound_kl(single_f, single_g), exact), (
+        f"for single Gaussians the matched bound is the exact divergence {exact:.4g}, yours "
+        f"{matched_bound_kl(single_f, single_g):.4g}: with one component each the weights' log ratio is 0")
+    for name, (p, q) in checks.items():
+        assert np.isclose(matched_bound_kl(p, q), kl(p, q, method="matched_bound"), rtol=1e-9, atol=1e-12), (
+            f"{name}: {matched_bound_kl(p, q):.6g}, the library's {kl(p, q, method='matched_bound'):.6g}; the match "
+            "m(a) minimises D(f_a||g_b) - ln ω_b, not the divergence alone")
+    for row in by_hand.itertuples():
+        p, q = cell_models[row.subject], cell_models[row.neighbour]
+        assert np.isclose(matched_bound_kl(p, q), kl(p, q, method="matched_bound"), rtol=1e-9, atol=1e-12), (
+            f"{row.subject} against {row.neighbour}: differs from kl(p, q, method='matched_bound')")
+    print(f"matched_bound_kl matches the library on {len(checks) + len(by_hand)} pairs and the single-Gaussian case")
 
 # %%
 scores_file = save_scores(run, ctx.data_out / "ch3_kld_scores.csv")
