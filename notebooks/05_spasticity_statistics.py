@@ -1,6 +1,7 @@
 # ---
 # jupyter:
 #   jupytext:
+#     formats: ipynb,py:percent
 #     text_representation:
 #       extension: .py
 #       format_name: percent
@@ -46,7 +47,12 @@
 # analysis choice.
 #
 # **Prerequisites**: notebook 04 (what a nearest-neighbour KLD score is; its scores are this notebook's response),
-# and a first course in regression (a design matrix, a t test, an F test). Nothing about mixed models is assumed.
+# and a first course in regression (a design matrix, a t test, an F test). Section 2 introduces the mixed model
+# itself. Its derivation of the Satterthwaite df uses two more tools of mathematical statistics: the delta method
+# (the variance of a smooth function of estimates, from its gradient) and the covariance of maximum-likelihood
+# (here REML) estimates as the inverse of the information matrix (Casella and Berger 2002, chapters 5 and 10). A
+# reader without them can take that one paragraph on trust: the numbers are checked against the classical
+# split-plot ANOVA right after it.
 #
 # **The path through it**: section 1 loads the scores and measures; section 2 works through a tiny balanced design
 # where the Satterthwaite df can be checked against the classical ANOVA (the numpy version is checked against the
@@ -173,9 +179,11 @@ print("KLD scores per joint:", scores["joint"].value_counts().sort_index().to_di
 # $\hat\beta = C X^\top V^{-1} y$ with $C = \operatorname{Var}(\hat\beta) = (X^\top V^{-1} X)^{-1}$; the variances
 # themselves are estimated by REML.
 #
-# **Erratum (thesis 3.6).** The thesis calls these models "Generalized Linear Mixed Models (GLMM) with REML". They
-# are *linear* mixed models: a normal response with the identity link, which is also what REML and the
-# Satterthwaite approximation are defined for (`lme4::lmer` with `lmerTest`, not `glmer`). The kit fits them as such.
+# **Erratum (thesis 3.6): one word.** Section 3.6 calls these models "Generalized Linear Mixed Models (GLMM) with
+# REML", while the thesis's own list of abbreviations expands GLMM as "General Linear Mixed Model". The list is
+# right: a normal response with the identity link, fitted by REML and tested with Satterthwaite df, is a (general)
+# *linear* mixed model (`lme4::lmer` with `lmerTest`); a *generalized* one (`glmer`) has another response
+# distribution and a link function, and neither REML nor Satterthwaite's df apply to it. The kit fits them as such.
 #
 # ### The test and its denominator df
 #
@@ -299,6 +307,14 @@ for name, df in tiny_df.items():
 # library's type III F and Satterthwaite df of the mixed model, on the tiny design and, where these data are
 # balanced, on the EE KLD of section 1 (the thesis's `kld_EE ~ group * target`). (The library's F agrees to about
 # seven digits, not fifteen: like lmerTest, it rounds its contrast matrices.)
+#
+# <details><summary>Hint</summary>
+#
+# `data.groupby("subject")` gives each subject's mean and group; $T$ is the number of rows per subject. Group the
+# subject means by group for $n_g$ and $\bar y_g$ (`size()`, `mean()`; `transform("mean")` puts each subject's
+# group mean beside it). Return `(F, n - G)`.
+#
+# </details>
 
 # %% nbgrader={"grade": false, "grade_id": "ex05_split_plot", "locked": false, "schema_version": 3, "solution": true, "task": false}
 def split_plot_group_test(data, response):
@@ -315,22 +331,29 @@ def split_plot_group_test(data, response):
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "ex05_split_plot_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false}
-f_tiny, df_tiny = split_plot_group_test(tiny, "y")
-library_tiny = tiny_fit.anova().set_index("term").loc["group"]
-assert df_tiny == 4, "6 subjects in 2 groups leave 4 df"
-assert np.isclose(df_tiny, library_tiny["den_df"]), "den_df differs from the library's Satterthwaite df"
-assert np.isclose(f_tiny, library_tiny["F"], rtol=1e-6), "F differs from the library's type III F"
-real = table[["subject", "group", "target", "kld_EE"]].dropna()
-if real.groupby("subject")["target"].nunique().eq(real["target"].nunique()).all():
-    real_fit = fit_lmm(real, "kld_EE ~ group * target", "subject")
-    if not real_fit.singular:  # a subject SD of 0 leaves no subject stratum: then the classical df do not apply
-        f_real, df_real = split_plot_group_test(real, "kld_EE")
-        library_real = real_fit.anova().set_index("term").loc["group"]
-        assert np.isclose(df_real, library_real["den_df"]) and np.isclose(f_real, library_real["F"], rtol=1e-6), (
-            "the EE KLD of these data: differs from the library")
-        print(f"EE KLD of these data: F = {f_real:.2f} on 1 and {df_real} df, as the library's type III test")
-print(f"tiny design: F = {f_tiny:.3f} on 1 and {df_tiny} df, as the library's type III test")
+# %% nbgrader={"grade": true, "grade_id": "ex05_split_plot_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false} tags=["raises-exception"]
+from stgmm_lib.grading import exercise_check
+
+with exercise_check("Exercise 1"):
+    f_tiny, df_tiny = split_plot_group_test(tiny, "y")
+    library_tiny = tiny_fit.anova().set_index("term").loc["group"]
+    assert df_tiny == 4, (
+        f"6 subjects in 2 groups leave 6 - 2 = 4 denominator df, yours {df_tiny}: count subjects, not rows")
+    assert np.isclose(df_tiny, library_tiny["den_df"]), "den_df differs from the library's Satterthwaite df"
+    assert np.isclose(f_tiny, library_tiny["F"], rtol=1e-6), (
+        f"tiny design: F = {f_tiny:.4g}, the library's type III F {library_tiny['F']:.4g}; both sums of squares are "
+        "over the subject means and carry the factor T (targets per subject)")
+    real = table[["subject", "group", "target", "kld_EE"]].dropna()
+    if real.groupby("subject")["target"].nunique().eq(real["target"].nunique()).all():
+        real_fit = fit_lmm(real, "kld_EE ~ group * target", "subject")
+        if not real_fit.singular:  # a subject SD of 0 leaves no subject stratum: then the classical df do not apply
+            f_real, df_real = split_plot_group_test(real, "kld_EE")
+            library_real = real_fit.anova().set_index("term").loc["group"]
+            assert np.isclose(df_real, library_real["den_df"]) and np.isclose(f_real, library_real["F"], rtol=1e-6), (
+                "the EE KLD of these data: differs from the library; the tiny design passes, so look at group sizes "
+                "that differ (n_g in SS_group)")
+            print(f"EE KLD of these data: F = {f_real:.2f} on 1 and {df_real} df, as the library's type III test")
+    print(f"tiny design: F = {f_tiny:.3f} on 1 and {df_tiny} df, as the library's type III test")
 
 # %% [markdown]
 # ## 3. The mixed models: type III tests
@@ -537,8 +560,16 @@ print(a62.round(2).to_string())
 # Write `holm(p_values)`: it takes a sequence of $m$ p-values and returns a numpy array of the Holm-adjusted values
 # in the *original* order, following the equation above. The cell after yours compares your function with the
 # library's `holm_adjust` on random p-values, with the `p_adj` column of the six target comparisons of the
-# stroke-only EE KLD model of these data (`models.fits["stroke_kld_EE"].pairwise("target")`), and with a case worked
+# stroke-only EE KLD model of these data (`models.fits["stroke_kld_EE"].pairwise("target")`), after a case worked
 # out by hand.
+#
+# <details><summary>Hint</summary>
+#
+# `order = np.argsort(p)` sorts; multiply the sorted values by $m, m - 1, \dots, 1$, take
+# `np.maximum.accumulate` so that no adjusted value falls below an earlier one, cap at 1, and write the results
+# back with `adjusted[order] = ...`.
+#
+# </details>
 
 # %% nbgrader={"grade": false, "grade_id": "ex05_holm", "locked": false, "schema_version": 3, "solution": true, "task": false}
 def holm(p_values):
@@ -553,18 +584,27 @@ def holm(p_values):
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "ex05_holm_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false}
+# %% nbgrader={"grade": true, "grade_id": "ex05_holm_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false} tags=["raises-exception"]
+from stgmm_lib.grading import exercise_check
 from stgmm_lib.stats import holm_adjust
 
-random_p = np.random.default_rng(ctx.seed).uniform(0.0, 0.2, 12)
-assert np.allclose(holm(random_p), holm_adjust(random_p)), "differs from the library on random p-values"
-assert np.allclose(holm([0.01, 0.04, 0.03]), [0.03, 0.06, 0.06]), "by hand: 3 x 0.01, then max(2 x 0.03, 1 x 0.04)"
-assert np.all(holm(random_p) >= random_p) and np.all(holm(random_p) <= 1.0), "adjusted p-values lie in [p, 1]"
-if "stroke_kld_EE" in models.fits:
-    pairs = models.fits["stroke_kld_EE"].pairwise("target")
-    assert np.allclose(holm(pairs["p"]), pairs["p_adj"]), "differs from the p_adj of the stroke EE KLD comparisons"
-    print(f"holm reproduces the {len(pairs)} Holm-adjusted comparisons of the stroke EE KLD model")
-print("holm matches the library's holm_adjust and the case worked out by hand")
+with exercise_check("Exercise 2"):
+    by_hand = holm([0.01, 0.04, 0.03])
+    assert np.shape(by_hand) == (3,), f"three p-values give {np.shape(by_hand)} adjusted ones"
+    assert np.allclose(by_hand, [0.03, 0.06, 0.06]), (
+        f"by hand: 3 x 0.01 = 0.03, then max(2 x 0.03, 0.03) = 0.06, then max(1 x 0.04, 0.06) = 0.06, in the input's "
+        f"order; yours {np.round(by_hand, 4).tolist()}: multiply the k-th smallest by m - k + 1, keep the running "
+        "maximum, and put the values back in the original order")
+    random_p = np.random.default_rng(ctx.seed).uniform(0.0, 0.2, 12)
+    assert np.all(holm(random_p) >= random_p) and np.all(holm(random_p) <= 1.0), (
+        "adjusted p-values lie in [p, 1]: cap them at 1")
+    assert np.allclose(holm(random_p), holm_adjust(random_p)), "differs from the library on 12 random p-values"
+    if "stroke_kld_EE" in models.fits:
+        pairs = models.fits["stroke_kld_EE"].pairwise("target")
+        assert np.allclose(holm(pairs["p"]), pairs["p_adj"]), (
+            "differs from the p_adj of the stroke EE KLD comparisons (a pandas Series: use its values)")
+        print(f"holm reproduces the {len(pairs)} Holm-adjusted comparisons of the stroke EE KLD model")
+    print("holm matches the library's holm_adjust and the case worked out by hand")
 
 # %% [markdown]
 # ## 7. The thesis's findings, checked on these data
