@@ -1,6 +1,7 @@
 # ---
 # jupyter:
 #   jupytext:
+#     formats: ipynb,py:percent
 #     text_representation:
 #       extension: .py
 #       format_name: percent
@@ -338,9 +339,17 @@ print("SD of each joint implied by Table B9.2 (raw / rescaled), deg:", implied_s
 # 2. the non-principal joints as a sorted tuple of 0-based indices: take the joints in increasing order of MoC
 #    while their cumulative MoC stays below `threshold_percent`.
 #
-# Use plain numpy. The cell after yours checks your function against the library's `magnitude_of_contribution` and
-# `non_principal_joints` on the regenerated model, on the thesis's Tables B9.1-B9.2 (where it must give the printed
-# Table 2 and J1, J4, J6) and with a 30 % threshold.
+# Use plain numpy. The cell after yours checks your function on the thesis's Tables B9.1-B9.2 first (where it must
+# give the printed Table 2 and J1, J4, J6), then against the library's `magnitude_of_contribution` and
+# `non_principal_joints` on the regenerated model and with thresholds of 10 and 30 %.
+#
+# <details><summary>Hint</summary>
+#
+# `loadings * eigenvalues[:k]` weights column $j$ by $\lambda_j$ (broadcasting over the rows); square, sum over the
+# columns, take the root: $m_i$. For the rule, `order = np.argsort(moc)` lists the joints from the smallest MoC,
+# `np.cumsum(moc[order]) < threshold_percent` says which of them to keep.
+#
+# </details>
 
 # %% nbgrader={"grade": false, "grade_id": "ex06_moc", "locked": false, "schema_version": 3, "solution": true, "task": false}
 def moc_and_non_principal(loadings, eigenvalues, threshold_percent=25.0):
@@ -355,19 +364,29 @@ def moc_and_non_principal(loadings, eigenvalues, threshold_percent=25.0):
     return moc, tuple(sorted(int(i) for i in non_principal))
 
 
-# %% nbgrader={"grade": true, "grade_id": "ex06_moc_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false}
-my_moc, my_npc = moc_and_non_principal(model.pca.raw_loadings, model.pca.eigenvalues, moc_threshold_percent)
-assert np.shape(my_moc) == (6,), "MoC must have one value per joint"
-assert np.allclose(my_moc, magnitude_of_contribution(model.pca.raw_loadings, model.pca.eigenvalues)), "MoC differs from the library"
-assert np.isclose(my_moc.sum(), 100.0), "MoC must add up to 100 %"
-assert my_npc == model.non_principal, f"non-principal joints {my_npc}, the library's {model.non_principal}"
-thesis_moc, thesis_npc = moc_and_non_principal(thesis_b9["raw_loadings"], thesis_b9["initial_eigenvalues"])
-assert np.allclose(np.round(thesis_moc, 2), printed_table_2.astype(float).to_numpy()), "the thesis's B9 values must give Table 2"
-assert thesis_npc == (0, 3, 5), "the thesis's non-principal joints are J1, J4 and J6"
-for threshold in (10.0, 30.0):
-    _, npc = moc_and_non_principal(model.pca.raw_loadings, model.pca.eigenvalues, threshold)
-    assert npc == non_principal_joints(model.moc_percent, threshold_percent=threshold), f"threshold {threshold} %"
-print("moc_and_non_principal matches the library and reproduces Table 2 from Tables B9.1-B9.2")
+# %% nbgrader={"grade": true, "grade_id": "ex06_moc_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false} tags=["raises-exception"]
+from stgmm_lib.grading import exercise_check
+
+with exercise_check("Exercise 1"):
+    my_moc, my_npc = moc_and_non_principal(model.pca.raw_loadings, model.pca.eigenvalues, moc_threshold_percent)
+    assert np.shape(my_moc) == (6,), f"MoC must have one value per joint, yours has shape {np.shape(my_moc)}"
+    assert np.isclose(np.sum(my_moc), 100.0), f"MoC must add up to 100 %, yours to {np.sum(my_moc):.4g}: normalise m_i"
+    thesis_moc, thesis_npc = moc_and_non_principal(thesis_b9["raw_loadings"], thesis_b9["initial_eigenvalues"])
+    assert np.allclose(np.round(thesis_moc, 2), printed_table_2.astype(float).to_numpy()), (
+        f"from Tables B9.1-B9.2 your MoC is {np.round(thesis_moc, 2).tolist()}, the printed Table 2 "
+        f"{printed_table_2.tolist()}: weight each loading w_ij by its eigenvalue λ_j, use the first k eigenvalues only, "
+        "and normalise to a sum of 100")
+    assert thesis_npc == (0, 3, 5), (
+        f"the thesis's non-principal joints are J1, J4 and J6, (0, 3, 5), yours {thesis_npc}: add up the smallest "
+        "MoC first and keep the joints while the sum stays below the threshold")
+    assert np.allclose(my_moc, magnitude_of_contribution(model.pca.raw_loadings, model.pca.eigenvalues)), (
+        "the regenerated model: MoC differs from the library's magnitude_of_contribution")
+    assert my_npc == model.non_principal, f"non-principal joints {my_npc}, the library's {model.non_principal}"
+    for threshold in (10.0, 30.0):
+        _, npc = moc_and_non_principal(model.pca.raw_loadings, model.pca.eigenvalues, threshold)
+        assert npc == non_principal_joints(model.moc_percent, threshold_percent=threshold), (
+            f"threshold {threshold:g} %: {npc}, the library's {non_principal_joints(model.moc_percent, threshold_percent=threshold)}")
+    print("moc_and_non_principal matches the library and reproduces Table 2 from Tables B9.1-B9.2")
 
 # %%
 fig = figure_variance_extracted(model)
@@ -447,8 +466,16 @@ plt.show()
 # component of the latent GMM over (time s, scores deg); `q_mean` (6,) is the joints' mean (deg), `V_k` (6, k) the
 # kept eigenvectors and `residual_cov` (6, 6) the covariance of the discarded components (deg²). Return the
 # component's mean (7,) and covariance (7, 7) over (time, J1..J6) by the equations above. The cell after yours
-# checks every component against the library's `model.joint_gmm`, that the covariances are positive definite, and
-# that without the residual term the covariance would be singular.
+# checks, for every component, that without the residual term the covariance would be singular, that with it the
+# covariance is positive definite, and then your mean and covariance against the library's `model.joint_gmm`.
+#
+# <details><summary>Hint</summary>
+#
+# Build the (7, 1 + k) matrix $A$ with a 1 in the corner (time maps to time) and `V_k` in the lower right block;
+# the mean is `np.concatenate([[0.0], q_mean]) + A @ mean_z` and the covariance `A @ cov_z @ A.T`, to whose
+# joints' block (`[1:, 1:]`) the residual covariance is added.
+#
+# </details>
 
 # %% nbgrader={"grade": false, "grade_id": "ex06_reproject", "locked": false, "schema_version": 3, "solution": true, "task": false}
 def reproject(mean_z, cov_z, q_mean, V_k, residual_cov):
@@ -465,18 +492,27 @@ def reproject(mean_z, cov_z, q_mean, V_k, residual_cov):
     return mean, cov
 
 
-# %% nbgrader={"grade": true, "grade_id": "ex06_reproject_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false}
-V_kept = model.pca.eigenvectors[:, : model.n_components]
-for i in range(model.latent_gmm.n_components):
-    args = (model.latent_gmm.means[i], model.latent_gmm.covariances[i], model.pca.mean, V_kept)
-    my_mean, my_cov = reproject(*args, model.residual_covariance)
-    assert np.shape(my_mean) == (7,) and np.shape(my_cov) == (7, 7), f"component {i}: wrong shapes"
-    assert np.allclose(my_mean, model.joint_gmm.means[i]), f"component {i}: mean differs from the library"
-    assert np.allclose(my_cov, model.joint_gmm.covariances[i]), f"component {i}: covariance differs from the library"
-    assert np.linalg.eigvalsh(my_cov).min() > 0, f"component {i}: covariance not positive definite"
-    _, bare = reproject(*args, np.zeros((6, 6)))
-    assert np.linalg.matrix_rank(bare, tol=1e-9 * np.abs(bare).max()) == 1 + model.n_components, "rank without the residual"
-print(f"reproject matches the library on all {model.latent_gmm.n_components} components")
+# %% nbgrader={"grade": true, "grade_id": "ex06_reproject_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false} tags=["raises-exception"]
+from stgmm_lib.grading import exercise_check
+
+with exercise_check("Exercise 2"):
+    V_kept = model.pca.eigenvectors[:, : model.n_components]
+    for i in range(model.latent_gmm.n_components):
+        args = (model.latent_gmm.means[i], model.latent_gmm.covariances[i], model.pca.mean, V_kept)
+        my_mean, my_cov = reproject(*args, model.residual_covariance)
+        assert np.shape(my_mean) == (7,) and np.shape(my_cov) == (7, 7), (
+            f"component {i}: shapes {np.shape(my_mean)} and {np.shape(my_cov)}, expected (7,) and (7, 7): time and J1..J6")
+        _, bare = reproject(*args, np.zeros((6, 6)))
+        rank = np.linalg.matrix_rank(bare, tol=1e-9 * np.abs(bare).max())
+        assert rank == 1 + model.n_components, (
+            f"component {i}: without the residual term the covariance must have rank 1 + k = {1 + model.n_components} "
+            f"(time and k scores), yours {rank}: it is A Σ_z Aᵀ with A = [[1, 0], [0, V_k]]")
+        assert np.linalg.eigvalsh(my_cov).min() > 0, (
+            f"component {i}: covariance not positive definite: add the residual covariance to the joints' block")
+        assert np.allclose(my_mean, model.joint_gmm.means[i]), (
+            f"component {i}: the mean differs from the library's; the joints' mean is q_mean + V_k μ_scores, time stays")
+        assert np.allclose(my_cov, model.joint_gmm.covariances[i]), f"component {i}: the covariance differs from the library's"
+    print(f"reproject matches the library on all {model.latent_gmm.n_components} components")
 
 # %% [markdown]
 # Figure 16 draws every joint on its own vertical scale, so J4 and J6, which move by less than half a degree in the
