@@ -1,6 +1,7 @@
 # ---
 # jupyter:
 #   jupytext:
+#     formats: ipynb,py:percent
 #     text_representation:
 #       extension: .py
 #       format_name: percent
@@ -404,8 +405,17 @@ _ = ctx.note(
 # tilings, return the `n_tilings` feature indices $i_0, \dots, i_{T-1}$ of the equations above (integer array of
 # shape `(n_tilings,)`). Use plain numpy. The cell after yours compares your function with the tile coder of the
 # robot task (`setup.task(goal).coder()`) at every 10th flange position of the generalized trajectory, for every
-# goal, and at positions outside the cube (they are clipped onto its edge), and checks that each tiling's index
+# goal, and at positions outside the cube (they are clipped onto its edge), after checking that each tiling's index
 # lies in its own block of $(n+1)^d$ indices.
+#
+# <details><summary>Hint</summary>
+#
+# Work in fine steps first: $u = \lfloor (x - \mathrm{low})\, nT / (\mathrm{high} - \mathrm{low})\rfloor$, clipped
+# to $[0, nT]$ (`np.clip`, `np.floor`). Tiling $t$ adds its offset to $u$ and divides by $T$ (integer division) to
+# get the tile's coordinates in that tiling; an array of `t` values of shape (T, 1) does all tilings at once.
+# Number the coordinates in base $n + 1$ and add $t\,(n+1)^d$.
+#
+# </details>
 
 # %% nbgrader={"grade": false, "grade_id": "ex07_tile_features", "locked": false, "schema_version": 3, "solution": true, "task": false}
 def tile_features(position_mm, low, high, n_tiles, n_tilings):
@@ -419,18 +429,26 @@ def tile_features(position_mm, low, high, n_tiles, n_tilings):
     return t[:, 0] * side**d + coords @ side ** np.arange(d - 1, -1, -1)
     ### END SOLUTION
 
-# %% nbgrader={"grade": true, "grade_id": "ex07_tile_features_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false}
-path_mm = flange_position(setup.trajectory)
-for goal in GOAL_ORDER:
-    coder = setup.task(goal).coder()
-    n, T = int(coder.n_tiles[0]), coder.n_tilings
-    outside_cube = [coder.low - 50.0, coder.high + 50.0, np.array([coder.low[0], coder.high[1], 0.5 * (coder.low[2] + coder.high[2])])]
-    for x in [*path_mm[::10], path_mm[-1], *outside_cube]:
-        mine = np.asarray(tile_features(x, coder.low, coder.high, n, T))
-        assert mine.shape == (T,), f"{goal}: expected {T} indices, got shape {mine.shape}"
-        assert (mine == coder(x)).all(), f"{goal}, position {np.round(x, 1)} mm: {mine} differs from the tile coder's {coder(x)}"
-        assert ((mine // (n + 1) ** 3) == np.arange(T)).all(), f"{goal}: tiling t must use the block t of (n+1)^d indices"
-print(f"tile_features matches the robot task's tile coder on {len(path_mm[::10]) + 4} positions for each of {len(GOAL_ORDER)} goals")
+# %% nbgrader={"grade": true, "grade_id": "ex07_tile_features_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false} tags=["raises-exception"]
+from stgmm_lib.grading import exercise_check
+
+with exercise_check("Exercise 1"):
+    path_mm = flange_position(setup.trajectory)
+    for goal in GOAL_ORDER:
+        coder = setup.task(goal).coder()
+        n, T = int(coder.n_tiles[0]), coder.n_tilings
+        outside_cube = [coder.low - 50.0, coder.high + 50.0, np.array([coder.low[0], coder.high[1], 0.5 * (coder.low[2] + coder.high[2])])]
+        for x in [*path_mm[::10], path_mm[-1], *outside_cube]:
+            mine = np.asarray(tile_features(x, coder.low, coder.high, n, T))
+            assert mine.shape == (T,), f"{goal}: expected {T} indices, one per tiling, got shape {mine.shape}"
+            assert ((mine // (n + 1) ** 3) == np.arange(T)).all(), (
+                f"{goal}: {mine.tolist()}; tiling t must use the block t of (n+1)^d indices: add t (n+1)^d to the index "
+                "of the tile within its tiling")
+            assert (mine == coder(x)).all(), (
+                f"{goal}, position {np.round(x, 1)} mm: {mine.tolist()}, the tile coder's {coder(x).tolist()}; the "
+                "blocks are right, so look at the offsets (tiling t shifts dimension i by t (2i + 1) mod T fine steps) and "
+                "at the clipping onto the cube")
+    print(f"tile_features matches the robot task's tile coder on {len(path_mm[::10]) + 4} positions for each of {len(GOAL_ORDER)} goals")
 
 # %% [markdown]
 # ## Adaptive ε-greedy with MoC (eqs. 4.1-4.2)
@@ -504,7 +522,14 @@ print(pd.DataFrame(rows).set_index("phase").round(4).to_string())
 # `value_unit` in which $|\Delta Q|$ enters the fraction of eq. 4.2 (the fraction is evaluated at
 # $|\Delta Q| / $ `value_unit`). Return a float; use plain numpy. The cell after yours compares your function with
 # the library's `AdaptiveEpsilon` on the regenerated model's MoC, for three action spaces, value changes from 0 to
-# 40 m of either sign and two starting ε, and checks the decay by $1 - \delta$ when the values do not change.
+# 40 m of either sign and two starting ε, after checking the decay by $1 - \delta$ when the values do not change.
+#
+# <details><summary>Hint</summary>
+#
+# Three lines: $x = |\Delta Q|$ / `value_unit`; $f = \frac{1 - e^{-x}}{1 + e^{-x}}$ times `summed_moc` (eq. 4.2);
+# and eq. 4.1, $(1 - \delta)\,\varepsilon + \delta f$, returned as a `float`.
+#
+# </details>
 
 # %% nbgrader={"grade": false, "grade_id": "ex07_epsilon", "locked": false, "schema_version": 3, "solution": true, "task": false}
 def epsilon_update(epsilon, q_change, summed_moc, delta, value_unit):
@@ -516,19 +541,25 @@ def epsilon_update(epsilon, q_change, summed_moc, delta, value_unit):
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "ex07_epsilon_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false}
-spaces = [non_principal, tuple(sorted(non_principal + (first_added,))), tuple(range(6))]
-for joints in spaces:
-    summed = float(setup.moc[list(joints)].sum()) / 100.0
-    for eps in (0.1, 0.5):
-        for q_change in (0.0, 3.5, -250.0, 1000.0, -40_000.0):
-            library = AdaptiveEpsilon(setup.moc, joints, epsilon0=eps, delta=0.3, value_unit=1000.0).update(q_change)
-            mine = epsilon_update(eps, q_change, summed, 0.3, 1000.0)
-            assert np.isclose(mine, library, rtol=1e-12, atol=1e-15), (
-                f"joints {joint_label(joints)}, epsilon {eps}, dQ {q_change}: {mine} instead of {library}")
-    assert np.isclose(epsilon_update(0.2, 0.0, summed, 0.3, 1000.0), 0.7 * 0.2), "no value change: epsilon must shrink by 1 - delta"
-    assert np.isclose(epsilon_update(0.2, 500.0, summed, 0.3, 1000.0), epsilon_update(0.2, -500.0, summed, 0.3, 1000.0)), "f depends on |dQ| only"
-print(f"epsilon_update matches AdaptiveEpsilon on {len(spaces)} action spaces x 2 starting values x 5 value changes")
+# %% nbgrader={"grade": true, "grade_id": "ex07_epsilon_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false} tags=["raises-exception"]
+from stgmm_lib.grading import exercise_check
+
+with exercise_check("Exercise 2"):
+    spaces = [non_principal, tuple(sorted(non_principal + (first_added,))), tuple(range(6))]
+    for joints in spaces:
+        summed = float(setup.moc[list(joints)].sum()) / 100.0
+        assert np.isclose(epsilon_update(0.2, 0.0, summed, 0.3, 1000.0), 0.7 * 0.2), (
+            "no value change: f = 0, so epsilon must shrink by 1 - delta (0.2 to 0.14); look at eq. 4.1")
+        assert np.isclose(epsilon_update(0.2, 500.0, summed, 0.3, 1000.0), epsilon_update(0.2, -500.0, summed, 0.3, 1000.0)), (
+            "f depends on |dQ| only: a value change of -500 must give the same epsilon as +500")
+        for eps in (0.1, 0.5):
+            for q_change in (0.0, 3.5, -250.0, 1000.0, -40_000.0):
+                library = AdaptiveEpsilon(setup.moc, joints, epsilon0=eps, delta=0.3, value_unit=1000.0).update(q_change)
+                mine = epsilon_update(eps, q_change, summed, 0.3, 1000.0)
+                assert np.isclose(mine, library, rtol=1e-12, atol=1e-15), (
+                    f"joints {joint_label(joints)}, epsilon {eps}, dQ {q_change}: {mine} instead of {library}; check "
+                    "that x = |dQ| / value_unit enters (1 - e^-x) / (1 + e^-x) and that f is scaled by the summed MoC")
+    print(f"epsilon_update matches AdaptiveEpsilon on {len(spaces)} action spaces x 2 starting values x 5 value changes")
 
 # %% [markdown]
 # ## The experiment (thesis 4.3.4): every goal x algorithm x run, executed in PyBullet
