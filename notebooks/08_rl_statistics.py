@@ -1,6 +1,7 @@
 # ---
 # jupyter:
 #   jupytext:
+#     formats: ipynb,py:percent
 #     text_representation:
 #       extension: .py
 #       format_name: percent
@@ -292,9 +293,17 @@ plt.show()
 # Write `levene_by_hand(y, cell)`: `y` is an array of the responses (trials), `cell` an array of the same length
 # with each observation's cell label. Return the statistic $W$ of the equation above, its two degrees of freedom
 # $c - 1$ and $N - c$, and the p-value (`scipy.stats.f.sf`), as a tuple `(W, df1, df2, p)`. Use numpy (and
-# pandas for grouping if you like). The cell after yours checks your function against the library's `levene_test`
-# on the models with and without the excluded goal(s), against `scipy.stats.levene(..., center="mean")`, and on
-# a case you can work out by hand.
+# pandas for grouping if you like). The cell after yours checks your function on a case you can work out by hand
+# first, then against `scipy.stats.levene(..., center="mean")` and the library's `levene_test` on the models with
+# and without the excluded goal(s).
+#
+# <details><summary>Hint</summary>
+#
+# `np.unique(cell, return_inverse=True)` numbers the cells; `np.bincount(index, weights=y) / np.bincount(index)`
+# gives every cell's mean. With $z = |y - \bar y_{cell}|$ the statistic is the one-way ANOVA F of $z$: the
+# between-cell mean square over the within-cell one.
+#
+# </details>
 
 # %% nbgrader={"grade": false, "grade_id": "ex08_levene", "locked": false, "schema_version": 3, "solution": true, "task": false}
 def levene_by_hand(y, cell):
@@ -313,22 +322,30 @@ def levene_by_hand(y, cell):
     return w, c - 1, n - c, stats.f.sf(w, c - 1, n - c)
 
 
-# %% nbgrader={"grade": true, "grade_id": "ex08_levene_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false}
-for model in (result.full, result.main):
-    data = model.data
-    cell_label = (data["factor_a"] + " | " + data["factor_b"]).to_numpy()
-    w, df1, df2, p = levene_by_hand(data["response"].to_numpy(), cell_label)
-    expected = levene_test(model).iloc[0]
-    assert (df1, df2) == (expected["df1"], expected["df2"]), f"degrees of freedom {df1}, {df2}"
-    assert np.isclose(w, expected["Levene Statistic"]), f"W = {w}, the library's {expected['Levene Statistic']}"
-    assert np.isclose(p, expected["Sig."]), "p-value differs from the library"
-    groups = [data.loc[cell_label == label, "response"].to_numpy() for label in np.unique(cell_label)]
-    assert np.isclose(w, stats.levene(*groups, center="mean").statistic), "differs from scipy.stats.levene"
-# by hand: cells {0, 2, 4} and {0, 4, 8} give z = (2, 0, 2) and (4, 0, 4), cell means of z 4/3 and 8/3, overall 2:
-# between = 3 (2/3)^2 + 3 (2/3)^2 = 8/3 on 1 df, within = 8/3 + 32/3 = 40/3 on 4 df, W = (8/3) / (10/3) = 0.8
-w, df1, df2, _ = levene_by_hand(np.array([0.0, 2, 4, 0, 4, 8]), np.array(list("aaabbb")))
-assert np.isclose(w, 0.8) and (df1, df2) == (1, 4), f"the case by hand gives W = 0.8 on (1, 4) df, got {w} on ({df1}, {df2})"
-print("levene_by_hand matches the library and scipy")
+# %% nbgrader={"grade": true, "grade_id": "ex08_levene_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false} tags=["raises-exception"]
+from stgmm_lib.grading import exercise_check
+
+with exercise_check("Exercise 1"):
+    # by hand: cells {0, 2, 4} and {0, 4, 8} give z = (2, 0, 2) and (4, 0, 4), cell means of z 4/3 and 8/3, overall 2:
+    # between = 3 (2/3)^2 + 3 (2/3)^2 = 8/3 on 1 df, within = 8/3 + 32/3 = 40/3 on 4 df, W = (8/3) / (10/3) = 0.8
+    w, df1, df2, _ = levene_by_hand(np.array([0.0, 2, 4, 0, 4, 8]), np.array(list("aaabbb")))
+    assert (df1, df2) == (1, 4), f"2 cells of 3 give (c - 1, N - c) = (1, 4) df, yours ({df1}, {df2})"
+    assert np.isclose(w, 0.8), (
+        f"the case by hand gives W = 0.8 (comment above), yours {w:.4g}: z is the absolute deviation from the cell "
+        "mean, and W is the one-way ANOVA F of z")
+    for model in (result.full, result.main):
+        data = model.data
+        cell_label = (data["factor_a"] + " | " + data["factor_b"]).to_numpy()
+        w, df1, df2, p = levene_by_hand(data["response"].to_numpy(), cell_label)
+        expected = levene_test(model).iloc[0]
+        assert (df1, df2) == (expected["df1"], expected["df2"]), f"degrees of freedom {df1}, {df2}"
+        groups = [data.loc[cell_label == label, "response"].to_numpy() for label in np.unique(cell_label)]
+        assert np.isclose(w, stats.levene(*groups, center="mean").statistic), (
+            "differs from scipy.stats.levene(center='mean'): with unequal cells weight each cell's squared deviation "
+            "by its size")
+        assert np.isclose(w, expected["Levene Statistic"]), f"W = {w}, the library's {expected['Levene Statistic']}"
+        assert np.isclose(p, expected["Sig."]), "p-value differs from the library"
+    print("levene_by_hand matches the library and scipy")
 
 # %% [markdown]
 # ## The exclusion of A2 is post hoc
@@ -410,6 +427,14 @@ else:
 # (or `GOAL_CONDITIONS`). The cell after yours checks that the three add up to Table B6.2's Learning_Goal sum of
 # squares and that each equals the library's two-way ANOVA of trials by height and side on the same runs (the
 # runs of this notebook's table if it has the four goals, else the thesis's Table B4.1).
+#
+# <details><summary>Hint</summary>
+#
+# A contrast is a coefficient per goal, $+1$ or $-1$, summing to 0 (height: the two high goals against the two low
+# ones). Its estimate is $\psi = \sum_g c_g \bar y_g$ and its sum of squares $n\,\psi^2 / \sum_g c_g^2$; the
+# interaction's coefficients are the products of the height and side coefficients.
+#
+# </details>
 
 # %% nbgrader={"grade": false, "grade_id": "ex08_height_side", "locked": false, "schema_version": 3, "solution": true, "task": false}
 def height_side_ss(goal_means, n_per_goal):
@@ -427,19 +452,26 @@ def height_side_ss(goal_means, n_per_goal):
     return out
 
 
-# %% nbgrader={"grade": true, "grade_id": "ex08_height_side_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false}
-source = trials if {"B1", "B2", "C1", "C2"} <= set(trials["learning_goal"]) else load_thesis_rl_trials()
-four = source[source["learning_goal"].isin(["B1", "B2", "C1", "C2"])]
-four = four.assign(side=four["learning_goal"].map(lambda g: GOAL_CONDITIONS[g][0]),
-                   height=four["learning_goal"].map(lambda g: GOAL_CONDITIONS[g][1]))
-mine = height_side_ss(four.groupby("learning_goal")["trials"].mean(), int(four.groupby("learning_goal").size().min()))
-assert set(mine) == {"height", "side", "height * side"}, f"keys {sorted(mine)}"
-by_height_side = two_way_anova(four, response="trials", factor_a="height", factor_b="side").table["Type III Sum of Squares"]
-for name in mine:
-    assert np.isclose(mine[name], by_height_side[name]), f"{name}: {mine[name]:.2f}, the library's {by_height_side[name]:.2f}"
-reduced = two_way_anova(four, response="trials", factor_a="algorithm", factor_b="learning_goal").table
-assert np.isclose(sum(mine.values()), reduced.at["learning_goal", "Type III Sum of Squares"]), "must add up to the goal SS"
-print("height_side_ss splits the goal effect of Table B6.2 as the library's height x side ANOVA does")
+# %% nbgrader={"grade": true, "grade_id": "ex08_height_side_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false} tags=["raises-exception"]
+from stgmm_lib.grading import exercise_check
+
+with exercise_check("Exercise 2"):
+    source = trials if {"B1", "B2", "C1", "C2"} <= set(trials["learning_goal"]) else load_thesis_rl_trials()
+    four = source[source["learning_goal"].isin(["B1", "B2", "C1", "C2"])]
+    four = four.assign(side=four["learning_goal"].map(lambda g: GOAL_CONDITIONS[g][0]),
+                       height=four["learning_goal"].map(lambda g: GOAL_CONDITIONS[g][1]))
+    mine = height_side_ss(four.groupby("learning_goal")["trials"].mean(), int(four.groupby("learning_goal").size().min()))
+    assert set(mine) == {"height", "side", "height * side"}, f"keys {sorted(mine)}, expected height, side, height * side"
+    reduced = two_way_anova(four, response="trials", factor_a="algorithm", factor_b="learning_goal").table
+    assert np.isclose(sum(mine.values()), reduced.at["learning_goal", "Type III Sum of Squares"]), (
+        f"the three add up to {sum(mine.values()):.2f}, the goal SS is {reduced.at['learning_goal', 'Type III Sum of Squares']:.2f}: "
+        "orthogonal contrasts split it exactly; check that each has coefficients ±1 summing to 0 and SS = n ψ² / Σc²")
+    by_height_side = two_way_anova(four, response="trials", factor_a="height", factor_b="side").table["Type III Sum of Squares"]
+    for name in mine:
+        assert np.isclose(mine[name], by_height_side[name]), (
+            f"{name}: {mine[name]:.2f}, the library's {by_height_side[name]:.2f}: the sum is right, so two contrasts are "
+            "swapped; look up each goal's height and side in GOAL_CONDITIONS")
+    print("height_side_ss splits the goal effect of Table B6.2 as the library's height x side ANOVA does")
 
 # %% [markdown]
 # The same split with its tests, from the library alone: the sums of squares of the height × side ANOVA, each
