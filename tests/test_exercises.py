@@ -19,6 +19,7 @@ from stgmm_lib.exercises import (
     student_notebook,
     write_student_version,
 )
+from stgmm_lib.grading import score_notebook
 
 NOTEBOOKS = sorted((Path(__file__).resolve().parent.parent / "notebooks").glob("[0-9][0-9]_*.ipynb"))
 
@@ -206,7 +207,8 @@ WITH_EXERCISES = [p for p in NOTEBOOKS if any(c.role == "solution" for c in exer
 
 
 @pytest.mark.parametrize("path", WITH_EXERCISES, ids=[p.stem for p in WITH_EXERCISES])
-def test_student_notebook_has_no_solution_and_fails_only_its_autograder_cells(path, tmp_path, monkeypatch):
+def test_blank_handout_runs_to_the_end_and_scores_zero(path, tmp_path, monkeypatch):
+    """The handout as papermill runs it (no allow_errors), in quick mode: no cell fails, every exercise 0 points."""
     monkeypatch.setenv("STGMM_QUICK", "1")
     monkeypatch.setenv("STGMM_OUT_DIR", str(tmp_path / "out"))
     solution = nbformat.read(path, as_version=4)
@@ -217,15 +219,11 @@ def test_student_notebook_has_no_solution_and_fails_only_its_autograder_cells(pa
     assert not leaked, f"solution text in the student notebook: {leaked}"
 
     student = nbformat.read(student_path, as_version=4)
-    NotebookClient(student, timeout=1800, kernel_name="python3", allow_errors=True,
+    NotebookClient(student, timeout=1800, kernel_name="python3",
                    resources={"metadata": {"path": str(path.parent)}}).execute()
-    roles = {c.index: c.role for c in exercise_cells(solution)}
-    for index, cell in enumerate(student.cells):
-        if cell.cell_type != "code":
-            continue
-        errors = [o for o in cell.outputs if o.output_type == "error"]
-        if roles.get(index) == "autograder":
-            assert errors and errors[0].ename == "NotImplementedError", (
-                f"cell {index}: an autograder cell must fail with NotImplementedError while its exercise is unsolved")
-        elif roles.get(index) != "solution":
-            assert not errors, f"cell {index} fails in the student version: {errors[0].ename}: {errors[0].evalue}"
+    graded = score_notebook(student)
+    assert [c.grade_id for c in graded] == [c.grade_id for c in exercise_cells(solution) if c.role == "autograder"]
+    for cell in graded:
+        assert cell.score == 0 and "is not solved yet" in cell.message, f"{cell.grade_id}: {cell.message}"
+        assert "raises-exception" in student.cells[cell.index].metadata.get("tags", []), (
+            f"{cell.grade_id}: tag it raises-exception, so that Run All goes on past a wrong answer")
