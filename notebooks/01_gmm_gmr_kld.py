@@ -72,6 +72,7 @@ from stgmm_lib import (
     regress,
     symmetric_kl,
 )
+from stgmm_lib.interactive import explore
 from stgmm_lib.notebook import setup_notebook
 from stgmm_lib.thesis import gaussian_integral_on_grid, gmr_printed_forms
 
@@ -281,6 +282,26 @@ sd_total, sd_calinon = np.sqrt(cov_total[:, 0, 0]), np.sqrt(cov_calinon[:, 0, 0]
 fig = figure_gmr_bands(X, t_grid, mean_total[:, 0], sd_total, sd_calinon, k=fit.k)
 ctx.save_figure(fig, "figure_gmr_bands", caption="GMR mean with ±2 SD bands from the law of total variance and from eq. 2.7, and the conditional SD against the data's spread.")
 plt.show()
+
+# %% [markdown]
+# **Move it.** In JupyterLab the cell below shows two sliders (a batch run, the book and a kernel without ipywidgets
+# draw the defaults): K refits the mixture with that many components, and the query time $\xi_t$ marks where the
+# regression is read off. Few components give a coarse mean and a wide band; near the BIC choice the mean follows
+# the reach; many components start to follow single trials and the band narrows.
+
+# %%
+def draw_gmr(K, t_query):
+    model = fit_gmm(X, k_range=[K], random_state=ctx.seed).gmm
+    mean_k, cov_k = regress(model, t_grid, covariance="total")
+    _, cal_k = regress(model, t_grid, covariance="calinon")
+    fig = figure_gmr_bands(X, t_grid, mean_k[:, 0], np.sqrt(cov_k[:, 0, 0]), np.sqrt(cal_k[:, 0, 0]), k=K)
+    at, var = regress(model, np.array([t_query]), covariance="total")
+    fig.axes[0].axvline(t_query, color="k", lw=0.8, ls=":")
+    print(f"K = {K}: at t = {t_query:.2f} the GMR mean is {at[0, 0]:.3f} ± {2 * np.sqrt(var[0, 0, 0]):.3f} (2 SD)")
+    plt.show()
+
+
+explore(draw_gmr, K=(2, 20, 1, int(fit.k)), t_query=(0.0, 1.0, 0.05, 0.5))
 
 # %% [markdown]
 # The numbers behind the figure, one erratum at a time. `stgmm_lib.thesis.errata.gmr_printed_forms` is GMR for one
