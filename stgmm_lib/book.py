@@ -6,7 +6,12 @@ The book shows each notebook with its outputs. It takes the executed copies of t
 Every page says at its top which mode its outputs come from. The site is built with Sphinx, myst-nb and
 sphinx-book-theme; MathJax is served from the book itself (``sphinx-mathjax-offline``), so equations render with
 no network. Solution cells of the exercises are folded ("Show solution"); progress bars and warnings (stderr) are
-left out.
+left out. Besides the notebooks the book has the learning path (``notebooks/README.md``), a glossary of the
+thesis's acronyms and symbols and a bibliography (``stgmm_lib/book_pages/``).
+
+The student's book (:func:`student_sources`, ``stgmm book --student``) shows the handout instead: the exercises'
+solution regions replaced by nbgrader's stub and their autograder cells without outputs, every other cell with
+the outputs stored in the notebook.
 """
 
 from __future__ import annotations
@@ -25,13 +30,16 @@ import nbformat
 
 from .notebook import RUN_MODE_KEY
 
-__all__ = ["BookSource", "recorded_quick", "choose_sources", "stored_sources", "build_book", "check_book_folder",
-           "MARKER"]
+__all__ = ["BookSource", "recorded_quick", "choose_sources", "stored_sources", "student_sources", "build_book",
+           "check_book_folder", "MARKER", "PAGES"]
 
 MARKER = ".stgmm-book"
 """File that marks a folder as a book written by the kit (only such a folder is replaced by a new build)."""
 
 _INJECTED = "injected-parameters"
+PAGES = Path(__file__).resolve().parent / "book_pages"
+"""Folder of the book's own pages: ``glossary.md`` and ``bibliography.md``."""
+LEARNING_PATH = "learning_path"
 
 
 @dataclass(frozen=True)
@@ -128,6 +136,38 @@ def stored_sources(notebooks: Sequence[Path]) -> list[BookSource]:
     return [BookSource(p.stem, p, True, "outputs stored in `notebooks/` by `dev.py notebook`") for p in notebooks]
 
 
+def student_sources(notebooks: Sequence[Path], scratch: Path) -> list[BookSource]:
+    """The handout of each notebook as a page, with the stored outputs of every cell that is not an exercise's.
+
+    Parameters
+    ----------
+    notebooks : sequence of pathlib.Path
+        Solution notebooks with stored outputs.
+    scratch : pathlib.Path
+        Folder where the handout pages are written (existing).
+
+    Returns
+    -------
+    list of BookSource
+    """
+    from .exercises import exercise_cells, student_notebook
+
+    sources = []
+    for path in notebooks:
+        nb = nbformat.read(path, as_version=4)
+        student = student_notebook(nb, name=path.name)
+        exercise = {c.index for c in exercise_cells(nb, name=path.name)}
+        for index, (mine, stored) in enumerate(zip(student.cells, nb.cells)):
+            if mine.cell_type == "code" and index not in exercise:
+                mine.outputs, mine.execution_count = stored.outputs, stored.execution_count
+        student.metadata = nb.metadata
+        target = scratch / path.name
+        nbformat.write(student, target)
+        sources.append(BookSource(path.stem, target, True, "the handout of `dev.py student`, with the outputs stored "
+                                  "in `notebooks/` by `dev.py notebook`"))
+    return sources
+
+
 def _banner(source: BookSource) -> str:
     if source.quick:
         return ("```{warning}\n**Quick-mode results.** The outputs on this page come from a quick-mode run "
@@ -141,7 +181,8 @@ def _page(source: BookSource) -> nbformat.NotebookNode:
     nb = copy.deepcopy(nbformat.read(source.path, as_version=4))
     nb.cells = [c for c in nb.cells if _INJECTED not in c.metadata.get("tags", [])]
     for cell in nb.cells:
-        if cell.cell_type == "code" and cell.metadata.get("nbgrader", {}).get("solution"):
+        if (cell.cell_type == "code" and cell.metadata.get("nbgrader", {}).get("solution")
+                and "### BEGIN SOLUTION" in cell.source):  # a handout's stub stays open
             cell.metadata["tags"] = [*cell.metadata.get("tags", []), "hide-input"]
             cell.metadata["mystnb"] = {"code_prompt_show": "Show solution", "code_prompt_hide": "Hide solution"}
     at = 1 if nb.cells and nb.cells[0].cell_type == "markdown" else 0
@@ -159,7 +200,8 @@ def _heading(nb: nbformat.NotebookNode, default: str) -> str:
     return default
 
 
-def _index(sources: Sequence[BookSource], headings: dict[str, str], title: str, left_out: Sequence[str]) -> str:
+def _index(sources: Sequence[BookSource], headings: dict[str, str], title: str, left_out: Sequence[str],
+           extra: Sequence[str] = ()) -> str:
     rows = "\n".join(f"| [{headings[s.name]}]({s.name}.ipynb) | {'quick mode' if s.quick else 'full run'} | "
                      f"{s.origin} |" for s in sources)
     quick = [s.name for s in sources if s.quick]
@@ -168,6 +210,13 @@ def _index(sources: Sequence[BookSource], headings: dict[str, str], title: str, 
         "The notebooks of the kit with their outputs, to read without running anything. Each page says at its top "
         "which mode its outputs come from.", "",
     ]
+    if LEARNING_PATH in extra:
+        lines += [f"Start with the [learning path]({LEARNING_PATH}.md): the order to work through the notebooks, what "
+                  "each needs and teaches, and its exercises. To do the exercises, work in the handout: "
+                  "`python3 dev.py student --out handout/`, then `python3 dev.py lab handout/`.", ""]
+    if "glossary" in extra:
+        lines += ["The [glossary](glossary.md) expands the thesis's acronyms and symbols, and the "
+                  "[bibliography](bibliography.md) lists the works the notebooks build on.", ""]
     if quick:
         lines += ["```{warning}", f"{len(quick)} of {len(sources)} pages show **quick-mode results** (smaller sweeps, "
                   "fewer subjects and runs). `python3 dev.py reproduce` followed by `python3 dev.py book` shows full "
@@ -175,7 +224,9 @@ def _index(sources: Sequence[BookSource], headings: dict[str, str], title: str, 
     lines += ["| notebook | outputs | from |", "|---|---|---|", rows, ""]
     if left_out:
         lines += ["Left out of this book:", "", *[f"- {line}" for line in left_out], ""]
-    lines += ["```{toctree}", ":hidden:", ":maxdepth: 1", "", *[s.name for s in sources], "```", ""]
+    first = [name for name in extra if name == LEARNING_PATH]
+    rest = [name for name in extra if name != LEARNING_PATH]
+    lines += ["```{toctree}", ":hidden:", ":maxdepth: 1", "", *first, *[s.name for s in sources], *rest, "```", ""]
     return "\n".join(lines)
 
 
@@ -188,7 +239,7 @@ def _sphinx_config(title: str) -> dict:
         "html_theme_options": {"show_toc_level": 2, "use_download_button": True},
         "nb_execution_mode": "off",
         "nb_output_stderr": "remove",  # progress bars and library warnings are for the person running the notebook
-        "myst_enable_extensions": ["dollarmath", "amsmath"],
+        "myst_enable_extensions": ["dollarmath", "amsmath", "deflist"],  # deflist: the glossary
         "html_last_updated_fmt": "",
         "exclude_patterns": ["_build"],
     }
@@ -201,8 +252,20 @@ def check_book_folder(out: Path) -> None:
                          "choose an empty or new folder, or delete it yourself")
 
 
+def _extra_pages(src: Path, learning_path: Path | None) -> list[str]:
+    """Write the learning path (if given), the glossary and the bibliography into the book's sources."""
+    names = []
+    if learning_path is not None and learning_path.is_file():
+        (src / f"{LEARNING_PATH}.md").write_text(learning_path.read_text(encoding="utf-8"), encoding="utf-8")
+        names.append(LEARNING_PATH)
+    for page in ("glossary", "bibliography"):
+        shutil.copy(PAGES / f"{page}.md", src / f"{page}.md")
+        names.append(page)
+    return names
+
+
 def build_book(sources: Sequence[BookSource], out_dir: str | os.PathLike, *, title: str = "stgmm-kit",
-               left_out: Sequence[str] = ()) -> Path:
+               left_out: Sequence[str] = (), learning_path: str | os.PathLike | None = None) -> Path:
     """Build the HTML book of the given executed notebooks.
 
     Parameters
@@ -215,6 +278,8 @@ def build_book(sources: Sequence[BookSource], out_dir: str | os.PathLike, *, tit
         Title of the book.
     left_out : sequence of str
         Lines listed on the front page (notebooks that could not be run).
+    learning_path : path-like, optional
+        The learning path (``notebooks/README.md``), shown as the first page and linked from the front page.
 
     Returns
     -------
@@ -242,7 +307,8 @@ def build_book(sources: Sequence[BookSource], out_dir: str | os.PathLike, *, tit
             page = _page(source)
             headings[source.name] = _heading(page, source.name)
             nbformat.write(page, src / f"{source.name}.ipynb")
-        (src / "index.md").write_text(_index(sources, headings, title, left_out))
+        extra = _extra_pages(src, Path(learning_path) if learning_path is not None else None)
+        (src / "index.md").write_text(_index(sources, headings, title, left_out, extra))
         app = Sphinx(str(src), None, str(html), str(Path(scratch) / "doctrees"), "html",
                      confoverrides=_sphinx_config(title), status=None, warning=sys.stderr, freshenv=True)
         app.build()

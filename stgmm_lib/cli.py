@@ -586,18 +586,24 @@ def run_quick(notebooks: list[Path], work_dir: Path) -> tuple[list, list[str]]:
 
 def _book_sources(books: list[Path], args: argparse.Namespace, scratch: Path) -> tuple[list, list[str]]:
     """The pages of the book: stored outputs, or executed copies of a reproduction with quick runs for the rest."""
-    from .book import choose_sources, stored_sources
+    from .book import choose_sources, stored_sources, student_sources
 
+    if args.student:
+        print("the student's book: the handouts, with the outputs stored in the notebooks outside the exercises")
+        return student_sources(books, scratch), []
     if args.stored:
         return stored_sources(books), []
     executed = Path(args.results).expanduser().resolve() / "executed"
-    usable, to_run, reasons = choose_sources(books, executed)
     if not executed.is_dir():
-        print(f"no executed notebooks in {executed} ('stgmm reproduce' writes them): "
-              f"running {len(to_run)} notebook(s) in quick mode for the book")
-    else:
-        for reason in reasons:
-            print(f"quick run for the book: {reason}")
+        print(f"no executed notebooks in {executed} ('stgmm reproduce' writes them): the book shows the quick-mode "
+              "outputs stored in the notebooks; run 'stgmm reproduce' first for full results")
+        return stored_sources(books), []
+    usable, to_run, reasons = choose_sources(books, executed)
+    for reason in reasons:
+        print(f"quick run for the book: {reason}")
+    if to_run:
+        print(f"running {len(to_run)} notebook(s) in quick mode for the book, about a minute each and up to 5 minutes "
+              "for 04 and 07 on 2 cores; --stored uses the outputs stored in the notebooks instead")
     ran, failures = run_quick(to_run, scratch) if to_run else ([], [])
     order = {p.stem: i for i, p in enumerate(books)}
     return sorted([*usable, *ran], key=lambda s: order[s.name]), failures
@@ -611,7 +617,8 @@ def book(args: argparse.Namespace) -> int:
     check_book_folder(Path(args.out).expanduser().resolve())
     with tempfile.TemporaryDirectory(prefix="stgmm_book_runs_") as scratch:
         sources, failures = _book_sources(books, args, Path(scratch))
-        index = build_book(sources, args.out, left_out=failures)
+        index = build_book(sources, args.out, left_out=failures, learning_path=books[0].parent / "README.md",
+                           title="stgmm-kit: the student's book" if args.student else "stgmm-kit")
     print(f"book: {index} ({len(sources)} pages, {sum(s.quick for s in sources)} with quick-mode results)")
     for failure in failures:
         print(f"left out: {failure}", file=sys.stderr)
@@ -679,6 +686,8 @@ def build_parser() -> argparse.ArgumentParser:
     bk.add_argument("--only", nargs="+", metavar="NN", help="only these notebook numbers")
     bk.add_argument("--stored", action="store_true",
                     help="show the quick-mode outputs stored in the notebooks instead of runs of 'stgmm reproduce'")
+    bk.add_argument("--student", action="store_true",
+                    help="the student's book: the handouts (no solutions) with the stored outputs of the other cells")
     bk.add_argument("--notebooks", default=None, metavar="DIR", help=NOTEBOOKS_HELP)
     bk.set_defaults(func=book)
 

@@ -140,3 +140,45 @@ def test_page_in_chromium_has_title_typeset_equations_and_loaded_figures(site, b
     assert state["images"], "no figure on the page"
     broken = [src for src, complete, width in state["images"] if not (complete and width > 0)]
     assert not broken, f"figures that did not load: {broken}"
+
+
+def test_plain_book_without_results_uses_the_stored_outputs(tmp_path, monkeypatch, capsys):
+    import stgmm_lib.book as book_module
+    from stgmm_lib.cli import main
+
+    built = {}
+    monkeypatch.setattr(book_module, "build_book", lambda sources, out, **kw: built.update(sources=sources, **kw)
+                        or Path(out) / "index.html")
+    monkeypatch.setattr("stgmm_lib.cli.run_quick", lambda *a, **k: pytest.fail("nothing is run"))
+    assert main(["book", "--out", str(tmp_path / "book"), "--results", str(tmp_path / "none"), "--only", "01"]) == 0
+    assert "the book shows the quick-mode outputs stored in the notebooks" in capsys.readouterr().out
+    assert [s.origin for s in built["sources"]] == ["outputs stored in `notebooks/` by `dev.py notebook`"]
+    assert built["learning_path"] == NOTEBOOKS / "README.md"
+
+
+@pytest.fixture(scope="module")
+def student_site(tmp_path_factory):
+    from stgmm_lib.cli import main
+
+    out = tmp_path_factory.mktemp("student") / "book"
+    assert main(["book", "--student", "--out", str(out), "--only", "01"]) == 0
+    return out
+
+
+def test_student_book_holds_no_solution_and_has_the_glossary(student_site):
+    page = _html(student_site, "01_gmm_gmr_kld")
+    solution = nbformat.read(NOTEBOOKS / "01_gmm_gmr_kld.ipynb", as_version=4)
+    assert "BEGIN SOLUTION" not in page and "Show solution" not in page
+    assert "gain = cov[1, 0] / cov[0, 0]" in "".join(c.source for c in solution.cells)
+    assert "gain = cov[1, 0] / cov[0, 0]" not in page
+    assert "NotImplementedError" in page and "YOUR CODE HERE" in page
+    assert "component_conditional matches the library on all 8" not in page, "the autograder output is dropped"
+    assert "selected K = " in page, "the other cells keep their stored outputs"
+    glossary = _html(student_site, "glossary")
+    for term in ("EE, SA, SE", "NC, FC, FCL, FIL", "MAS", "FMA", "KLD", "BIC", "GMR", "MoC", "Static_AS",
+                 "Dynamic_AS", "ST-GMM"):
+        assert f"<dt" in glossary and term in glossary, term
+    assert "Hershey" in _html(student_site, "bibliography")
+    index = _html(student_site, "index")
+    assert 'href="learning_path.html"' in index and 'href="glossary.html"' in index
+    assert "Learning path" in _html(student_site, "learning_path")
