@@ -62,7 +62,9 @@ from dataclasses import replace
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+from IPython.display import HTML, display
 
+from stgmm_lib.interactive import explore
 from stgmm_lib.notebook import setup_notebook
 from stgmm_lib.parallel import connect
 from stgmm_lib.rl import (
@@ -90,6 +92,7 @@ from stgmm_lib.rl import (
     hypothesis_verdicts,
     joint_label,
     means_beside_thesis,
+    mountain_car_curve,
     mountain_car_sweep,
     outcomes_table,
     pairing_summary,
@@ -103,6 +106,7 @@ from stgmm_lib.rl import (
     trials_long_format,
 )
 from stgmm_lib.robot import LEARNING_GOALS, RV2F, execute_trajectory, render_image
+from stgmm_lib.robot.animation import animate_reaches, gif_html
 from stgmm_lib.skill import magnitude_of_contribution
 from stgmm_lib.thesis import CHAPTER_4_ERRATA, epsilon_lemma_numbers, load_thesis_b9, load_thesis_rl_trials
 from stgmm_lib.workflow import load_or_build_skill_model, load_or_run_procedures
@@ -288,6 +292,26 @@ plt.show()
 print(sweep.pivot(index="lam", columns="alpha", values="mean_steps").round(0).to_string())
 best = sweep.loc[sweep["mean_steps"].idxmin()]
 print(f"best: λ = {best['lam']:g}, α×8 = {best['alpha']:g}: {best['mean_steps']:.0f} steps per episode")
+
+# %% [markdown]
+# **Move it.** In JupyterLab the cell below gives sliders for α (times 8, as on the x axis above) and λ, and a choice
+# of trace; each move runs the learner afresh (3 runs of 50 episodes, about a second) and draws its learning curve.
+# ε stays 0, as in the book: the zero initial weights already make the car explore. A batch run and the book show
+# the default, the best setting of the sweep above.
+
+# %%
+def draw_mountain_car(alpha_x8, lam, trace):
+    curve = mountain_car_curve(3, 50, alpha_x8, lam, trace, seed=ctx.seed)
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    ax.plot(np.arange(1, 51), curve.mean(axis=0), color="C0")
+    ax.set(xlabel="episode", ylabel="steps per episode (mean of 3 runs)", yscale="log",
+           title=f"Mountain Car, α×8 = {alpha_x8:g}, λ = {lam:g}, {trace} traces")
+    print(f"mean over the 50 episodes: {curve.mean():.0f} steps per episode")
+    plt.show()
+
+
+explore(draw_mountain_car, alpha_x8=(0.1, 1.8, 0.1, float(best["alpha"])), lam=(0.0, 1.0, 0.02, float(best["lam"])),
+        trace=["replacing", "accumulating"])
 
 
 # %% [markdown]
@@ -695,6 +719,17 @@ image = render_image(executed.q_executed[-1], markers_mm=LEARNING_GOALS, camera_
 fig = figure_adapted_reach(image, flange_position(setup.trajectory), executed, goal=shown.goal, goals_mm=LEARNING_GOALS)
 ctx.save_figure(fig, "figure_rl_adapted_reach", caption="The robot executing a reach adapted by Dynamic_AS, rendered by PyBullet, and its flange path")
 plt.show()
+
+# %% [markdown]
+# The same two reaches moving: the DH chain of Table B2.1 along the demonstrated (generalized) trajectory and along
+# the one Dynamic_AS adapted, in step, with the flange's path dotted behind it. The animation is saved as
+# `figures/figure_rl_reach_animation.gif` in the output folder.
+
+# %%
+gif = animate_reaches({"demonstrated (GMR)": setup.trajectory, f"adapted to {shown.goal} (Dynamic_AS)": adapted_trajectory(setup.trajectory, shown.offset_rad)},
+                      ctx.figures_dir / "figure_rl_reach_animation.gif", goals_mm=LEARNING_GOALS,
+                      title="RV-2F-1D, demonstrated and adapted reach")
+display(HTML(gif_html(gif, alt="the robot's demonstrated and adapted reach, animated")))
 
 # %% [markdown]
 # ## Hypotheses H1 and H2, beside the thesis
