@@ -55,6 +55,7 @@ import numpy as np
 import pandas as pd
 from scipy import signal
 
+from stgmm_lib.interactive import explore
 from stgmm_lib.notebook import setup_notebook
 from stgmm_lib.parallel import connect
 from stgmm_lib.stroke import (
@@ -489,6 +490,35 @@ plt.show()
 # Right: differentiating positions amplifies the tracker's noise (0.2 cm RMS, Appendix A2) by the sampling rate, so
 # the raw speed at rest is about 1.3 cm/s of noise; after the filter it is about 0.2 cm/s, far below the 10 %
 # threshold of a reach (about 16 cm/s for this trial), and the threshold crossings become clean.
+
+# %% [markdown]
+# **Move it.** In JupyterLab the cell below gives sliders for the low-pass cut-off and the onset/offset threshold
+# (a fraction of the peak M2 speed) on the same trial; a batch run and the book draw the thesis's 6 Hz and 10 %.
+# Watch the speed at rest grow with the cut-off, and the onset move earlier as the threshold falls.
+
+# %%
+def draw_segmentation(cutoff_hz, onset_fraction):
+    speeds = tangential_velocity(lowpass(rec.positions[:, 1:3], fs, cutoff_hz=cutoff_hz), fs)
+    try:
+        seg = segment_reach(*speeds.T, fraction=onset_fraction)
+    except ValueError as err:  # SegmentationError: e.g. the noise at rest above a very low threshold
+        print(f"{cutoff_hz:g} Hz, {onset_fraction:.0%}: no segmentation, {err}")
+        return
+    time_s = rec.time - rec.time[0]
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    ax.plot(time_s, raw_speed, color="0.75", lw=0.8, label="from raw positions")
+    ax.plot(time_s, speeds[:, 0], color="C0", label=f"after the {cutoff_hz:g}-Hz low-pass")
+    ax.axhline(onset_fraction * speeds[:, 0].max(), color="C3", ls="--", lw=0.8, label=f"{onset_fraction:.0%} of the peak")
+    for frame in (seg.onset, seg.offset):
+        ax.axvline(time_s[frame], color="k", ls=":", lw=0.8)
+    ax.set(xlabel="time (s)", ylabel="M2 speed (cm/s)", title=f"{first['file']}: onset and offset (dotted)")
+    ax.legend(fontsize=8)
+    print(f"{cutoff_hz:g} Hz, {onset_fraction:.0%}: onset frame {seg.onset}, offset frame {seg.offset}, "
+          f"movement time {(seg.offset - seg.onset) / fs:.3f} s")
+    plt.show()
+
+
+explore(draw_segmentation, cutoff_hz=(2.0, 20.0, 0.5, float(CUTOFF_HZ)), onset_fraction=(0.02, 0.3, 0.01, float(ONSET_FRACTION)))
 
 # %% [markdown]
 # ## 5. Segmentation
