@@ -46,7 +46,7 @@ def slider(name: str, spec: Any):
                 style={"description_width": "initial"})
 
 
-def explore(draw: Callable[..., Any], **parameters: Any) -> Any:
+def explore(draw: Callable[..., Any], **parameters: Any) -> None:
     """Draw ``draw(**defaults)`` once, or, in a live Jupyter kernel, under sliders that redraw it.
 
     Parameters
@@ -58,10 +58,9 @@ def explore(draw: Callable[..., Any], **parameters: Any) -> Any:
         For each argument of ``draw``: ``(min, max, step, value)`` for a slider (integers give an integer slider),
         or a list of choices for a drop-down whose first entry is the default.
 
-    Returns
-    -------
-    ipywidgets.interactive or None
-        The widget when sliders are shown, else None (the figure was drawn with the defaults).
+    Notes
+    -----
+    Returns None, so that the widget, displayed here, is not displayed a second time as the cell's value.
 
     Raises
     ------
@@ -71,10 +70,9 @@ def explore(draw: Callable[..., Any], **parameters: Any) -> Any:
     defaults = {name: _default(spec) for name, spec in parameters.items()}
     if not widgets_live():
         draw(**defaults)
-        return None
+        return
     import ipywidgets as widgets
     from IPython.display import display
 
     panel = widgets.interactive(draw, **{name: slider(name, spec) for name, spec in parameters.items()})
     display(panel)
-    return panel

@@ -36,7 +36,7 @@ def test_in_a_kernel(plain, monkeypatch, tmp_path):
         "explore(lambda k: print('drawn with', k), k=(1, 12, 1, 6))")])
     NotebookClient(nb, timeout=120, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}).execute()
     kinds = [set(o.get("data", {})) | {o.output_type} for o in nb.cells[0].outputs]
-    widget = any("application/vnd.jupyter.widget-view+json" in k for k in kinds)
-    assert widget == (plain is None), kinds
+    widgets = sum("application/vnd.jupyter.widget-view+json" in k for k in kinds)
+    assert widgets == (0 if plain else 1), kinds  # shown once, not again as the cell's value
     if plain:
         assert nb.cells[0].outputs[0].text == "drawn with 6\n"
