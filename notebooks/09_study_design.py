@@ -1,6 +1,7 @@
 # ---
 # jupyter:
 #   jupytext:
+#     formats: ipynb,py:percent
 #     text_representation:
 #       extension: .py
 #       format_name: percent
@@ -443,14 +444,17 @@ def mc_power(p_values, alpha):
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "ex09_mc_se_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false}
-by_cell = q1.table.set_index(["effect", "n_per_group", "ddf"])
-for (effect, n, ddf), rows in q1.replicates.groupby(["effect", "n_per_group", "ddf"]):
-    power, se = mc_power(rows["p"], alpha)
-    assert np.isclose(power, by_cell.loc[(effect, n, ddf), "power"]), f"{effect}, {n}, {ddf}: power differs"
-    assert np.isclose(se, by_cell.loc[(effect, n, ddf), "se"]), f"{effect}, {n}, {ddf}: SE differs from the library"
-assert mc_power([0.01, 0.2, np.nan, 0.04, 0.5], 0.05) == (0.5, 0.25), "by hand: 2 of 4 reject, sqrt(0.25 / 4)"
-print(f"mc_power matches the library on all {len(by_cell)} cells of question 1 and the case by hand")
+# %% nbgrader={"grade": true, "grade_id": "ex09_mc_se_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false} tags=["raises-exception"]
+from stgmm_lib.grading import exercise_check
+
+with exercise_check("Exercise 1"):
+    by_cell = q1.table.set_index(["effect", "n_per_group", "ddf"])
+    for (effect, n, ddf), rows in q1.replicates.groupby(["effect", "n_per_group", "ddf"]):
+        power, se = mc_power(rows["p"], alpha)
+        assert np.isclose(power, by_cell.loc[(effect, n, ddf), "power"]), f"{effect}, {n}, {ddf}: power differs"
+        assert np.isclose(se, by_cell.loc[(effect, n, ddf), "se"]), f"{effect}, {n}, {ddf}: SE differs from the library"
+    assert mc_power([0.01, 0.2, np.nan, 0.04, 0.5], 0.05) == (0.5, 0.25), "by hand: 2 of 4 reject, sqrt(0.25 / 4)"
+    print(f"mc_power matches the library on all {len(by_cell)} cells of question 1 and the case by hand")
 
 # %% [markdown]
 # **Try it.** Set `n_reps = 600` in the parameter cell and run the notebook down to here. The SEs of the power
@@ -528,24 +532,27 @@ def balanced_group_power(difference, sigma_subject, sigma_residual, n_targets, n
     ### END SOLUTION
 
 
-# %% nbgrader={"grade": true, "grade_id": "ex09_subject_means_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false}
-balanced = LmmDesign(targets=q1_design.targets, baseline=q1_design.baseline, profile=q1_design.profile,
-                     sigma_subject=max(q1_design.sigma_subject, 0.5 * q1_design.sigma_residual),
-                     sigma_residual=q1_design.sigma_residual)
-balanced = balanced.with_effect(balanced.sigma_total)  # effect 1 = one total SD of this design
-check_n, check_d = 8, 1.0
-exact = balanced_group_power(check_d * balanced.sigma_total, balanced.sigma_subject, balanced.sigma_residual, 4,
-                             check_n, alpha)
-sd_mean = math.sqrt(balanced.sigma_subject**2 + balanced.sigma_residual**2 / 4)
-assert np.isclose(exact, two_sample_power(check_d * balanced.sigma_total, sd_mean, check_n, alpha=alpha)), \
-    "differs from two_sample_power on the subject means"
-assert np.isclose(balanced_group_power(0.0, 1.0, 1.0, 4, 10, alpha), alpha), "at difference 0 the power is alpha"
-simulated = simulate_power(balanced, [check_n], [check_d], n_reps=check_reps, progress=False, **grid).table
-se_exact = math.sqrt(exact * (1.0 - exact) / check_reps)  # SE of a rate at the exact power (not 0 if all reject)
-for _, row in simulated.iterrows():
-    assert abs(row["power"] - exact) <= 3 * se_exact, f"{row['ddf']}: fit_lmm's simulated power differs"
-print(f"balanced_group_power {exact:.3f} matches two_sample_power and fit_lmm's simulated power "
-      f"({', '.join(f'{r.ddf} {r.power:.3f} ± {r.se:.3f}' for r in simulated.itertuples())})")
+# %% nbgrader={"grade": true, "grade_id": "ex09_subject_means_tests", "locked": true, "points": 2, "schema_version": 3, "solution": false, "task": false} tags=["raises-exception"]
+from stgmm_lib.grading import exercise_check
+
+with exercise_check("Exercise 2"):
+    balanced = LmmDesign(targets=q1_design.targets, baseline=q1_design.baseline, profile=q1_design.profile,
+                         sigma_subject=max(q1_design.sigma_subject, 0.5 * q1_design.sigma_residual),
+                         sigma_residual=q1_design.sigma_residual)
+    balanced = balanced.with_effect(balanced.sigma_total)  # effect 1 = one total SD of this design
+    check_n, check_d = 8, 1.0
+    exact = balanced_group_power(check_d * balanced.sigma_total, balanced.sigma_subject, balanced.sigma_residual, 4,
+                                 check_n, alpha)
+    sd_mean = math.sqrt(balanced.sigma_subject**2 + balanced.sigma_residual**2 / 4)
+    assert np.isclose(exact, two_sample_power(check_d * balanced.sigma_total, sd_mean, check_n, alpha=alpha)), \
+        "differs from two_sample_power on the subject means"
+    assert np.isclose(balanced_group_power(0.0, 1.0, 1.0, 4, 10, alpha), alpha), "at difference 0 the power is alpha"
+    simulated = simulate_power(balanced, [check_n], [check_d], n_reps=check_reps, progress=False, **grid).table
+    se_exact = math.sqrt(exact * (1.0 - exact) / check_reps)  # SE of a rate at the exact power (not 0 if all reject)
+    for _, row in simulated.iterrows():
+        assert abs(row["power"] - exact) <= 3 * se_exact, f"{row['ddf']}: fit_lmm's simulated power differs"
+    print(f"balanced_group_power {exact:.3f} matches two_sample_power and fit_lmm's simulated power "
+          f"({', '.join(f'{r.ddf} {r.power:.3f} ± {r.se:.3f}' for r in simulated.itertuples())})")
 
 # %% [markdown]
 # ## 5. Stage 1 against stage 2

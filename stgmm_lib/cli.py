@@ -8,7 +8,8 @@ Usage::
                 [--force]
     stgmm report --out DIR
     stgmm student --out DIR [--only NN ...]
-    stgmm book [--out DIR] [--results DIR] [--only NN ...] [--stored]
+    stgmm check NN [DIR] [--full] [--out OUT]
+    stgmm book [--out DIR] [--results DIR] [--only NN ...] [--stored] [--student]
     stgmm notebooks --out DIR [--only NN ...]
 
 ``reproduce``, ``student`` and ``book`` run the kit's own notebooks (packaged with it, or ``notebooks/`` of a
@@ -523,6 +524,21 @@ def student(args: argparse.Namespace) -> int:
     return 0
 
 
+def check(args: argparse.Namespace) -> int:
+    """Run a handout's notebook and print the score of its autograder cells; returns 0 for full points."""
+    from .grading import check_handout
+
+    folder = Path(args.folder).expanduser().resolve()
+    if not folder.is_dir():
+        raise ValueError(f"{folder} is not a folder: give the handout folder, e.g. one 'stgmm student --out' wrote")
+    (book,) = find_notebooks(folder, [args.number])
+    mode = "full" if args.full else "quick"
+    print(f"running {book.name} in {mode} mode to grade it (the notebook file is not changed)", flush=True)
+    result = check_handout(book, quick=not args.full, out_dir=args.out)
+    print(result.report())
+    return 0 if result.score == result.points and not result.failed_cells else 1
+
+
 def notebooks(args: argparse.Namespace) -> int:
     """Copy the notebooks and their percent sources into a working folder; returns the exit code."""
     written, unchanged = copy_notebooks(args.out, only=args.only, notebook_dir=_notebook_dir(args.notebooks))
@@ -561,18 +577,24 @@ def run_quick(notebooks: list[Path], work_dir: Path) -> tuple[list, list[str]]:
 
 def _book_sources(books: list[Path], args: argparse.Namespace, scratch: Path) -> tuple[list, list[str]]:
     """The pages of the book: stored outputs, or executed copies of a reproduction with quick runs for the rest."""
-    from .book import choose_sources, stored_sources
+    from .book import choose_sources, stored_sources, student_sources
 
+    if args.student:
+        print("the student's book: the handouts, with the outputs stored in the notebooks outside the exercises")
+        return student_sources(books, scratch), []
     if args.stored:
         return stored_sources(books), []
     executed = Path(args.results).expanduser().resolve() / "executed"
-    usable, to_run, reasons = choose_sources(books, executed)
     if not executed.is_dir():
-        print(f"no executed notebooks in {executed} ('stgmm reproduce' writes them): "
-              f"running {len(to_run)} notebook(s) in quick mode for the book")
-    else:
-        for reason in reasons:
-            print(f"quick run for the book: {reason}")
+        print(f"no executed notebooks in {executed} ('stgmm reproduce' writes them): the book shows the quick-mode "
+              "outputs stored in the notebooks; run 'stgmm reproduce' first for full results")
+        return stored_sources(books), []
+    usable, to_run, reasons = choose_sources(books, executed)
+    for reason in reasons:
+        print(f"quick run for the book: {reason}")
+    if to_run:
+        print(f"running {len(to_run)} notebook(s) in quick mode for the book, about a minute each and up to 5 minutes "
+              "for 04 and 07 on 2 cores; --stored uses the outputs stored in the notebooks instead")
     ran, failures = run_quick(to_run, scratch) if to_run else ([], [])
     order = {p.stem: i for i, p in enumerate(books)}
     return sorted([*usable, *ran], key=lambda s: order[s.name]), failures
@@ -586,7 +608,8 @@ def book(args: argparse.Namespace) -> int:
     check_book_folder(Path(args.out).expanduser().resolve())
     with tempfile.TemporaryDirectory(prefix="stgmm_book_runs_") as scratch:
         sources, failures = _book_sources(books, args, Path(scratch))
-        index = build_book(sources, args.out, left_out=failures)
+        index = build_book(sources, args.out, left_out=failures, learning_path=books[0].parent / "README.md",
+                           title="stgmm-kit: the student's book" if args.student else "stgmm-kit")
     print(f"book: {index} ({len(sources)} pages, {sum(s.quick for s in sources)} with quick-mode results)")
     for failure in failures:
         print(f"left out: {failure}", file=sys.stderr)
@@ -642,12 +665,22 @@ def build_parser() -> argparse.ArgumentParser:
     stu.add_argument("--notebooks", default=None, metavar="DIR", help=NOTEBOOKS_HELP)
     stu.set_defaults(func=student)
 
+    chk = sub.add_parser("check", help="run a handout's notebook and print the score of its exercises, as nbgrader would")
+    chk.add_argument("number", metavar="NN", help="notebook number, e.g. 01")
+    chk.add_argument("folder", nargs="?", default="handout", metavar="DIR",
+                     help="the handout folder (default: handout)")
+    chk.add_argument("--full", action="store_true", help="run in full mode (default: quick, as autograding does)")
+    chk.add_argument("--out", default=None, help="keep the notebook's outputs in this folder (default: a scratch one)")
+    chk.set_defaults(func=check)
+
     bk = sub.add_parser("book", help="build a static HTML book of the executed notebooks")
     bk.add_argument("--out", default="results/book", help="site folder (default: results/book)")
     bk.add_argument("--results", default="results", help="output folder of 'stgmm reproduce' (default: results)")
     bk.add_argument("--only", nargs="+", metavar="NN", help="only these notebook numbers")
     bk.add_argument("--stored", action="store_true",
                     help="show the quick-mode outputs stored in the notebooks instead of runs of 'stgmm reproduce'")
+    bk.add_argument("--student", action="store_true",
+                    help="the student's book: the handouts (no solutions) with the stored outputs of the other cells")
     bk.add_argument("--notebooks", default=None, metavar="DIR", help=NOTEBOOKS_HELP)
     bk.set_defaults(func=book)
 
