@@ -8,7 +8,8 @@ extra) the robot notebooks 06 and 07 are skipped with the reason.
 
 Under pytest-xdist (``dev.py test`` runs ``-n auto --dist loadgroup``) every test file stays on one worker, so its
 module-scoped fixtures are built once, and the notebooks run one after the other on one worker, in their order,
-since notebooks 03-05 read what notebook 02 wrote into the shared output folder.
+since notebooks 03-05 read what notebook 02 wrote into the shared output folder. Tests marked ``slow`` run only
+with ``--run-slow``.
 """
 
 import importlib.util
@@ -26,7 +27,17 @@ ROBOT_NOTEBOOKS = ("06_robot_skill_model.ipynb", "07_rl_adaptation.ipynb")
 """Notebooks that execute the robot in PyBullet."""
 
 
+def pytest_addoption(parser):
+    parser.addoption("--run-slow", action="store_true",
+                     help="also run the tests marked slow (every blank handout executed top to bottom)")
+
+
 def pytest_collection_modifyitems(config, items):
+    if not config.getoption("--run-slow"):
+        later = pytest.mark.skip(reason="slow: run with python3 dev.py test --run-slow")
+        for item in items:
+            if "slow" in item.keywords:
+                item.add_marker(later)
     if config.pluginmanager.hasplugin("xdist"):
         for item in items:
             item.add_marker(pytest.mark.xdist_group("notebooks" if item.path.suffix == ".ipynb" else item.path.name))

@@ -151,7 +151,7 @@ scores_file = ctx.data_out / "ch3_kld_scores.csv"
 wanted = score_provenance(points, chosen, random_state=ctx.seed, mc_samples=settings["mc_samples"])
 scores, why_not = load_scores(scores_file, wanted)
 if scores is None:  # never the scores of another reading, dataset or seed: recompute through the shared cache
-    print(f"computing the KLD scores of reading {chosen.name!r} here: {why_not}")
+    print(f"computing the KLD scores of reading {chosen.name!r} here: {why_not.replace(str(ctx.out_dir), 'out_dir')}")
     run = run_kld_analysis(points, reading=chosen, random_state=ctx.seed, mc_samples=settings["mc_samples"],
                            n_jobs=n_jobs, cache_dir=ctx.out_dir / "cache" / "subject_models")
     scores = run.scores
@@ -696,9 +696,9 @@ ctx.save_table(by_reading, "table_ch3_readings", data_source=data_source,
                        "findings of 3.7 shown")
 summary_columns = ["default", "median fold error", "cells within x2 (of 24)", "stroke cells within x2 (of 12, held out)",
                    "control cells within x2 (of 12)", "findings shown (of 31)", "mean K stroke EE", "mean K control EE"]
-print(by_reading[summary_columns].round(2).to_string())
 ctx.note("## Chapter 3 under each reading (`table_ch3_readings`)\n\n"
          + by_reading[summary_columns].round(2).to_markdown())
+print(by_reading[summary_columns].round(2).to_string())
 
 # %% [markdown]
 # The findings of section 7 that these data do not show, each with what this run measured about its cause: another

@@ -204,9 +204,12 @@ def _solution_lines(nb):
 
 
 WITH_EXERCISES = [p for p in NOTEBOOKS if any(c.role == "solution" for c in exercise_cells(nbformat.read(p, 4)))]
+ALWAYS_RUN = ("01_gmm_gmr_kld",)
+"""Handouts executed by every test run; the others are as costly as their notebook checks and run with --run-slow."""
 
 
-@pytest.mark.parametrize("path", WITH_EXERCISES, ids=[p.stem for p in WITH_EXERCISES])
+@pytest.mark.parametrize("path", [pytest.param(p, id=p.stem, marks=() if p.stem in ALWAYS_RUN else pytest.mark.slow)
+                                  for p in WITH_EXERCISES])
 def test_blank_handout_runs_to_the_end_and_scores_zero(path, tmp_path, monkeypatch):
     """The handout as papermill runs it (no allow_errors), in quick mode: no cell fails, every exercise 0 points."""
     monkeypatch.setenv("STGMM_QUICK", "1")
