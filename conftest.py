@@ -7,8 +7,9 @@ which draws the progress bars as text (``stgmm_lib.notebook.progress_bar``). Wit
 extra) the robot notebooks 06 and 07 are skipped with the reason.
 
 Under pytest-xdist (``dev.py test`` runs ``-n auto --dist loadgroup``) every test file stays on one worker, so its
-module-scoped fixtures are built once, and the notebooks run one after the other on one worker, in their order,
-since notebooks 03-05 read what notebook 02 wrote into the shared output folder. Tests marked ``slow`` run only
+module-scoped fixtures are built once, and the notebooks of one chapter run one after the other on one worker, in
+their order, since notebooks 03-05 read what notebook 02 wrote into the shared output folder (and 07-08 what 06
+wrote); notebooks 01 and 09 stand alone. Tests marked ``slow`` run only
 with ``--run-slow``.
 """
 
@@ -27,6 +28,17 @@ ROBOT_NOTEBOOKS = ("06_robot_skill_model.ipynb", "07_rl_adaptation.ipynb")
 """Notebooks that execute the robot in PyBullet."""
 
 
+NOTEBOOK_CHAINS = {"02": "chapter 3", "03": "chapter 3", "04": "chapter 3", "05": "chapter 3",
+                   "06": "chapter 4", "07": "chapter 4", "08": "chapter 4"}
+"""Notebooks that read what an earlier one wrote into the shared output folder run on one worker, in order."""
+
+
+def _worker_group(name: str) -> str:
+    if name.endswith(".ipynb"):
+        return f"notebooks of {NOTEBOOK_CHAINS.get(name[:2], name)}"
+    return name
+
+
 def pytest_addoption(parser):
     parser.addoption("--run-slow", action="store_true",
                      help="also run the tests marked slow (every blank handout executed top to bottom)")
@@ -40,7 +52,7 @@ def pytest_collection_modifyitems(config, items):
                 item.add_marker(later)
     if config.pluginmanager.hasplugin("xdist"):
         for item in items:
-            item.add_marker(pytest.mark.xdist_group("notebooks" if item.path.suffix == ".ipynb" else item.path.name))
+            item.add_marker(pytest.mark.xdist_group(_worker_group(item.path.name)))
     if importlib.util.find_spec("pybullet") is not None:
         return
     skip = pytest.mark.skip(reason="the notebook executes the robot in PyBullet: pip install 'stgmm-kit[robot]'")
