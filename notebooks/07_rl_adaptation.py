@@ -106,7 +106,7 @@ from stgmm_lib.rl import (
     trials_long_format,
 )
 from stgmm_lib.robot import LEARNING_GOALS, RV2F, execute_trajectory, render_image
-from stgmm_lib.robot.animation import animate_reaches, gif_html
+from stgmm_lib.robot import animate_reaches, gif_html
 from stgmm_lib.skill import magnitude_of_contribution
 from stgmm_lib.thesis import CHAPTER_4_ERRATA, epsilon_lemma_numbers, load_thesis_b9, load_thesis_rl_trials
 from stgmm_lib.workflow import load_or_build_skill_model, load_or_run_procedures

@@ -114,9 +114,18 @@ def test_no_production_code_imports_an_examples_module():
     assert not offenders, f"production modules importing examples: {offenders}"
 
 
-def test_at_most_ten_top_level_modules():
-    top = sorted(p.name for p in LIBRARY.glob("*.py") if p.name != "__init__.py")
-    assert len(top) <= 10, top
+TOP_LEVEL = {
+    "core of chapter 2": {"mixture.py", "divergence.py", "gmr.py", "plotting.py"},
+    "runs": {"cache.py", "workflow.py", "notebook.py", "cli.py", "parameters.py"},
+    "the course": {"book.py", "exercises.py", "grading.py", "interactive.py"},
+}
+"""The only modules at the top of the library; everything else lives in a subpackage."""
+
+
+def test_the_top_level_holds_only_the_core_the_runs_and_the_course():
+    top = {p.name for p in LIBRARY.glob("*.py") if p.name != "__init__.py"}
+    allowed = set().union(*TOP_LEVEL.values())
+    assert top <= allowed, f"modules at the top level that belong in a subpackage: {sorted(top - allowed)}"
 
 
 def test_every_subpackage_lists_its_public_names():
@@ -129,6 +138,8 @@ def test_every_subpackage_lists_its_public_names():
 
 @pytest.mark.parametrize("folder", ["notebooks", "benchmarks"])
 def test_notebooks_and_benchmarks_import_only_public_faces(folder):
+    """Notebooks import from the faces only; benchmarks, which time the machinery beside a plain loop, may import its
+    modules, but neither imports a private name."""
     import importlib
 
     wrong = []
@@ -138,8 +149,8 @@ def test_notebooks_and_benchmarks_import_only_public_faces(folder):
                 continue
             parts = node.module.split(".")
             face = len(parts) == 1 or (len(parts) == 2 and (LIBRARY / parts[1] / "__init__.py").exists()) or (
-                len(parts) == 2 and parts[1] in ("workflow", "notebook", "cache"))
-            if not face:
+                len(parts) == 2 and parts[1] in ("workflow", "notebook", "cache", "grading", "interactive"))
+            if not face and folder == "notebooks":
                 wrong.append(f"{path.name}: from {node.module} import ...")
                 continue
             public = getattr(importlib.import_module(node.module), "__all__", None)

@@ -32,7 +32,7 @@ from .kernel import TRACE_KINDS, Learner, TileGrid, Uniforms
 from .streams import GeneratorStream, new_stream, reserve
 from .tile_coding import TileCoder
 
-__all__ = ["MountainCar", "mountain_car_curve", "mountain_car_sweep", "POSITION_RANGE", "VELOCITY_RANGE"]
+__all__ = ["MountainCar", "mountain_car_curve", "mountain_car_sweep", "POSITION_RANGE", "VELOCITY_RANGE", "GOAL_POSITION"]
 
 POSITION_RANGE = (-1.2, 0.6)
 """Position bounds (unitless track coordinate)."""

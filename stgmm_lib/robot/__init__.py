@@ -4,6 +4,7 @@ the learning goals (Table B3.1) and the demonstration file format (Appendix B2).
 
 from __future__ import annotations
 
+from .animation import animate_reaches, gif_html
 from .demonstrations import (
     JOINT_COLUMNS,
     MOTOMAN_COLUMNS,
@@ -64,6 +65,8 @@ from .trajectory import minimum_jerk
 from .urdf import JOINT_EFFORT_NM, LINK_MASSES_KG, URDF_FILE_NAME, default_cache_dir, generate_urdf, write_urdf
 
 __all__ = [
+    "animate_reaches",
+    "gif_html",
     "DH_TABLE_B2_1",
     "JOINT_NAMES",
     "JOINT_SIGNS",
