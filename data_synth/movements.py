@@ -151,7 +151,7 @@ sub-movement starts, how much of the shoulder's motion the raising sub-movement 
 while the arm is raised."""
 STYLE_SD = {"timing": 0.05, "share": 0.10, "flex_deg": 8.0}
 """SDs of the coordination effects over subjects: of the raising sub-movement's share of the movement time (the
-reach's shrinks by as much), of its share of the shoulder motion, and of its elbow flexion (deg). Healthy people
+reach's shrinks by as much), of its share of the shoulder motion, and of its elbow flexion (deg; controls only). Healthy people
 differ in how they coordinate a reach, not only in where it ends; these set how far apart two subjects' normalised
 paths lie, which the between-subject KLD measures (``environment_docs/arm_model_and_angles.md``)."""
 SHOULDER_SHARE_RANGE = (0.15, 0.45)
@@ -529,7 +529,10 @@ def trial_draws(subject: Subject, style: SubjectStyle, rng: np.random.Generator,
         "wrist_abduction": rng.normal(0.0, 2.0),
     }
     z = style.z
-    flex_offset = STYLE_SD["flex_deg"] * float(z["style_flex"])
+    # the subjects with stroke raise the arm in their flexor synergy, whose spread the calibration already holds: the
+    # style's elbow flexion is the controls' (with it, the spread of the stroke group's final elbow angles shrinks
+    # from Table 1's 15-17 deg to 12-14 deg, through the elbow at the stop of a caught reach)
+    flex_offset = 0.0 if stroke else STYLE_SD["flex_deg"] * float(z["style_flex"])
     timing = STYLE_SD["timing"] * float(z["style_timing"])
     share = float(np.clip(RAISE_SHOULDER_SHARE + STYLE_SD["share"] * float(z["style_share"]),
                           *SHOULDER_SHARE_RANGE))

@@ -82,12 +82,13 @@ def test_smm_recovers_known_parameters():
 
 def test_shipped_parameters_meet_the_published_kinematics():
     """Measured on simulated reaches at the offsets of the 10 %-of-peak rule (as the recordings pipeline measures
-    them): every EE final angle, movement time and trunk target within tolerance, and 59 of Table 1's 64 kinematic
-    cells, more than the 90 % (58) asked for (environment_docs/arm_model_and_angles.md says which five are not and
-    why)."""
+    them): every EE final angle, movement time and trunk target within tolerance, and 58 of Table 1's 64 kinematic
+    cells, the 90 % asked for. Outside: SA mean at FCL (both groups), the stroke group's SE SD at FC and its SE mean
+    and SD at FIL, and the controls' SE SD at FIL (12.8 deg against 9.8 +- 1.5, widened by the controls'
+    coordination styles); environment_docs/arm_model_and_angles.md says why."""
     targets = load_targets()
     simulated = cohort_moments(trial_outcomes(GeneratorParameters.load(), simulate=True, n_jobs=2), targets)
     within = np.abs(simulated - targets["value"].to_numpy()) <= targets["tolerance"].to_numpy()
     report = targets.assign(simulated=simulated)[~within].to_string()
     assert within[targets["measure"].isin(["EE FA", "Time", "Trunk"]).to_numpy()].all(), report
-    assert within[(targets["table_id"] == "table_1").to_numpy()].sum() >= 59, report
+    assert within[(targets["table_id"] == "table_1").to_numpy()].sum() >= 58, report
