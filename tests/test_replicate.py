@@ -52,8 +52,10 @@ def test_replicate_must_be_a_whole_positive_number(bad):
 
 
 def test_new_subjects_are_written_and_read_back(tmp_path):
+    # with the sensors' noise: a noise-free recording holds still to the last digit during the rest, which the
+    # stuck-sensor rule rejects as a real recording that did so would be
     folder = write_cohort(tmp_path / "cohort", replicate=4, subjects=["S64", "C52"], trials_per_target=2, n_sets=1,
-                          calibration=False, noise=False, progress=False)
+                          calibration=False, progress=False)
     batch = process_dataset(folder, progress=False)
     assert set(batch.segments["subject"]) == {"S64", "C52"}
     assert set(batch.segments["group"]) == {"stroke", "control"}
