@@ -1,9 +1,10 @@
 """Time the chapter-3 model sweep and KLD scoring: cold vs warm cache, 1 vs 2 workers, and the mixed models.
 
 Run by hand:  nice .venv/bin/python benchmarks/bench_ch3_kld.py --out OUT_DIR [--n-jobs 1 2] [--quick]
+                                     [--reading cohort-scale]
 
-OUT_DIR must hold the chapter-3 tables of notebook 02 (``OUT_DIR/data/ch3_trajectories.csv.gz``); they are computed
-(synthetic cohort) if missing. Prints, side by side per worker count, the wall-clock time of a cold sweep (empty
+OUT_DIR must hold the chapter-3 tables of notebook 02 (``OUT_DIR/data/ch3_segments.csv.gz``); they are computed
+(synthetic cohort) if missing. The reading (``stgmm_lib.stroke.READINGS``, default the kit's) makes the points. Prints, side by side per worker count, the wall-clock time of a cold sweep (empty
 cache), a warm sweep (everything loaded from the cache) and of fitting all mixed models of notebook 05.
 """
 
@@ -14,7 +15,16 @@ import tempfile
 import time
 from pathlib import Path
 
-from stgmm_lib.stroke import fit_ch3_models, floor_subjects, run_kld_analysis, subject_target_table, sweep_settings
+from stgmm_lib.stroke import (
+    DEFAULT_READING,
+    fit_ch3_models,
+    floor_subjects,
+    get_reading,
+    prepare_points,
+    run_kld_analysis,
+    subject_target_table,
+    sweep_settings,
+)
 from stgmm_lib.workflow import load_ch3_tables
 
 
@@ -23,20 +33,22 @@ def main() -> None:
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--n-jobs", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--reading", default=DEFAULT_READING.name)
     args = parser.parse_args()
 
-    trajectories, measures, subjects = load_ch3_tables(None, args.out, quick=args.quick, progress=False)
+    segments, measures, subjects = load_ch3_tables(None, args.out, quick=args.quick, progress=False)
+    reading = get_reading(args.reading).for_mode(args.quick)
+    points = prepare_points(segments, reading)
     settings = sweep_settings(args.quick)
-    floor = floor_subjects(trajectories, settings["floor_per_group"])
+    floor = floor_subjects(points, settings["floor_per_group"])
     rows = []
     for n_jobs in args.n_jobs:
         with tempfile.TemporaryDirectory() as cache:
             times = {}
             for label in ("cold", "warm"):
                 start = time.perf_counter()
-                run = run_kld_analysis(trajectories, k_range=settings["k_range"],
-                                               mc_samples=settings["mc_samples"], floor_subjects=floor,
-                                               n_jobs=n_jobs, cache_dir=cache, progress=False)
+                run = run_kld_analysis(points, reading=reading, mc_samples=settings["mc_samples"],
+                                       floor_subjects=floor, n_jobs=n_jobs, cache_dir=cache, progress=False)
                 times[label] = (time.perf_counter() - start, run.n_fitted, run.n_cached)
         start = time.perf_counter()
         table = subject_target_table(run.scores, measures, subjects)

@@ -2,7 +2,7 @@
 """Speed and quality of the ST-GMM core against the plain approach (run by hand, not a test).
 
     .venv/bin/python benchmarks/bench_core.py [--datasets 20] [--repeats 1] [--threads 1]
-                                              [--ch3 results/data/ch3_trajectories.csv.gz --ch3-models 20]
+                                              [--ch3 results/data/ch3_segments.csv.gz --ch3-models 20]
 
 All timings run with BLAS/OpenMP limited to ``--threads`` threads (default 1, via
 threadpoolctl) so that the plain and the kit code get the same resources on a shared machine;
@@ -19,8 +19,8 @@ shared machine does not inflate; the sweep table also gives the wall times.
     against the ``gmr`` package's ``GMM.predict`` (means only); ratio and the largest
     difference of the means.
 (c) Variational KL between two K = 30 mixtures: median time of many repeats.
-(d) with ``--ch3``: the same comparison as (a) on the chapter-3 models of a trajectories table (EE, first
-    ``--ch3-models`` subject x target cells); the kit without its covariance floor (``collapse_tol=0``: the
+(d) with ``--ch3``: the same comparison as (a) on the chapter-3 models of a segments table (EE, first
+    ``--ch3-models`` subject x target cells, the points of the kit's default reading); the kit without its covariance floor (``collapse_tol=0``: the
     model class of the plain loop, ``reg_covar`` only) and with it (the kit's fits: BIC higher by design where
     the floor binds, since scikit-learn's fits may resolve eq. 3.3's point masses).
 """
@@ -122,10 +122,10 @@ def bench_sweep(n_datasets: int, repeats: int) -> pd.DataFrame:
 
 
 def bench_ch3(path: str, n_models: int, repeats: int) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """The comparison of (a) on EE models of a trajectories table, without and with the kit's floor."""
-    from stgmm_lib.stroke import model_points
+    """The comparison of (a) on EE models of a segments table, without and with the kit's floor."""
+    from stgmm_lib.stroke import DEFAULT_READING, model_points, prepare_points
 
-    table = pd.read_csv(path)
+    table = prepare_points(pd.read_csv(path, dtype={"subject": str}), DEFAULT_READING)
     table = table[table["joint"] == "EE"]
     cells = list(table.groupby(["subject", "target"], sort=True))[:n_models]
     bare, floored = {}, {}
@@ -165,7 +165,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=1, help="timed repeats of the plain loop per data set (default 1; "
                                                            "the kit's sweep is timed max(repeats, 3) times)")
     ap.add_argument("--threads", type=int, default=1, help="BLAS/OpenMP threads for every timing (default 1)")
-    ap.add_argument("--ch3", default=None, help="trajectories table (ch3_trajectories.csv.gz) for the check (d)")
+    ap.add_argument("--ch3", default=None, help="segments table (ch3_segments.csv.gz) for the check (d)")
     ap.add_argument("--ch3-models", type=int, default=20, help="EE models of the check (d) (default 20)")
     args = ap.parse_args()
     from threadpoolctl import threadpool_limits

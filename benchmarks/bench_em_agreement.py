@@ -1,16 +1,17 @@
 #!/usr/bin/env python3
 """Notebook 04's model sweep fitted with the numpy EM and with the compiled EM: agreement and CPU time (run by hand).
 
-    OMP_NUM_THREADS=1 PYTHONPATH=. .venv/bin/python benchmarks/bench_em_agreement.py TRAJECTORIES [--jobs 2]
-                                                     [--subjects N] [--out DIR]
+    OMP_NUM_THREADS=1 PYTHONPATH=. .venv/bin/python benchmarks/bench_em_agreement.py SEGMENTS [--jobs 2]
+                                                     [--subjects N] [--reading NAME] [--out DIR]
 
-``TRAJECTORIES`` is the ``data/ch3_trajectories.csv.gz`` of a chapter-3 run, e.g. of the full cohort:
+``SEGMENTS`` is the ``data/ch3_segments.csv.gz`` of a chapter-3 run, e.g. of the full cohort:
 ``python -m stgmm_lib.cli reproduce --only 02 --out /tmp/em_full``. The sweep is that of
 :func:`stgmm_lib.stroke.run_kld_analysis` with notebook 04's full settings (:func:`stgmm_lib.stroke.sweep_settings`):
-one model per subject x joint x target over K = 2..30 on the ``t_s`` axis, the variational nearest-neighbour KLD
+one model per subject x joint x target over K = 2..30 on the points of a reading (default the kit's,
+:func:`stgmm_lib.stroke.prepare_points`), the variational nearest-neighbour KLD
 scores, and the split-half models of four subjects per group with their noise floor (no Monte Carlo values, which
 are the same computation on the same models). It runs once per backend of :func:`stgmm_lib.mixture.fit_gmm`
-(``fit_options={"backend": ...}``), without a cache, and reports
+(the reading's ``fit_options`` set to ``{"backend": ...}``), without a cache, and reports
 
 * the CPU seconds of each backend's fits and scores (this process and its joblib workers, ``psutil``);
 * the models (full-data and split-half) whose selected K differs, with the BIC of both K in both fits, and the
@@ -31,7 +32,17 @@ import numpy as np
 import pandas as pd
 import psutil
 
-from stgmm_lib.stroke import fit_subject_models, floor_subjects, kld_scores, noise_floor, sweep_settings
+from stgmm_lib.stroke import (
+    DEFAULT_READING,
+    Reading,
+    fit_subject_models,
+    floor_subjects,
+    get_reading,
+    kld_scores,
+    noise_floor,
+    prepare_points,
+    sweep_settings,
+)
 
 BACKENDS = ("numpy", "compiled")
 TOLERANCE = 1e-6
@@ -45,16 +56,16 @@ def cpu_seconds() -> float:
     return sum(t.user + t.system for t in times)
 
 
-def run_sweep(trajectories: pd.DataFrame, backend: str, jobs: int) -> dict:
+def run_sweep(points: pd.DataFrame, reading: Reading, backend: str, jobs: int) -> dict:
     """Notebook 04's sweep (as ``run_kld_analysis``) with one EM backend; the model sets, scores and CPU times."""
     settings = sweep_settings(quick=False)
-    common = dict(k_range=settings["k_range"], random_state=0, n_jobs=jobs, fit_options={"backend": backend},
-                  time_column="t_s", progress=False)
-    chosen = floor_subjects(trajectories, settings["floor_per_group"])
+    common = dict(reading=reading.replace(fit_options={"backend": backend}), random_state=0, n_jobs=jobs,
+                  progress=False)
+    chosen = floor_subjects(points, settings["floor_per_group"])
     start = cpu_seconds()
     wall = time.perf_counter()
-    models = fit_subject_models(trajectories, **common)
-    halves = [fit_subject_models(trajectories, subjects=chosen, half=h, **common) for h in (0, 1)]
+    models = fit_subject_models(points, **common)
+    halves = [fit_subject_models(points, subjects=chosen, half=h, **common) for h in (0, 1)]
     fits = cpu_seconds() - start
     scores, _ = kld_scores(models, method="variational", progress=False, n_jobs=jobs)
     floor = noise_floor(*halves, method="variational")
@@ -90,18 +101,21 @@ def compare_values(a: pd.DataFrame, b: pd.DataFrame, keys: list[str], column: st
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("trajectories", help="ch3_trajectories.csv.gz of a chapter-3 run")
+    ap.add_argument("segments", help="ch3_segments.csv.gz of a chapter-3 run")
     ap.add_argument("--jobs", type=int, default=2, help="joblib workers (default 2)")
     ap.add_argument("--subjects", type=int, default=None, help="only the first N subjects (default all)")
+    ap.add_argument("--reading", default=DEFAULT_READING.name, help="the reading that makes the points")
     ap.add_argument("--out", default=None, help="folder for the per-model and per-score tables")
     args = ap.parse_args()
-    trajectories = pd.read_csv(args.trajectories)
+    segments = pd.read_csv(args.segments, dtype={"subject": str})
     if args.subjects:
-        first = sorted(trajectories["subject"].unique())[:args.subjects]
-        trajectories = trajectories[trajectories["subject"].isin(first)]
+        first = sorted(segments["subject"].unique())[:args.subjects]
+        segments = segments[segments["subject"].isin(first)]
+    reading = get_reading(args.reading)
+    points = prepare_points(segments, reading)
     runs = {}
     for backend in BACKENDS:
-        runs[backend] = run_sweep(trajectories, backend, args.jobs)
+        runs[backend] = run_sweep(points, reading, backend, args.jobs)
         r = runs[backend]
         n_models = sum(len(s.models) for s in r["sets"].values())
         print(f"{backend:>8}: {n_models} models; CPU {r['cpu_fits']:.1f} s for the fits, {r['cpu_all']:.1f} s with "
